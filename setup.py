@@ -1,0 +1,38 @@
+"""ament_python package setup: installs for colcon (ros2 run) and for pip alike."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'smc_control'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='smc_control maintainers',
+    maintainer_email='maintainers@users.noreply.smccontrol.example',
+    description='Sliding mode and RBF neural adaptive control for robots, on ROS 2 Jazzy.',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'smc_control = smc_control.cli:main',
+            'arm_sim = smc_control.nodes.launch:arm_sim',
+            'pendulum_sim = smc_control.nodes.launch:pendulum_sim',
+            'cartpole_sim = smc_control.nodes.launch:cartpole_sim',
+            'plant = smc_control.nodes.plant_node:main',
+            'controller = smc_control.nodes.controller_node:main',
+            'reference = smc_control.nodes.reference_node:main',
+            'recorder = smc_control.nodes.recorder_node:main',
+            'switch_controller = smc_control.nodes.switch:main',
+        ],
+    },
+)

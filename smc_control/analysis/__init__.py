@@ -1,0 +1,1 @@
+"""Offline study of recorded runs: metrics, response figures, reports, plots."""

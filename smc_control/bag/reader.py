@@ -1,0 +1,260 @@
+"""
+Read any rosbag2 bag carrying the contract topics into numpy arrays.
+
+Bags from ``smc_control simulate``, from the ROS nodes' recorder and from
+``ros2 bag record`` (with other topics beside) read the same way.  Every
+failure (no such path, not a bag, a truncated or corrupted file, missing
+topics) raises :class:`BagError` with a one-line reason.
+"""
+
+from dataclasses import dataclass, field
+import os
+from typing import Dict, List, Optional, Tuple
+
+import numpy as np
+import yaml
+
+from . import cdr, contract
+
+KNOWN_JOINTS = {('joint1', 'joint2'): 'arm', ('pole',): 'pendulum', ('cart', 'pole'): 'cartpole'}
+
+
+class BagError(Exception):
+    """A bag cannot be read or lacks what the analysis needs."""
+
+
+@dataclass
+class Series:
+    """A topic's numbers: times [s] (log time) and values (N, k)."""
+
+    time: np.ndarray
+    values: np.ndarray
+    labels: Tuple[str, ...] = ()
+
+    def column(self, label: str) -> np.ndarray:
+        """Return the column called ``label``."""
+        return self.values[:, self.labels.index(label)]
+
+    def sample_at(self, times: np.ndarray) -> np.ndarray:
+        """Return the latest value at or before each of ``times`` (NaN before the first)."""
+        index = np.searchsorted(self.time, times, side='right') - 1
+        out = np.full((len(times), self.values.shape[1]), np.nan)
+        valid = index >= 0
+        out[valid] = self.values[index[valid]]
+        return out
+
+
+@dataclass
+class RunData:
+    """One recorded run, joint columns in ``joint_names`` order, rows at the state stamps."""
+
+    path: str
+    system: Optional[str]
+    joint_names: Tuple[str, ...]
+    time: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+    ref_position: np.ndarray
+    ref_velocity: np.ndarray
+    ref_acceleration: np.ndarray
+    commands: Dict[str, Series] = field(default_factory=dict)
+    states: Dict[str, Series] = field(default_factory=dict)
+    switches: List[Tuple[float, str]] = field(default_factory=list)
+    run_config: Optional[dict] = None
+    loop_stats: Optional[Series] = None
+
+    @property
+    def error(self) -> np.ndarray:
+        """Tracking error e = desired - actual per joint."""
+        return self.ref_position - self.position
+
+
+def _open_reader(path: str):
+    from rosbags.rosbag2 import Reader
+    if not os.path.exists(path):
+        raise BagError(f'no such bag: {path}')
+    if os.path.isdir(path) and not os.path.exists(os.path.join(path, 'metadata.yaml')):
+        raise BagError(f'{path} is not a rosbag2 bag (no metadata.yaml)')
+    try:
+        reader = Reader(path)
+        reader.open()
+    except Exception as error:  # rosbags raises several types for broken files
+        raise BagError(f'cannot open bag {path}: {_reason(error)}') from None
+    return reader
+
+
+def _reason(error: Exception) -> str:
+    text = str(error).strip().splitlines()
+    return text[0] if text else type(error).__name__
+
+
+def _fallback(msgtype: str):
+    """Return a one-message decoder with the same output as the fast path."""
+    def decode_one(data: bytes):
+        message = contract.TYPESTORE.deserialize_cdr(data, msgtype)
+        values, strings, stamp_ns = {}, {}, 0
+        if msgtype == contract.JOINT_STATE_TYPE:
+            stamp_ns = _ns(message.header.stamp)
+            values = {'position': message.position, 'velocity': message.velocity,
+                      'effort': message.effort}
+            strings = {'name': list(message.name)}
+        elif msgtype == contract.TRAJECTORY_TYPE:
+            stamp_ns = _ns(message.header.stamp)
+            strings = {'joint_names': list(message.joint_names)}
+            if message.points:
+                point = message.points[0]
+                values = {'points.0.positions': point.positions,
+                          'points.0.velocities': point.velocities,
+                          'points.0.accelerations': point.accelerations}
+        elif msgtype == contract.ARRAY_TYPE:
+            values = {'data': message.data}
+            strings = {f'dim.{i}.label': [d.label] for i, d in enumerate(message.layout.dim)}
+        return stamp_ns, values, strings
+    return decode_one
+
+
+def _ns(stamp) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def _decode(raw, msgtype):
+    try:
+        return cdr.decode(raw, msgtype, _fallback(msgtype))
+    except Exception as error:
+        raise BagError(f'cannot decode {msgtype} messages: {_reason(error)}') from None
+
+
+def read_run(path: str, t_from: Optional[float] = None, t_to: Optional[float] = None) -> RunData:
+    """Read the contract topics of the bag at ``path``; optionally keep only [t_from, t_to]."""
+    reader = _open_reader(path)
+    try:
+        raw = _collect(reader)
+    finally:
+        reader.close()
+    return _assemble(path, raw, t_from, t_to)
+
+
+def _collect(reader) -> Dict[str, tuple]:
+    """Return {topic: (msgtype, [log time ns], [raw bytes])} for the topics used."""
+    wanted = {}
+    for connection in reader.connections:
+        topic, msgtype = connection.topic, connection.msgtype
+        if (topic in (contract.JOINT_STATES, contract.REFERENCE, contract.RUN_CONFIG)
+                or topic.endswith(('/commands', '/state', '/active_controller',
+                                   '/loop_stats'))):
+            wanted.setdefault(topic, (msgtype, [], []))
+            if wanted[topic][0] != msgtype:
+                raise BagError(f'topic {topic} is recorded with two types')
+    connections = [c for c in reader.connections if c.topic in wanted]
+    try:
+        for connection, timestamp, data in reader.messages(connections=connections):
+            entry = wanted[connection.topic]
+            entry[1].append(timestamp)
+            entry[2].append(data)
+    except Exception as error:
+        raise BagError(f'cannot read messages of {reader.path}: {_reason(error)}') from None
+    return wanted
+
+
+def _assemble(path, raw, t_from, t_to) -> RunData:
+    if contract.JOINT_STATES not in raw or not raw[contract.JOINT_STATES][2]:
+        raise BagError(f'bag {path} has no {contract.JOINT_STATES} messages')
+    msgtype, _, messages = raw[contract.JOINT_STATES]
+    if msgtype != contract.JOINT_STATE_TYPE:
+        raise BagError(f'{contract.JOINT_STATES} has type {msgtype}, '
+                       f'expected {contract.JOINT_STATE_TYPE}')
+    stamps, columns, strings = _decode(messages, msgtype)
+    bag_names = tuple(strings.get('name', ()))
+    run_config = _run_config(raw)
+    system = run_config.get('system') if run_config else None
+    system = system or KNOWN_JOINTS.get(tuple(sorted(bag_names)))
+    canonical = _canonical_order(system, bag_names)
+    order = [bag_names.index(name) for name in canonical]
+    time = stamps / 1e9
+    keep = np.ones(len(time), dtype=bool)
+    if t_from is not None:
+        keep &= time >= t_from
+    if t_to is not None:
+        keep &= time <= t_to
+    if not keep.any():
+        raise BagError(f'bag {path} has no {contract.JOINT_STATES} messages in the time window')
+    time = time[keep]
+
+    def joints(name):
+        values = columns.get(name)
+        if values is None or values.shape[1] != len(bag_names):
+            return np.full((len(time), len(canonical)), np.nan)
+        return values[keep][:, order]
+
+    position, velocity, effort = joints('position'), joints('velocity'), joints('effort')
+    ref = _reference(raw, canonical, time)
+    if ref is None:
+        raise BagError(f'bag {path} has no {contract.REFERENCE} messages')
+    commands, states, switches, loop_stats = {}, {}, [], None
+    for topic, (msgtype, times, messages) in raw.items():
+        if not messages:
+            continue
+        if topic.endswith('/active_controller'):
+            for t_ns, data in zip(times, messages):
+                text = contract.TYPESTORE.deserialize_cdr(data, msgtype).data
+                switches.append((t_ns / 1e9, text))
+        elif msgtype == contract.ARRAY_TYPE and topic.endswith(('/commands', '/state',
+                                                                '/loop_stats')):
+            _, cols, strs = _decode(messages, msgtype)
+            labels = tuple(strs[f'dim.{i}.label'][0] for i in range(len(strs))
+                           if f'dim.{i}.label' in strs)
+            series = Series(np.asarray(times) / 1e9, cols.get('data', np.zeros((len(times), 0))),
+                            labels)
+            name = topic.strip('/').rsplit('/', 1)[0]
+            if topic.endswith('/commands'):
+                commands[name] = series
+            elif topic.endswith('/state'):
+                states[name] = series
+            else:
+                loop_stats = series
+    switches.sort()
+    return RunData(path, system, canonical, time, position, velocity, effort, *ref,
+                   commands=commands, states=states, switches=switches,
+                   run_config=run_config, loop_stats=loop_stats)
+
+
+def _canonical_order(system, bag_names) -> Tuple[str, ...]:
+    for names, name in KNOWN_JOINTS.items():
+        if name == system and sorted(names) == sorted(bag_names):
+            return names
+    return tuple(bag_names)
+
+
+def _run_config(raw) -> Optional[dict]:
+    if contract.RUN_CONFIG not in raw or not raw[contract.RUN_CONFIG][2]:
+        return None
+    msgtype, _, messages = raw[contract.RUN_CONFIG]
+    try:
+        text = contract.TYPESTORE.deserialize_cdr(messages[-1], msgtype).data
+        document = yaml.safe_load(text)
+    except Exception:
+        return None
+    return document if isinstance(document, dict) else None
+
+
+def _reference(raw, names, time):
+    if contract.REFERENCE not in raw or not raw[contract.REFERENCE][2]:
+        return None
+    msgtype, _, messages = raw[contract.REFERENCE]
+    stamps, columns, strings = _decode(messages, msgtype)
+    ref_names = list(strings.get('joint_names', ()))
+    if sorted(ref_names) != sorted(names):
+        raise BagError(f'{contract.REFERENCE} joints {ref_names} do not match '
+                       f'{contract.JOINT_STATES} joints {list(names)}')
+    order = [ref_names.index(n) for n in names]
+    sort = np.argsort(stamps, kind='stable')
+    ref_time = stamps[sort] / 1e9
+    out = []
+    for key in ('points.0.positions', 'points.0.velocities', 'points.0.accelerations'):
+        values = columns.get(key)
+        if values is None or values.shape[1] != len(ref_names):
+            values = np.full((len(stamps), len(ref_names)), np.nan)
+        series = Series(ref_time, values[sort][:, order])
+        out.append(series.sample_at(time))
+    return tuple(out)

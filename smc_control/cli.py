@@ -1,0 +1,132 @@
+"""
+The ``smc_control`` command line: simulate, analyze, compare, reproduce, tune, robustness.
+
+Exit codes: 0 success, 1 the run failed (e.g. the plant diverged),
+2 bad input (unknown key, invalid value, unreadable bag), with a one-line
+message on stderr and no traceback.
+"""
+
+import argparse
+import sys
+
+import numpy as np
+
+from . import config as run_config
+from .progress import Progress
+
+
+class UsageError(Exception):
+    """Bad input: reported in one line, exit code 2."""
+
+
+def _simulate_parser(sub):
+    parser = sub.add_parser('simulate', help='run a closed loop offline and record it')
+    parser.add_argument('--system', default='arm', help='arm, pendulum or cartpole')
+    parser.add_argument('--controller', help='controller name (default from params or smc)')
+    parser.add_argument('--params', action='append', default=[], metavar='FILE',
+                        help='ROS 2 params file (repeatable; later files win)')
+    parser.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
+                        help='override one key, e.g. smc.k=[2,2] (repeatable)')
+    parser.add_argument('--duration', type=float, help='simulated seconds')
+    parser.add_argument('--rate', type=float, help='control rate [Hz]')
+    parser.add_argument('--bag', help='write the run to this new bag directory')
+    parser.add_argument('--list-keys', action='store_true',
+                        help='print every key --set accepts and exit')
+    parser.add_argument('--quiet', action='store_true', help='no progress output')
+    parser.set_defaults(func=cmd_simulate)
+
+
+def cmd_simulate(args) -> int:
+    """Run ``simulate``."""
+    from .bag.writer import BagExistsError, write_result
+    from .simulation import SimulationDiverged, simulate
+    import os
+    if args.list_keys:
+        system = _system(args.system)
+        print('\n'.join(run_config.valid_keys(system)))
+        return 0
+    overrides = run_config.parse_overrides(args.set)
+    if args.duration is not None:
+        overrides['duration'] = args.duration
+    if args.rate is not None:
+        overrides['rate'] = args.rate
+    config = run_config.build(args.system, args.controller, args.params, overrides)
+    if args.bag and os.path.exists(args.bag):
+        raise UsageError(f'bag {args.bag} exists already; choose a new directory '
+                         '(nothing was overwritten)')
+    try:
+        result = simulate(config, progress=Progress('simulating', enabled=not args.quiet))
+    except SimulationDiverged as error:
+        print(f'smc_control simulate: {error}', file=sys.stderr)
+        return 1
+    print(summary(result))
+    if args.bag:
+        try:
+            counts = write_result(result, args.bag,
+                                  progress=Progress('writing bag', enabled=not args.quiet))
+        except BagExistsError as error:
+            raise UsageError(str(error)) from None
+        print(f'bag: {args.bag} ({sum(counts.values())} messages)')
+    return 0
+
+
+def _system(name):
+    from .systems import get_system
+    try:
+        return get_system(name)
+    except ValueError as error:
+        raise UsageError(str(error)) from None
+
+
+def summary(result) -> str:
+    """Short text summary: RMS error over the last 5 s, peak effort, chattering."""
+    from .analysis import metrics
+    time = result.time
+    start = max(time[0], time[-1] - 5.0) if len(time) else 0.0
+    window = time >= start
+    config = result.config
+    lines = [f'{config.system.name} / {config.controller}: {len(time)} steps at '
+             f'{config.run["rate"]:g} Hz, {time[-1] + config.dt if len(time) else 0:g} s']
+    error = result.ref_position - result.position()
+    for j, name in enumerate(config.system.joint_names):
+        lines.append(f'  {name:8s} RMS error (t >= {start:g} s): '
+                     f'{metrics.rmse(error[window, j], time[window]):.3e}')
+    for i in range(result.effort.shape[1]):
+        u = result.effort[:, i]
+        lines.append(f'  effort[{i}] peak {np.max(np.abs(u)):.3f}, range [{u.min():.3f}, '
+                     f'{u.max():.3f}], chattering {metrics.total_variation_rate(u, time):.1f}'
+                     f' /s')
+    return '\n'.join(lines)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the argument parser with every subcommand."""
+    parser = argparse.ArgumentParser(
+        prog='smc_control', description='Sliding mode and RBF neural adaptive control.')
+    sub = parser.add_subparsers(dest='command', required=True)
+    _simulate_parser(sub)
+    for register in _EXTRA_COMMANDS:
+        register(sub)
+    return parser
+
+
+_EXTRA_COMMANDS = []
+
+
+def main(argv=None) -> int:
+    """Entry point of the ``smc_control`` console script."""
+    from .bag.reader import BagError
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except (UsageError, run_config.ConfigError, BagError) as error:
+        print(f'smc_control {args.command}: {error}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f'smc_control {args.command}: interrupted', file=sys.stderr)
+        return 130
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,247 @@
+"""
+Run configuration: defaults, ROS 2 params files and ``key=value`` overrides.
+
+One configuration describes a run offline and on the ROS graph.  Params files
+use the ``--ros-args --params-file`` layout, so the files in ``config/`` serve
+``smc_control simulate --params`` and the ROS nodes alike:
+
+.. code-block:: yaml
+
+    /**:                      # every node: the reference, read by RBF controllers too
+      ros__parameters:
+        reference: {amplitude: [1.0, 1.0], omega: [3.14159, 3.14159]}
+    arm_sim:                  # the plant node: run and plant parameters
+      ros__parameters:
+        controller: smc
+        rate: 1000.0
+        plant: {friction: true}
+    smc:                      # one section per controller node
+      ros__parameters:
+        lambda: [10.0, 10.0]
+
+Flattened, the keys are ``plant.NAME``, ``reference.NAME``, ``CONTROLLER.NAME``
+and the run parameters (``rate``, ``initial_state``, ...); ``--set`` takes the
+same keys with YAML values (``--set smc.k=[2,2] --set plant.friction=true``).
+"""
+
+from dataclasses import dataclass, field
+from typing import Dict, Iterable, Optional
+
+import yaml
+
+from .parameters import Param, resolve
+from .systems import get_system, System
+from .trajectories import Trajectory
+
+
+class ConfigError(ValueError):
+    """A configuration value or key is invalid; the message says which and why."""
+
+
+def run_params(system: System) -> tuple:
+    """Declare the plant node's run parameters for ``system``."""
+    n_states = len(system.initial_state)
+    return (
+        Param('controller', 'smc' if 'smc' in system.controllers else 'none',
+              'active controller: ' + ', '.join(system.controllers),
+              choices=tuple(system.controllers)),
+        Param('rate', 1000.0, 'control rate [Hz]', low=1.0, high=100000.0, read_only=True),
+        Param('substeps', 1, 'RK4 integration substeps per control period', low=1,
+              high=1000, read_only=True),
+        Param('duration', 10.0, 'simulated time to run [s] (0: until stopped)', low=0.0),
+        Param('effort_limit', system.effort_limit, 'symmetric saturation of every effort',
+              low=0.0),
+        Param('initial_state', system.initial_state, 'initial state [positions, velocities]',
+              length=n_states, read_only=True),
+        Param('state_limit', 1000.0, 'a state component beyond this stops the run', low=0.0),
+        Param('mode', 'lockstep', 'realtime (paced to the wall clock) or lockstep (waits for '
+              'each command)', choices=('realtime', 'lockstep'), read_only=True),
+        Param('real_time_factor', 1.0, 'sim seconds per wall second in realtime mode; '
+              '0 in lockstep means as fast as possible', low=0.0, read_only=True),
+        Param('bag', '', 'record the run to this new rosbag2 MCAP directory', read_only=True),
+        Param('watchdog_periods', 20, 'realtime: zero effort after this many periods without '
+              'a command', low=1, high=1000000),
+        Param('run_all_controllers', True, 'bring up every controller node (arm_sim etc.)',
+              read_only=True),
+    )
+
+
+@dataclass
+class RunConfig:
+    """A fully resolved run: every section validated against its declarations."""
+
+    system: System
+    controller: str
+    run: dict
+    plant: dict
+    reference: dict
+    controllers: Dict[str, dict] = field(default_factory=dict)
+
+    @property
+    def dt(self) -> float:
+        """Control period [s]."""
+        return 1.0 / self.run['rate']
+
+    def trajectory(self) -> Trajectory:
+        """Build the run's reference trajectory."""
+        return Trajectory(self.reference)
+
+    def build_controller(self, name: Optional[str] = None):
+        """Instantiate a controller (the active one by default) for this run."""
+        name = name or self.controller
+        return self.system.build_controller(name, self.plant, self.dt,
+                                            self.controllers.get(name, {}), self.trajectory())
+
+    def as_params_file(self) -> dict:
+        """Return this configuration in the params-file layout (round-trips through load)."""
+        node = dict(self.run, controller=self.controller, plant=dict(self.plant))
+        document = {'/**': {'ros__parameters': {'reference': dict(self.reference)}},
+                    self.system.node_name: {'ros__parameters': node}}
+        for name, values in self.controllers.items():
+            document[name] = {'ros__parameters': dict(values)}
+        return _plain(document)
+
+
+def default_document(system: System) -> dict:
+    """
+    Return every parameter of ``system`` at its default, in the params-file layout.
+
+    This is what the files in ``config/`` hold; the ROS nodes and
+    ``smc_control simulate --params`` read them.
+    """
+    run = {p.name: p.default for p in run_params(system)}
+    run['plant'] = {p.name: p.default for p in system.model_params}
+    document = {
+        '/**': {'ros__parameters': {
+            'reference': {p.name: p.default for p in system.reference_params}}},
+        system.node_name: {'ros__parameters': run},
+    }
+    for name, cls in system.controllers.items():
+        if cls.PARAMS:
+            document[name] = {'ros__parameters': {p.name: p.default for p in cls.PARAMS}}
+    return _plain(document)
+
+
+def _plain(value):
+    """Convert tuples to lists recursively, for YAML output."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
+
+
+def flatten(mapping: dict, prefix: str = '') -> dict:
+    """Flatten nested dicts to dotted keys, as ROS does with a params file."""
+    flat = {}
+    for key, value in mapping.items():
+        name = f'{prefix}{key}'
+        if isinstance(value, dict):
+            flat.update(flatten(value, name + '.'))
+        else:
+            flat[name] = value
+    return flat
+
+
+def read_params_file(path: str, system: System) -> dict:
+    """Return the flattened keys a params file sets for ``system``'s run."""
+    try:
+        with open(path) as stream:
+            document = yaml.safe_load(stream) or {}
+    except OSError as error:
+        raise ConfigError(f'cannot read params file {path}: {error.strerror}') from None
+    except yaml.YAMLError as error:
+        raise ConfigError(f'params file {path} is not valid YAML: {error}') from None
+    if not isinstance(document, dict):
+        raise ConfigError(f'params file {path} must map node names to ros__parameters')
+    flat = {}
+    node_sections = {'/**', system.node_name, 'reference'} | set(system.controllers)
+    for node, section in document.items():
+        name = str(node).lstrip('/') or '/**'
+        name = '/**' if name == '**' else name
+        if name not in node_sections or not isinstance(section, dict):
+            continue
+        values = flatten(section.get('ros__parameters') or {})
+        if name in ('/**', system.node_name):
+            flat.update(values)
+        elif name == 'reference':
+            flat.update({k if k.startswith('reference.') else f'reference.{k}': v
+                         for k, v in values.items()})
+        else:
+            flat.update({f'{name}.{k}': v for k, v in values.items()})
+    return flat
+
+
+def parse_overrides(pairs: Iterable[str]) -> dict:
+    """Parse ``key=value`` strings, values as YAML scalars or lists."""
+    flat = {}
+    for pair in pairs:
+        key, sep, text = pair.partition('=')
+        if not sep or not key:
+            raise ConfigError(f'--set expects key=value, got {pair!r}')
+        try:
+            flat[key.strip()] = yaml.safe_load(text)
+        except yaml.YAMLError:
+            raise ConfigError(f'--set {key}: cannot parse value {text!r}') from None
+    return flat
+
+
+def valid_keys(system: System) -> list:
+    """Every flattened key a run of ``system`` accepts."""
+    keys = [p.name for p in run_params(system)]
+    keys += [f'plant.{p.name}' for p in system.model_params]
+    keys += [f'reference.{p.name}' for p in system.reference_params]
+    for name, cls in system.controllers.items():
+        keys += [f'{name}.{p.name}' for p in cls.PARAMS]
+    return keys
+
+
+def build(system_name: str, controller: Optional[str] = None,
+          params_files: Iterable[str] = (), overrides: Optional[dict] = None) -> RunConfig:
+    """Resolve defaults, scenario defaults, params files and overrides into a RunConfig."""
+    try:
+        system = get_system(system_name)
+    except ValueError as error:
+        raise ConfigError(str(error)) from None
+    flat = {}
+    for path in params_files:
+        flat.update(read_params_file(path, system))
+    flat.update(overrides or {})
+    if controller is None:
+        controller = flat.get('controller', run_params(system)[0].default)
+    flat['controller'] = controller
+    if controller not in system.controllers:
+        raise ConfigError(f'unknown controller {controller!r} for {system.name}; valid: '
+                          f'{", ".join(system.controllers)}')
+    scenario = system.scenarios.get(controller, {})
+    sections = {'run': {}, 'plant': dict(scenario.get('plant', {})),
+                'reference': dict(scenario.get('reference', {}))}
+    if 'initial_state' in scenario:
+        sections['run']['initial_state'] = scenario['initial_state']
+    per_controller = {name: {} for name in system.controllers}
+    for key, value in flat.items():
+        head, dot, tail = key.partition('.')
+        if not dot:
+            sections['run'][key] = value
+        elif head in ('plant', 'reference'):
+            sections[head][tail] = value
+        elif head in per_controller:
+            per_controller[head][tail] = value
+        else:
+            raise ConfigError(f'unknown key {key!r}; valid keys: '
+                              f'{", ".join(valid_keys(system))}')
+    try:
+        run = resolve(run_params(system), sections['run'], 'run')
+        plant = resolve(system.model_params, sections['plant'], 'plant')
+        reference = resolve(system.reference_params, sections['reference'], 'reference')
+        controllers = {}
+        for name, values in per_controller.items():
+            declared = {p.name: p for p in system.controllers[name].PARAMS}
+            resolve(declared.values(), values, name)
+            controllers[name] = {k: declared[k].validate(v) for k, v in values.items()}
+        system.build_model(plant)
+    except ValueError as error:
+        raise ConfigError(f'{error}; see `smc_control simulate --system {system.name} '
+                          '--list-keys`') from None
+    run['controller'] = controller
+    return RunConfig(system, controller, run, plant, reference, controllers)

@@ -1,0 +1,52 @@
+"""
+Backstepping sliding mode control of the two-link arm, after thesis eqs. 4.14 to 4.23.
+
+The pendulum design of chapter 4 carried over to the arm, one joint vector at
+a time (e = q - q_d here, the sign of 4.14):
+
+Step 1 (4.14 to 4.19).  With V1 = 1/2 e^T e, the virtual control
+dq = dq_d - C1 e would give dV1 = -e^T C1 e.  Its mismatch is the sliding
+variable s = de + C1 e (4.18), and dV1 = e^T s - e^T C1 e.
+
+Step 2 (4.20 to 4.23).  With V2 = V1 + 1/2 s^T s and
+ds = H^-1 (tau - C dq - G - F - tau_d) - ddq_d + C1 de, the control
+
+    tau = H (ddq_d - C1 de - e - C2 s - eta sw(s)) + C dq + G
+
+gives dV2 = -e^T C1 e - s^T C2 s - s^T eta sw(s) - s^T H^-1 (F + tau_d) <= 0
+when eta_i bounds the i-th component of H^-1 (F + tau_d) (with sw = sgn).
+The -e term, absent from a plain sliding mode law, cancels the cross term
+e^T s of step 1.
+"""
+
+from . import switching
+from .base import Controller
+from ..parameters import gain
+
+
+class ArmBackstepping(Controller):
+    """Two-step backstepping sliding mode control."""
+
+    name = 'backstepping'
+    PARAMS = (
+        gain('c1', (5.0, 5.0), 'step-1 gain C1 per joint [1/s]'),
+        gain('c2', (5.0, 5.0), 'step-2 gain C2 per joint [1/s]'),
+        gain('eta', (1.0, 1.0), 'switching gain eta per joint [rad/s^2]'),
+    ) + switching.params(2)
+    labels = ('s1', 's2')
+
+    def reset(self):
+        """Clear the super-twisting integrator."""
+        self.switch = switching.SwitchingTerm(self.dt)
+
+    def update(self, t, x, reference):
+        """Return the backstepping torque and the sliding variables."""
+        q, dq = x[..., :2], x[..., 2:]
+        c1, c2 = self.gains('c1'), self.gains('c2')
+        e = q - reference.position
+        de = dq - reference.velocity
+        s = de + c1 * e
+        acc = (reference.acceleration - c1 * de - e - c2 * s
+               - self.switch(s, self.gains('eta'), self.params))
+        tau = self.model.inverse_dynamics(q, dq, acc)
+        return tau, {'s1': s[..., 0], 's2': s[..., 1]}

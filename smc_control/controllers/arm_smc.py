@@ -1,0 +1,49 @@
+"""
+Sliding mode control of the two-link arm (thesis eqs. 3.41 to 3.54).
+
+With e = q_d - q the sliding variable is (3.44 to 3.46)
+
+    sigma = Lambda e + de,
+
+and the control law, written with the nominal model (f = -H^-1 (C dq + G),
+g = H^-1 of 3.34), is
+
+    tau = H(q) (ddq_d + Lambda de + K sw(sigma)) + C(q, dq) dq + G(q),
+
+which gives d(sigma)/dt = -K sw(sigma) on the nominal plant, hence
+sigma^T d(sigma)/dt = -sum k_i |sigma_i| < 0 for sw = sgn (3.53 to 3.54).  The
+thesis's 3.52 prints x_2d + lambda (x_1d - x_1) for the bracket; the derivative
+of 3.44 gives ddq_d + Lambda de, used here.  Friction and disturbance are not
+in the nominal model: K must exceed their effect on d(sigma)/dt.
+"""
+
+from . import switching
+from .base import Controller
+from ..parameters import gain
+
+
+class ArmSMC(Controller):
+    """Model-based sliding mode control with a selectable switching function."""
+
+    name = 'smc'
+    PARAMS = (
+        gain('lambda', (10.0, 10.0), 'sliding surface slope Lambda per joint [1/s]'),
+        gain('k', (5.0, 5.0), 'switching gain K per joint [rad/s^2]'),
+    ) + switching.params(2)
+    labels = ('s1', 's2')
+
+    def reset(self):
+        """Clear the super-twisting integrator."""
+        self.switch = switching.SwitchingTerm(self.dt)
+
+    def update(self, t, x, reference):
+        """Return the torque of the control law above and the sliding variables."""
+        q, dq = x[..., :2], x[..., 2:]
+        lam = self.gains('lambda')
+        e = reference.position - q
+        de = reference.velocity - dq
+        sigma = lam * e + de
+        switch = self.switch(sigma, self.gains('k'), self.params)
+        acc = reference.acceleration + lam * de + switch
+        tau = self.model.inverse_dynamics(q, dq, acc)
+        return tau, {'s1': sigma[..., 0], 's2': sigma[..., 1]}

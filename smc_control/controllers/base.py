@@ -1,0 +1,77 @@
+"""
+The interface every controller implements, and its parameter handling.
+
+A controller is built with the nominal plant model it may use, the control
+period ``dt``, its parameter dict and the run's reference trajectory (for
+controllers that place RBF centres along it).  ``reset`` clears its internal
+state; ``update(t, x, reference)`` is called once per control step and returns
+the effort and a dict of internals, keyed by ``labels``.  Every array argument
+may carry leading batch dimensions (x of shape (..., n_states)), which the
+batched simulator uses.
+"""
+
+from typing import Dict, Sequence, Tuple
+
+import numpy as np
+
+from ..parameters import Param, resolve
+from ..trajectories import ReferencePoint, Trajectory
+
+
+class Controller:
+    """Base class: parameter storage, validation and runtime changes."""
+
+    #: registry name, e.g. 'smc'
+    name = ''
+    #: declared parameters
+    PARAMS: Sequence[Param] = ()
+    #: names of the internals returned by ``update``
+    labels: Tuple[str, ...] = ()
+
+    def __init__(self, model, dt: float, params: dict = None,
+                 trajectory: Trajectory = None):
+        """Validate ``params`` against ``PARAMS`` and reset."""
+        self.model = model
+        self.dt = float(dt)
+        self.trajectory = trajectory
+        self.params = resolve(self.PARAMS, params or {}, self.name)
+        self._declared = {p.name: p for p in self.PARAMS}
+        self.reset()
+
+    def gains(self, name: str) -> np.ndarray:
+        """Return a parameter as a float array (per-joint gains broadcast over batches)."""
+        return np.asarray(self.params[name], dtype=float)
+
+    def set_param(self, name: str, value) -> None:
+        """Change a parameter at runtime; read-only or invalid values raise ValueError."""
+        if name not in self._declared:
+            raise ValueError(f'{self.name} has no parameter {name!r}; valid: '
+                             f'{", ".join(sorted(self._declared))}')
+        declared = self._declared[name]
+        if declared.read_only:
+            raise ValueError(f'{self.name}.{name} is read-only (structural); '
+                             'restart the controller to change it')
+        self.params[name] = declared.validate(value)
+
+    def reset(self) -> None:
+        """Clear the controller's internal state (integrators, weights)."""
+
+    def update(self, t: float, x: np.ndarray,
+               reference: ReferencePoint) -> Tuple[np.ndarray, Dict[str, np.ndarray]]:
+        """Return (effort, internals) for state x at time t."""
+        raise NotImplementedError
+
+
+class Passive(Controller):
+    """Zero effort: the passive plant (controller ``none``)."""
+
+    name = 'none'
+
+    def __init__(self, model, dt, params=None, trajectory=None, n_inputs: int = None):
+        """Remember how many inputs to drive with zeros."""
+        self.n_inputs = n_inputs or model.n_joints
+        super().__init__(model, dt, params, trajectory)
+
+    def update(self, t, x, reference):
+        """Return zeros."""
+        return np.zeros(x.shape[:-1] + (self.n_inputs,)), {}

@@ -1,0 +1,33 @@
+"""
+Feedback linearization (computed torque) of the two-link arm (thesis eqs. 3.33 to 3.38).
+
+The inner loop cancels the nominal dynamics, tau = g^-1 (-f + u) (3.35), which
+leaves the double integrator ddq = u (3.36 to 3.38); the outer loop is PD
+tracking, u = ddq_d + Kd de + Kp e with e = q_d - q, so the error obeys
+dde + Kd de + Kp e = 0 on the nominal plant.  As a filtered error the
+internals report s = de + (Kp / Kd) e per joint.
+"""
+
+from .base import Controller
+from ..parameters import gain
+
+
+class ComputedTorque(Controller):
+    """Computed torque control with a PD outer loop."""
+
+    name = 'computed_torque'
+    PARAMS = (
+        gain('kp', (64.0, 64.0), 'outer-loop proportional gain per joint [1/s^2]'),
+        gain('kd', (16.0, 16.0), 'outer-loop derivative gain per joint [1/s]', low=1e-9),
+    )
+    labels = ('s1', 's2')
+
+    def update(self, t, x, reference):
+        """Return the computed torque and the filtered errors."""
+        q, dq = x[..., :2], x[..., 2:]
+        kp, kd = self.gains('kp'), self.gains('kd')
+        e = reference.position - q
+        de = reference.velocity - dq
+        tau = self.model.inverse_dynamics(q, dq, reference.acceleration + kd * de + kp * e)
+        s = de + kp / kd * e
+        return tau, {'s1': s[..., 0], 's2': s[..., 1]}

@@ -1,0 +1,90 @@
+"""
+RBF adaptive backstepping control of the inverted pendulum (thesis eqs. 4.24 to 4.47).
+
+Step 1: e1 = x1 - x1d and the virtual control x2d = dx1d - k1 e1 (4.26 to 4.29;
+the thesis prints x1d for dx1d in 4.29).  Step 2: e2 = x2 - x2d (4.30) and
+
+    u = (-e1 - f_hat + dx2d - k2 e2) / g_hat                   (4.34)
+
+with dx2d = ddx1d - k1 de1 (the thesis prints the derivative of f_hat for f_hat).
+This gives dV2 = -k1 e1^2 - k2 e2^2 + e2 (f - f_hat) + e2 (g - g_hat) u (4.35).
+Two Gaussian networks over [x1, x2] estimate f = W1^T h and g = W2^T h
+(4.36 to 4.39), adapted by the sigma-modified law 4.42 written per network:
+
+    dW1/dt = Gamma1 (h e2 - n ||xi|| W1),
+    dW2/dt = Gamma2 (h e2 u - n ||xi|| W2),     xi = [e1, e2].
+
+Thesis values: Gamma1 = 500, Gamma2 = 0.5, n = 0.1, k1 = k2 = 35, five
+centres [-0.5, -0.25, 0, 0.25, 0.5] (per input), width 15, initial weights 0.1,
+with h_j = exp(-||x - c_j||^2 / (2 b^2)).
+
+Guard against g_hat crossing zero: the true g is positive for |x1| < pi/2, so
+g_hat is kept at or above ``g_min`` by projection: an update of W2 that would
+take g_hat below g_min is not applied, and the control divides by
+max(g_hat, g_min).  Both laws use the networks' outputs and the control of
+the current step and are integrated with the control period (Euler).
+"""
+
+import numpy as np
+
+from .base import Controller
+from .rbf_network import RBFNetwork
+from ..parameters import gain, Param
+
+
+class PendulumRBF(Controller):
+    """Adaptive backstepping with RBF estimates of f and g."""
+
+    name = 'rbf_smc'
+    PARAMS = (
+        gain('k1', 35.0, 'step-1 gain k1 (thesis: 35) [1/s]'),
+        gain('k2', 35.0, 'step-2 gain k2 (thesis: 35) [1/s]'),
+        gain('gamma1', 500.0, 'adaptation gain of the f network (thesis: 500)'),
+        gain('gamma2', 0.5, 'adaptation gain of the g network (thesis: 0.5)'),
+        gain('n', 0.1, 'sigma-modification factor n (thesis: 0.1)'),
+        gain('g_min', 0.05, 'lower bound kept on g_hat (projection)', low=1e-9),
+        Param('centres', (-0.5, -0.25, 0.0, 0.25, 0.5), 'centre values, the same on both '
+              'inputs (thesis 4.47)', read_only=True, length=5),
+        gain('width', 15.0, 'Gaussian width b (thesis: 15)', low=1e-9, read_only=True),
+        gain('initial_weight', 0.1, 'initial value of every weight (thesis: 0.1)', low=None,
+             read_only=True),
+    )
+    labels = ('e1', 'e2', 'f_hat', 'g_hat', 'w_norm')
+
+    def reset(self):
+        """Initialise both networks."""
+        centres = np.repeat(np.asarray(self.params['centres'])[:, None], 2, axis=1)
+        self.f_network = RBFNetwork(centres, self.params['width'], 1,
+                                    self.params['initial_weight'])
+        self.g_network = RBFNetwork(centres, self.params['width'], 1,
+                                    self.params['initial_weight'])
+        self.f_network.reset()
+        self.g_network.reset()
+
+    def update(self, t, x, reference):
+        """Return the control of 4.34 and adapt both networks by 4.42."""
+        p = self.params
+        k1, k2 = p['k1'], p['k2']
+        e1 = x[..., 0] - reference.position[0]
+        de1 = x[..., 1] - reference.velocity[0]
+        x2d = reference.velocity[0] - k1 * e1
+        e2 = x[..., 1] - x2d
+        dx2d = reference.acceleration[0] - k1 * de1
+        h = self.f_network.features(x)
+        f_hat = self.f_network.output(h)[..., 0]
+        g_hat = self.g_network.output(h)[..., 0]
+        u = (-e1 - f_hat + dx2d - k2 * e2) / np.maximum(g_hat, p['g_min'])
+
+        xi_norm = np.sqrt(e1 ** 2 + e2 ** 2)[..., None, None]
+        e2_col = e2[..., None, None]
+        df = p['gamma1'] * (h[..., None] * e2_col - p['n'] * xi_norm * self.f_network.weights)
+        u_col = u[..., None, None]
+        dg = p['gamma2'] * (h[..., None] * e2_col * u_col
+                            - p['n'] * xi_norm * self.g_network.weights)
+        self.f_network.adapt(self.dt * df)
+        g_next = np.einsum('...j,...jk->...k', h, self.g_network.weights + self.dt * dg)
+        keep = (g_next[..., 0] >= p['g_min']) | (g_next[..., 0] >= g_hat)
+        self.g_network.adapt(self.dt * dg * keep[..., None, None])
+        return u[..., None], {'e1': e1, 'e2': e2, 'f_hat': f_hat, 'g_hat': g_hat,
+                              'w_norm': np.sqrt(self.f_network.weight_norm() ** 2
+                                                + self.g_network.weight_norm() ** 2)}

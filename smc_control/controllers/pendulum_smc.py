@@ -1,0 +1,46 @@
+"""
+Backstepping sliding mode control of the inverted pendulum (thesis eqs. 4.14 to 4.23).
+
+With e1 = x1 - r (4.14) and the sliding variable s = c1 e1 + de1 (4.18), the
+Lyapunov function V2 = 1/2 e1^2 + 1/2 s^2 (4.20) and
+ds = f + b u + d + c1 de1 - ddr, the control law is
+
+    u = (-f - c2 s - e1 - c1 de1 + ddr - eta sw(s)) / b
+
+so that dV2 = -c1 e1^2 - c2 s^2 + s d - eta |s| <= 0 for eta >= D >= |d|
+(4.23, with sw = sgn).  The thesis prints "- eta |s|" inside 4.22; that term
+would not give 4.23 (it needs s times the term to be eta |s|), so the switching
+term here is -eta sgn(s), or a smoothed version of it.
+"""
+
+from . import switching
+from .base import Controller
+from ..parameters import gain
+
+
+class PendulumSMC(Controller):
+    """Backstepping sliding mode control of the pole angle."""
+
+    name = 'smc'
+    PARAMS = (
+        gain('c1', 35.0, 'step-1 gain c1 (thesis: 35) [1/s]'),
+        gain('c2', 15.0, 'step-2 gain c2 (thesis: 15) [1/s]'),
+        gain('eta', 0.2, 'switching gain eta >= D [rad/s^2]'),
+    ) + switching.params(1, alpha=2.0, beta=5.0)
+    labels = ('s',)
+
+    def reset(self):
+        """Clear the super-twisting integrator."""
+        self.switch = switching.SwitchingTerm(self.dt)
+
+    def update(self, t, x, reference):
+        """Return the cart force of 4.22 (switching term corrected) and s."""
+        c1, c2 = self.params['c1'], self.params['c2']
+        e1 = x[..., 0] - reference.position[0]
+        de1 = x[..., 1] - reference.velocity[0]
+        s = c1 * e1 + de1
+        # The switching term works on per-joint vectors: give s a joint axis of one.
+        switch = self.switch(s[..., None], self.params['eta'], self.params)[..., 0]
+        u = (-self.model.drift(x) - c2 * s - e1 - c1 * de1 + reference.acceleration[0]
+             - switch) / self.model.input_gain(x)
+        return u[..., None], {'s': s}

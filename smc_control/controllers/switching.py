@@ -1,0 +1,63 @@
+"""
+Switching terms of sliding mode control and their chattering-reducing variants.
+
+``sign`` is the discontinuous term of the thesis (3.52, 3.74, 4.22).  It
+chatters at the control rate in discrete time (thesis objective 1.8 e), so the
+usual continuous approximations are offered too:
+
+* ``saturation``: sat(s / phi), a boundary layer of width phi;
+* ``tanh``: tanh(s / phi);
+* ``super_twisting``: the second-order sliding mode algorithm (thesis 1.9 [6]),
+  alpha sqrt|s| sgn(s) + w with dw/dt = beta sgn(s); the discontinuity acts on
+  dw/dt only, so the term itself is continuous.  Its internal state w is
+  integrated with the control period.
+
+Each returns the term that multiplies into the control law where the thesis
+writes k sgn(s): ``gain * sgn(s)`` for the first three, and the super-twisting
+output (which carries its own gains) for the last.
+"""
+
+import numpy as np
+
+from ..parameters import Param
+
+KINDS = ('sign', 'saturation', 'tanh', 'super_twisting')
+
+
+def params(n: int, alpha: float = 5.0, beta: float = 20.0):
+    """Declare the switching-function choice for ``n`` sliding variables."""
+    return (
+        Param('switching', 'sign', 'switching function: ' + ', '.join(KINDS), choices=KINDS),
+        Param('boundary_layer', 0.05, 'boundary layer width phi for saturation and tanh',
+              low=1e-9),
+        Param('st_alpha', (alpha,) * n, 'super-twisting proportional gain alpha', low=0.0),
+        Param('st_beta', (beta,) * n, 'super-twisting integral gain beta', low=0.0),
+    )
+
+
+class SwitchingTerm:
+    """Evaluate the selected switching term, holding the super-twisting integrator."""
+
+    def __init__(self, dt: float):
+        """Start with a zero super-twisting integrator."""
+        self.dt = dt
+        self.integral = 0.0
+
+    def reset(self) -> None:
+        """Clear the super-twisting integrator."""
+        self.integral = 0.0
+
+    def __call__(self, s: np.ndarray, gain, params: dict) -> np.ndarray:
+        """Return the switching term for sliding variable s."""
+        kind = params['switching']
+        if kind == 'sign':
+            return gain * np.sign(s)
+        if kind == 'saturation':
+            return gain * np.clip(s / params['boundary_layer'], -1.0, 1.0)
+        if kind == 'tanh':
+            return gain * np.tanh(s / params['boundary_layer'])
+        alpha = np.asarray(params['st_alpha'])
+        beta = np.asarray(params['st_beta'])
+        term = alpha * np.sqrt(np.abs(s)) * np.sign(s) + self.integral
+        self.integral = self.integral + self.dt * beta * np.sign(s)
+        return term

@@ -1,0 +1,109 @@
+"""
+The three systems of the thesis, each with its model, reference, controllers and defaults.
+
+A :class:`System` ties a plant model to the controllers that drive it and to
+the scenario defaults the thesis states (chapter 5): which plant variant,
+reference and initial state each controller is shown with.  Everything here is
+plain numpy; the simulator, the CLI and the ROS nodes all look systems up here.
+"""
+
+from dataclasses import dataclass, field
+import math
+from typing import Dict, Tuple
+
+from . import trajectories
+from .controllers.arm_backstepping import ArmBackstepping
+from .controllers.arm_rbf_smc import ArmRBFSMC
+from .controllers.arm_smc import ArmSMC
+from .controllers.base import Passive
+from .controllers.cartpole_smc import CartPoleRBFSMC, CartPoleSMC
+from .controllers.computed_torque import ComputedTorque
+from .controllers.pendulum_rbf import PendulumRBF
+from .controllers.pendulum_smc import PendulumSMC
+from .models import cartpole, pendulum, two_link_arm
+from .parameters import Param
+
+
+@dataclass(frozen=True)
+class System:
+    """A plant with its controllers and the defaults of its thesis scenarios."""
+
+    name: str
+    model_class: type
+    model_params: Tuple[Param, ...]
+    reference_params: Tuple[Param, ...]
+    initial_state: Tuple[float, ...]
+    n_inputs: int
+    controllers: Dict[str, type]
+    #: per controller: overrides of 'plant', 'reference' and 'initial_state' defaults
+    scenarios: Dict[str, dict] = field(default_factory=dict)
+    effort_limit: float = 500.0
+
+    @property
+    def node_name(self) -> str:
+        """Name of the plant-simulator node (and of its params-file section)."""
+        return f'{self.name}_sim'
+
+    @property
+    def joint_names(self) -> Tuple[str, ...]:
+        """Joint names in state order."""
+        return self.model_class.joint_names
+
+    def build_model(self, plant_params: dict, nominal: bool = False):
+        """Return the plant model (``nominal`` drops friction and disturbance)."""
+        return self.model_class.from_params(plant_params, nominal=nominal)
+
+    def controller_class(self, name: str) -> type:
+        """Return the controller class registered as ``name``, or raise ValueError."""
+        if name not in self.controllers:
+            raise ValueError(f'unknown controller {name!r} for {self.name}; valid: '
+                             f'{", ".join(self.controllers)}')
+        return self.controllers[name]
+
+    def build_controller(self, name: str, plant_params: dict, dt: float, params: dict,
+                         trajectory) -> object:
+        """Instantiate a controller with the nominal model of this plant."""
+        cls = self.controller_class(name)
+        model = self.build_model(plant_params, nominal=True)
+        if cls is Passive:
+            return Passive(model, dt, params, trajectory, n_inputs=self.n_inputs)
+        return cls(model, dt, params, trajectory)
+
+
+ARM = System(
+    name='arm', model_class=two_link_arm.TwoLinkArm, model_params=two_link_arm.PARAMS,
+    reference_params=trajectories.ARM_PARAMS, initial_state=(0.0, 0.0, 0.0, 0.0), n_inputs=2,
+    controllers={'smc': ArmSMC, 'rbf_smc': ArmRBFSMC, 'computed_torque': ComputedTorque,
+                 'backstepping': ArmBackstepping, 'none': Passive},
+    scenarios={
+        # Thesis 5.1.2: the RBF controller is shown on Liu's arm (3.81 to 3.85).
+        'rbf_smc': {'plant': {'model': 'p_vector', 'friction': True, 'disturbance': True}},
+    },
+    effort_limit=1000.0)
+
+PENDULUM = System(
+    name='pendulum', model_class=pendulum.InvertedPendulum, model_params=pendulum.PARAMS,
+    reference_params=trajectories.params_for(1, (0.1,), (math.pi,), (0.0,), (0.0,)),
+    initial_state=(-math.pi / 60.0, 0.0), n_inputs=1,
+    controllers={'smc': PendulumSMC, 'rbf_smc': PendulumRBF, 'none': Passive},
+    scenarios={
+        # Thesis 4.4: desired 0.1 sin t from [pi/60, 0].
+        'rbf_smc': {'reference': {'omega': (1.0,)}, 'initial_state': (math.pi / 60.0, 0.0)},
+    })
+
+CARTPOLE = System(
+    name='cartpole', model_class=cartpole.CartPole, model_params=cartpole.PARAMS,
+    reference_params=trajectories.params_for(2, (0.5, 0.0), (0.0, 0.0), (0.0, 0.0),
+                                             (0.0, 0.0), kind='step'),
+    initial_state=(0.0, 0.0, 0.0, 0.0), n_inputs=1,
+    controllers={'smc': CartPoleSMC, 'rbf_smc': CartPoleRBFSMC, 'none': Passive},
+    effort_limit=100.0)
+
+SYSTEMS = {s.name: s for s in (ARM, PENDULUM, CARTPOLE)}
+
+
+def get_system(name: str) -> System:
+    """Return the system called ``name``, or raise ValueError listing the valid ones."""
+    if name not in SYSTEMS:
+        raise ValueError(f'unknown system {name!r}; valid: {", ".join(SYSTEMS)}')
+    return SYSTEMS[name]

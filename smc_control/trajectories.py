@@ -1,0 +1,77 @@
+"""
+Reference trajectories with analytic derivatives.
+
+The thesis drives the arm with q1d = sin(pi t), q2d = cos(pi t) (eq. 3.55) and
+the pendulum with 0.1 sin(pi t) or 0.1 sin t (sections 4.1 and 4.4).  Every
+joint follows ``offset + amplitude sin(omega t + phase)`` (kind ``sine``) or
+``offset + amplitude [t >= step_time]`` (kind ``step``, zero derivatives).
+"""
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+from .parameters import Param
+
+
+def params_for(n_joints: int, amplitude, omega, phase, offset, kind: str = 'sine'):
+    """Return the reference parameter declarations for ``n_joints`` with these defaults."""
+    return (
+        Param('kind', kind, 'sine or step', choices=('sine', 'step')),
+        Param('amplitude', tuple(amplitude), 'amplitude per joint [rad or m]',
+              length=n_joints),
+        Param('omega', tuple(omega), 'angular frequency per joint [rad/s]', low=0.0,
+              length=n_joints),
+        Param('phase', tuple(phase), 'phase per joint [rad]', length=n_joints),
+        Param('offset', tuple(offset), 'offset per joint [rad or m]', length=n_joints),
+        Param('step_time', 0.0, 'time of the step for kind step [s]', low=0.0),
+    )
+
+
+#: sin(pi t) and cos(pi t) = sin(pi t + pi/2) for the two arm joints (thesis 3.55).
+ARM_PARAMS = params_for(2, (1.0, 1.0), (math.pi, math.pi), (0.0, math.pi / 2), (0.0, 0.0))
+
+
+@dataclass(frozen=True)
+class ReferencePoint:
+    """Desired position, velocity and acceleration per joint at one time."""
+
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+
+
+class Trajectory:
+    """A per-joint sine or step reference built from a resolved parameter dict."""
+
+    def __init__(self, params: dict):
+        """Store the parameters as arrays."""
+        self.kind = params['kind']
+        self.amplitude = np.array(params['amplitude'], dtype=float)
+        self.omega = np.array(params['omega'], dtype=float)
+        self.phase = np.array(params['phase'], dtype=float)
+        self.offset = np.array(params['offset'], dtype=float)
+        self.step_time = float(params['step_time'])
+
+    def __call__(self, t: float) -> ReferencePoint:
+        """Evaluate the reference and its first two derivatives at time t."""
+        if self.kind == 'step':
+            position = self.offset + (self.amplitude if t >= self.step_time else 0.0)
+            zero = np.zeros_like(self.offset)
+            return ReferencePoint(position, zero, zero.copy())
+        angle = self.omega * t + self.phase
+        sine, cosine = np.sin(angle), np.cos(angle)
+        return ReferencePoint(
+            self.offset + self.amplitude * sine,
+            self.amplitude * self.omega * cosine,
+            -self.amplitude * self.omega ** 2 * sine)
+
+    def bounds(self) -> tuple:
+        """Return the per-joint peaks of |position|, |velocity| and |acceleration|."""
+        if self.kind == 'step':
+            peak = np.maximum(np.abs(self.offset), np.abs(self.offset + self.amplitude))
+            return peak, np.zeros_like(peak), np.zeros_like(peak)
+        amplitude = np.abs(self.amplitude)
+        return (np.abs(self.offset) + amplitude, amplitude * self.omega,
+                amplitude * self.omega ** 2)

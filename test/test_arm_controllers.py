@@ -1,0 +1,118 @@
+"""Closed-loop behaviour of every arm controller on the thesis scenarios (10 s runs)."""
+
+from functools import lru_cache
+
+import numpy as np
+import pytest
+
+from smc_control import config, simulation
+from smc_control.analysis import metrics
+from smc_control.controllers.arm_rbf_smc import ideal_output
+from smc_control.trajectories import ReferencePoint
+
+
+@lru_cache(maxsize=None)
+def run(controller, *overrides):
+    cfg = config.build('arm', controller, overrides=dict(overrides))
+    return simulation.simulate(cfg, duration=10.0)
+
+
+def last_5s_rmse(result):
+    window = result.time >= 5.0
+    error = result.ref_position - result.position()
+    return np.array([metrics.rmse(error[window, j], result.time[window]) for j in range(2)])
+
+
+def chattering(result):
+    window = result.time >= 5.0
+    return np.array([metrics.total_variation_rate(result.effort[window, j], result.time[window])
+                     for j in range(2)])
+
+
+@pytest.mark.parametrize('switching', ['sign', 'saturation', 'tanh', 'super_twisting'])
+def test_smc_tracks_sin_and_cos_on_point_mass_arm(switching):
+    result = run('smc', ('smc.switching', switching))
+    assert np.all(last_5s_rmse(result) < 5e-4)
+    # the arm starts at rest at q = 0 while q2d(0) = 1: the transient is real
+    assert np.abs(result.ref_position - result.position())[0, 1] == pytest.approx(1.0)
+
+
+def test_boundary_layer_tanh_and_super_twisting_reduce_chattering():
+    sign = chattering(run('smc', ('smc.switching', 'sign')))
+    layer = chattering(run('smc', ('smc.switching', 'saturation')))
+    smooth = chattering(run('smc', ('smc.switching', 'tanh')))
+    twisting = chattering(run('smc', ('smc.switching', 'super_twisting')))
+    assert np.all(sign > 100.0 * layer)
+    assert np.all(smooth < 2.0 * layer) and np.all(twisting < 2.0 * layer)
+
+
+def test_smc_rejects_liu_friction_and_disturbance():
+    result = run('smc', ('plant.model', 'p_vector'), ('plant.friction', True),
+                 ('plant.disturbance', True))
+    assert np.all(last_5s_rmse(result) < 5e-4)
+
+
+def test_computed_torque_tracks():
+    result = run('computed_torque')
+    assert np.all(last_5s_rmse(result) < 1e-3)
+
+
+@pytest.mark.parametrize('switching', ['sign', 'saturation', 'super_twisting'])
+def test_backstepping_tracks(switching):
+    result = run('backstepping', ('backstepping.switching', switching))
+    assert np.all(last_5s_rmse(result) < 5e-4)
+
+
+def test_rbf_smc_learns_on_liu_arm_with_friction_and_disturbance():
+    learned = run('rbf_smc')
+    frozen = run('rbf_smc', ('rbf_smc.adapt', False))
+    plant = learned.config.plant
+    assert plant['model'] == 'p_vector' and plant['friction'] and plant['disturbance']
+    on, off = last_5s_rmse(learned), last_5s_rmse(frozen)
+    assert np.all(on < 5e-3)
+    assert np.all(off > 20.0 * on)
+    # f_hat approaches the true f of thesis 3.60 (computed with the true plant)
+    model = learned.config.system.build_model(plant)
+    reference = ReferencePoint(learned.ref_position, learned.ref_velocity,
+                               learned.ref_acceleration)
+    lam = learned.config.build_controller().params['lambda']
+    f_true = ideal_output(model, learned.state, reference, lam)
+    f_hat = learned.internals[:, [learned.labels.index('f_hat1'),
+                                  learned.labels.index('f_hat2')]]
+    first, last = learned.time < 1.0, learned.time >= 5.0
+    error_last = np.sqrt(np.mean((f_true[last] - f_hat[last]) ** 2, axis=0))
+    error_first = np.sqrt(np.mean((f_true[first] - f_hat[first]) ** 2, axis=0))
+    size = np.sqrt(np.mean(f_true[last] ** 2, axis=0))
+    assert np.all(error_last < 0.05 * size)
+    assert np.all(error_last < 0.1 * error_first)
+
+
+def test_diagonal_centres_are_available_too():
+    result = run('rbf_smc', ('rbf_smc.centres', 'diagonal'))
+    assert np.all(np.isfinite(result.state))
+    assert result.internals[-1, result.labels.index('w_norm')] > 0.0
+
+
+def test_passive_arm_gets_zero_effort_and_does_not_track():
+    result = run('none')
+    assert np.all(result.effort == 0.0)
+    assert np.all(last_5s_rmse(result) > 0.3)
+
+
+def test_runs_are_bit_identical():
+    cfg = config.build('arm', 'rbf_smc')
+    first = simulation.simulate(cfg, duration=1.0)
+    second = simulation.simulate(cfg, duration=1.0)
+    assert np.array_equal(first.state, second.state)
+    assert np.array_equal(first.internals, second.internals)
+
+
+def test_runtime_gain_change_is_validated():
+    controller = config.build('arm', 'smc').build_controller()
+    controller.set_param('k', [2.0, 3.0])
+    assert controller.params['k'] == (2.0, 3.0)
+    with pytest.raises(ValueError, match='>= 0'):
+        controller.set_param('k', [-1.0, 1.0])
+    rbf = config.build('arm', 'rbf_smc').build_controller()
+    with pytest.raises(ValueError, match='read-only'):
+        rbf.set_param('n_nodes', 4)

@@ -1,0 +1,152 @@
+"""The ``smc_control simulate`` command, its configuration and the bags it writes."""
+
+import os
+import subprocess
+import sys
+
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+import numpy as np
+import pytest
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import get_typestore, Stores
+from smc_control import config
+from smc_control.cli import main
+import yaml
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def simulate(*args):
+    return subprocess.run([sys.executable, '-m', 'smc_control.cli', 'simulate', '--quiet',
+                           *args], capture_output=True, text=True, cwd=ROOT)
+
+
+def test_bag_follows_the_contract(tmp_path):
+    bag = tmp_path / 'run'
+    done = simulate('--system', 'arm', '--controller', 'smc', '--duration', '0.5',
+                    '--bag', str(bag))
+    assert done.returncode == 0, done.stderr
+    assert 'joint1' in done.stdout and 'RMS error' in done.stdout
+    metadata = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert metadata['version'] == 9 and metadata['storage_identifier'] == 'mcap'
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    with Reader(bag) as reader:
+        topics = {c.topic: c.msgtype for c in reader.connections}
+        assert topics['/joint_states'] == 'sensor_msgs/msg/JointState'
+        assert topics['/reference'] == 'trajectory_msgs/msg/JointTrajectory'
+        assert topics['/smc/commands'] == 'std_msgs/msg/Float64MultiArray'
+        assert topics['/smc/state'] == 'std_msgs/msg/Float64MultiArray'
+        assert topics['/clock'] == 'rosgraph_msgs/msg/Clock'
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        assert counts['/joint_states'] == counts['/clock'] == counts['/smc/commands'] == 500
+        first = {}
+        for connection, timestamp, data in reader.messages():
+            first.setdefault(connection.topic, (timestamp,
+                                                typestore.deserialize_cdr(data,
+                                                                          connection.msgtype)))
+    stamp, state = first['/joint_states']
+    assert stamp == 0 and list(state.name) == ['joint1', 'joint2']
+    ref = first['/reference'][1]
+    assert list(ref.joint_names) == ['joint1', 'joint2']
+    assert np.allclose(ref.points[0].positions, [0.0, 1.0])
+    labels = [d.label for d in first['/smc/state'][1].layout.dim]
+    assert labels == ['s1', 's2']
+    assert np.allclose(first['/smc/commands'][1].data, state.effort)
+
+
+def test_independent_mcap_reader_sees_the_same_messages(tmp_path):
+    bag = tmp_path / 'run'
+    assert simulate('--system', 'pendulum', '--duration', '0.2', '--bag',
+                    str(bag)).returncode == 0
+    mcap_file = next(bag.glob('*.mcap'))
+    positions = []
+    with open(mcap_file, 'rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        for schema, channel, message, decoded in reader.iter_decoded_messages(
+                topics=['/joint_states']):
+            assert schema.name == 'sensor_msgs/msg/JointState'
+            positions.append(decoded.position[0])
+            assert decoded.header.stamp.sec * 10 ** 9 + decoded.header.stamp.nanosec \
+                == message.log_time
+    assert len(positions) == 200
+    assert positions[0] == pytest.approx(-np.pi / 60)
+
+
+def test_existing_bag_is_not_overwritten(tmp_path):
+    bag = tmp_path / 'run'
+    bag.mkdir()
+    (bag / 'keep.txt').write_text('precious')
+    done = simulate('--duration', '0.1', '--bag', str(bag))
+    assert done.returncode == 2
+    assert 'exists already' in done.stderr and 'Traceback' not in done.stderr
+    assert (bag / 'keep.txt').read_text() == 'precious'
+    assert sorted(os.listdir(bag)) == ['keep.txt']
+
+
+@pytest.mark.parametrize('setting, message', [
+    ('smc.kk=1', "unknown smc parameter 'kk'; valid: boundary_layer, k, lambda"),
+    ('bogus=1', "unknown run parameter 'bogus'; valid:"),
+    ('nothing.k=1', "unknown key 'nothing.k'; valid keys: controller, rate"),
+    ('smc.k=-1', 'k must be >= 0'),
+    ('smc.k=[1,2,3]', 'k needs 2 values, got 3'),
+    ('plant.friction=maybe', 'friction must be true or false'),
+    ('smc.switching=bang', 'switching must be one of sign, saturation'),
+    ('plant.m1=0', 'm1 must be >= 1e-06'),
+    ('nokey', 'expects key=value'),
+])
+def test_bad_set_is_one_line_error_with_exit_2(capsys, setting, message):
+    assert main(['simulate', '--quiet', '--duration', '0.01', '--set', setting]) == 2
+    err = capsys.readouterr().err
+    assert message in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_set_reaches_plant_trajectory_controller_and_initial_state():
+    cfg = config.build('arm', 'smc', overrides=config.parse_overrides([
+        'plant.m2=2.5', 'reference.omega=[1.0,2.0]', 'smc.lambda=[3,4]',
+        'initial_state=[0.1,0.2,0,0]', 'substeps=4']))
+    assert cfg.plant['m2'] == 2.5
+    assert cfg.reference['omega'] == (1.0, 2.0)
+    assert cfg.build_controller().params['lambda'] == (3.0, 4.0)
+    assert cfg.run['initial_state'] == (0.1, 0.2, 0.0, 0.0) and cfg.run['substeps'] == 4
+
+
+def test_params_file_round_trip(tmp_path):
+    cfg = config.build('arm', 'rbf_smc', overrides={'rbf_smc.gamma': 42.0, 'rate': 500.0})
+    path = tmp_path / 'params.yaml'
+    path.write_text(yaml.safe_dump(cfg.as_params_file()))
+    again = config.build('arm', params_files=[str(path)])
+    assert again.controller == 'rbf_smc'
+    assert again.plant == cfg.plant and again.reference == cfg.reference
+    assert again.run == cfg.run and again.controllers['rbf_smc'] == {'gamma': 42.0}
+
+
+@pytest.mark.parametrize('system', ['arm', 'pendulum', 'cartpole'])
+def test_shipped_config_declares_every_parameter(system):
+    path = os.path.join(ROOT, 'config', f'{system}.yaml')
+    cfg = config.build(system, params_files=[path])
+    declared = set(config.valid_keys(cfg.system))
+    assert set(config.read_params_file(path, cfg.system)) == declared
+
+
+def test_params_file_errors_are_clear(tmp_path):
+    broken = tmp_path / 'broken.yaml'
+    broken.write_text('arm_sim: [unclosed')
+    assert main(['simulate', '--params', str(broken)]) == 2
+    missing = tmp_path / 'missing.yaml'
+    assert main(['simulate', '--params', str(missing)]) == 2
+
+
+def test_diverging_run_is_reported_with_exit_1(capsys):
+    # no gravity compensation and a huge initial speed: the state leaves the bounds
+    code = main(['simulate', '--quiet', '--controller', 'none', '--duration', '2',
+                 '--set', 'initial_state=[0,0,1000,0]', '--set', 'state_limit=100'])
+    assert code == 1
+    assert 'left |x| <= 100' in capsys.readouterr().err
+
+
+def test_non_physical_p_vector_is_rejected(capsys):
+    assert main(['simulate', '--set', 'plant.model=p_vector', '--set',
+                 'plant.p=[1,1,2,1,1]']) == 2
+    assert 'positive definite' in capsys.readouterr().err
