@@ -28,7 +28,6 @@ setup(
             'arm_sim = smc_control.nodes.launch:arm_sim',
             'pendulum_sim = smc_control.nodes.launch:pendulum_sim',
             'cartpole_sim = smc_control.nodes.launch:cartpole_sim',
-            'plant = smc_control.nodes.plant_node:main',
             'controller = smc_control.nodes.controller_node:main',
             'reference = smc_control.nodes.reference_node:main',
             'recorder = smc_control.nodes.recorder_node:main',

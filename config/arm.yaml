@@ -4,27 +4,7 @@
 # Scenario defaults (e.g. the Liu arm for rbf_smc) apply only where this file is not loaded.
 /**:
   ros__parameters:
-    reference:
-      kind: sine
-      amplitude: [1.0, 1.0]
-      omega: [3.141592653589793, 3.141592653589793]
-      phase: [0.0, 1.5707963267948966]
-      offset: [0.0, 0.0]
-      step_time: 0.0
-arm_sim:
-  ros__parameters:
-    controller: smc
     rate: 1000.0
-    substeps: 1
-    duration: 10.0
-    effort_limit: 1000.0
-    initial_state: [0.0, 0.0, 0.0, 0.0]
-    state_limit: 1000.0
-    mode: lockstep
-    real_time_factor: 1.0
-    bag: ''
-    watchdog_periods: 20
-    run_all_controllers: true
     plant:
       model: point_mass
       m1: 1.0
@@ -37,6 +17,26 @@ arm_sim:
       friction_coeff: 0.02
       disturbance: false
       disturbance_amplitude: 0.2
+    reference:
+      kind: sine
+      amplitude: [1.0, 1.0]
+      omega: [3.141592653589793, 3.141592653589793]
+      phase: [0.0, 1.5707963267948966]
+      offset: [0.0, 0.0]
+      step_time: 0.0
+arm_sim:
+  ros__parameters:
+    controller: smc
+    substeps: 1
+    duration: 10.0
+    effort_limit: 1000.0
+    initial_state: [0.0, 0.0, 0.0, 0.0]
+    state_limit: 1000.0
+    mode: lockstep
+    real_time_factor: 1.0
+    bag: ''
+    watchdog_periods: 20
+    plant_only: false
 smc:
   ros__parameters:
     lambda: [10.0, 10.0]

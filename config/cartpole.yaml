@@ -4,6 +4,9 @@
 # Scenario defaults (e.g. the Liu arm for rbf_smc) apply only where this file is not loaded.
 /**:
   ros__parameters:
+    rate: 1000.0
+    plant: {linear: false, M: 1.0, m: 0.1, l: 0.5, I: 0.008333333333333333, b: 0.1, g: 9.8, disturbance: false,
+      disturbance_amplitude: 1.0, disturbance_omega: 2.0}
     reference:
       kind: step
       amplitude: [0.5, 0.0]
@@ -14,7 +17,6 @@
 cartpole_sim:
   ros__parameters:
     controller: smc
-    rate: 1000.0
     substeps: 1
     duration: 10.0
     effort_limit: 100.0
@@ -24,9 +26,7 @@ cartpole_sim:
     real_time_factor: 1.0
     bag: ''
     watchdog_periods: 20
-    run_all_controllers: true
-    plant: {linear: false, M: 1.0, m: 0.1, l: 0.5, I: 0.008333333333333333, b: 0.1, g: 9.8, disturbance: false,
-      disturbance_amplitude: 1.0, disturbance_omega: 2.0}
+    plant_only: false
 smc:
   ros__parameters:
     poles: [-2.0, -3.0, -4.0]

@@ -4,6 +4,8 @@
 # Scenario defaults (e.g. the Liu arm for rbf_smc) apply only where this file is not loaded.
 /**:
   ros__parameters:
+    rate: 1000.0
+    plant: {g: 9.8, mc: 1.0, m: 0.1, l: 0.5, disturbance: false, disturbance_amplitude: 0.1, disturbance_omega: 1.0}
     reference:
       kind: sine
       amplitude: [0.1]
@@ -14,7 +16,6 @@
 pendulum_sim:
   ros__parameters:
     controller: smc
-    rate: 1000.0
     substeps: 1
     duration: 10.0
     effort_limit: 500.0
@@ -24,8 +25,7 @@ pendulum_sim:
     real_time_factor: 1.0
     bag: ''
     watchdog_periods: 20
-    run_all_controllers: true
-    plant: {g: 9.8, mc: 1.0, m: 0.1, l: 0.5, disturbance: false, disturbance_amplitude: 0.1, disturbance_omega: 1.0}
+    plant_only: false
 smc:
   ros__parameters:
     c1: 35.0
@@ -42,7 +42,7 @@ rbf_smc:
     gamma1: 500.0
     gamma2: 0.5
     n: 0.1
-    g_min: 0.05
+    g_min: 1.0
     centres: [-0.5, -0.25, 0.0, 0.25, 0.5]
     width: 15.0
     initial_weight: 0.1

@@ -110,7 +110,60 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-_EXTRA_COMMANDS = []
+def _analyze_parser(sub):
+    parser = sub.add_parser('analyze', help='metrics, tables and plots of a recorded run')
+    parser.add_argument('bag')
+    parser.add_argument('--from', dest='t_from', type=float, help='start of the window [s]')
+    parser.add_argument('--to', dest='t_to', type=float, help='end of the window [s]')
+    parser.add_argument('--json', help='write the report as JSON')
+    parser.add_argument('--csv', help='write the report as CSV (one row per metric)')
+    parser.add_argument('--plots', help='write PNG figures into this directory')
+    parser.add_argument('--cutoff', type=float, default=50.0,
+                        help='high-frequency share cutoff [Hz] (default 50)')
+    parser.set_defaults(func=cmd_analyze)
+
+
+def cmd_analyze(args) -> int:
+    """Run ``analyze``."""
+    from .analysis import report
+    from .bag.reader import read_run
+    run = read_run(args.bag, args.t_from, args.t_to)
+    result = report.analyze(run, cutoff_hz=args.cutoff)
+    print(report.format_text(result))
+    if args.json:
+        report.write_json(result, args.json)
+    if args.csv:
+        report.write_csv(result, args.csv)
+    if args.plots:
+        from .analysis.plots import plot_run
+        written = plot_run(run, args.plots)
+        print(f'{len(written)} figures in {args.plots}')
+    return 0
+
+
+def _compare_parser(sub):
+    parser = sub.add_parser('compare', help='key metrics of several runs side by side')
+    parser.add_argument('bags', nargs='+')
+    parser.add_argument('--format', choices=('markdown', 'csv', 'json'), default='markdown')
+    parser.add_argument('--plots', help='write overlay PNG figures into this directory')
+    parser.set_defaults(func=cmd_compare)
+
+
+def cmd_compare(args) -> int:
+    """Run ``compare``."""
+    from .analysis import compare
+    from .bag.reader import read_run
+    runs = [read_run(path) for path in args.bags]
+    table = compare.key_metrics(runs)
+    print(compare.render(table, args.format))
+    if args.plots:
+        from .analysis.plots import plot_compare
+        written = plot_compare(runs, table['runs'], args.plots)
+        print(f'{len(written)} figures in {args.plots}', file=sys.stderr)
+    return 0
+
+
+_EXTRA_COMMANDS = [_analyze_parser, _compare_parser]
 
 
 def main(argv=None) -> int:

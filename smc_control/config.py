@@ -7,14 +7,14 @@ use the ``--ros-args --params-file`` layout, so the files in ``config/`` serve
 
 .. code-block:: yaml
 
-    /**:                      # every node: the reference, read by RBF controllers too
+    /**:                      # every node: rate, plant model, reference
       ros__parameters:
-        reference: {amplitude: [1.0, 1.0], omega: [3.14159, 3.14159]}
-    arm_sim:                  # the plant node: run and plant parameters
-      ros__parameters:
-        controller: smc
         rate: 1000.0
         plant: {friction: true}
+        reference: {amplitude: [1.0, 1.0], omega: [3.14159, 3.14159]}
+    arm_sim:                  # the plant node: run parameters
+      ros__parameters:
+        controller: smc
     smc:                      # one section per controller node
       ros__parameters:
         lambda: [10.0, 10.0]
@@ -32,6 +32,10 @@ import yaml
 from .parameters import Param, resolve
 from .systems import get_system, System
 from .trajectories import Trajectory
+
+
+#: run parameters every node reads (from the ``/**`` section of a params file)
+SHARED_RUN_KEYS = ('rate',)
 
 
 class ConfigError(ValueError):
@@ -61,8 +65,8 @@ def run_params(system: System) -> tuple:
         Param('bag', '', 'record the run to this new rosbag2 MCAP directory', read_only=True),
         Param('watchdog_periods', 20, 'realtime: zero effort after this many periods without '
               'a command', low=1, high=1000000),
-        Param('run_all_controllers', True, 'bring up every controller node (arm_sim etc.)',
-              read_only=True),
+        Param('plant_only', False, 'arm_sim and the like: start the plant node alone, leaving '
+              'reference and controllers to other processes', read_only=True),
     )
 
 
@@ -94,8 +98,11 @@ class RunConfig:
 
     def as_params_file(self) -> dict:
         """Return this configuration in the params-file layout (round-trips through load)."""
-        node = dict(self.run, controller=self.controller, plant=dict(self.plant))
-        document = {'/**': {'ros__parameters': {'reference': dict(self.reference)}},
+        node = {k: v for k, v in self.run.items() if k not in SHARED_RUN_KEYS}
+        node['controller'] = self.controller
+        shared = {k: self.run[k] for k in SHARED_RUN_KEYS}
+        shared.update(plant=dict(self.plant), reference=dict(self.reference))
+        document = {'/**': {'ros__parameters': shared},
                     self.system.node_name: {'ros__parameters': node}}
         for name, values in self.controllers.items():
             document[name] = {'ros__parameters': dict(values)}
@@ -106,16 +113,16 @@ def default_document(system: System) -> dict:
     """
     Return every parameter of ``system`` at its default, in the params-file layout.
 
-    This is what the files in ``config/`` hold; the ROS nodes and
-    ``smc_control simulate --params`` read them.
+    What every node shares (control rate, plant model, reference) sits under
+    ``/**``; the plant node's run parameters and each controller's gains under
+    their node names.  The files in ``config/`` hold this document.
     """
-    run = {p.name: p.default for p in run_params(system)}
-    run['plant'] = {p.name: p.default for p in system.model_params}
-    document = {
-        '/**': {'ros__parameters': {
-            'reference': {p.name: p.default for p in system.reference_params}}},
-        system.node_name: {'ros__parameters': run},
-    }
+    run = {p.name: p.default for p in run_params(system) if p.name not in SHARED_RUN_KEYS}
+    shared = {'rate': run_params(system)[1].default,
+              'plant': {p.name: p.default for p in system.model_params},
+              'reference': {p.name: p.default for p in system.reference_params}}
+    document = {'/**': {'ros__parameters': shared},
+                system.node_name: {'ros__parameters': run}}
     for name, cls in system.controllers.items():
         if cls.PARAMS:
             document[name] = {'ros__parameters': {p.name: p.default for p in cls.PARAMS}}
@@ -152,8 +159,13 @@ def read_params_file(path: str, system: System) -> dict:
         raise ConfigError(f'cannot read params file {path}: {error.strerror}') from None
     except yaml.YAMLError as error:
         raise ConfigError(f'params file {path} is not valid YAML: {error}') from None
+    return document_keys(document, system, f'params file {path}')
+
+
+def document_keys(document, system: System, source: str = 'params document') -> dict:
+    """Return the flattened keys a params-file document sets for ``system``'s run."""
     if not isinstance(document, dict):
-        raise ConfigError(f'params file {path} must map node names to ros__parameters')
+        raise ConfigError(f'{source} must map node names to ros__parameters')
     flat = {}
     node_sections = {'/**', system.node_name, 'reference'} | set(system.controllers)
     for node, section in document.items():
@@ -197,8 +209,14 @@ def valid_keys(system: System) -> list:
 
 
 def build(system_name: str, controller: Optional[str] = None,
-          params_files: Iterable[str] = (), overrides: Optional[dict] = None) -> RunConfig:
-    """Resolve defaults, scenario defaults, params files and overrides into a RunConfig."""
+          params_files: Iterable[str] = (), overrides: Optional[dict] = None,
+          documents: Iterable[dict] = ()) -> RunConfig:
+    """
+    Resolve defaults, scenario defaults, params files and overrides into a RunConfig.
+
+    ``documents`` are already loaded params-file documents (e.g. from a bag's
+    /run_config), applied after the files.
+    """
     try:
         system = get_system(system_name)
     except ValueError as error:
@@ -206,6 +224,8 @@ def build(system_name: str, controller: Optional[str] = None,
     flat = {}
     for path in params_files:
         flat.update(read_params_file(path, system))
+    for document in documents:
+        flat.update(document_keys(document, system))
     flat.update(overrides or {})
     if controller is None:
         controller = flat.get('controller', run_params(system)[0].default)

@@ -113,7 +113,8 @@ def decode(raw: Sequence[bytes], msgtype: str, fallback) -> Tuple[np.ndarray, Di
     Returns (stamps_ns or None, {field path: float array (N, count)}, strings of
     the first message).  ``fallback(data)`` must return the same (stamp_ns,
     {path: values}) for one message; it handles every message the fast path
-    cannot take.  All messages must have the same array lengths.
+    cannot take.  An array whose length differs from the first message's (a
+    malformed command, say) is left NaN in that row.
     """
     fields = LAYOUTS[msgtype]
     n = len(raw)
@@ -147,9 +148,8 @@ def decode(raw: Sequence[bytes], msgtype: str, fallback) -> Tuple[np.ndarray, Di
             values = values.view('<f8').reshape(len(good), count)
             if path not in columns:
                 columns[path] = np.full((n, count), np.nan)
-            if columns[path].shape[1] != count:
-                raise ValueError(f'{path} changes length within the topic')
-            columns[path][good] = values
+            if columns[path].shape[1] == count:  # rows of another length stay NaN
+                columns[path][good] = values
         main_stamp = min(layout.stamps.values()) if layout.stamps else None
         if main_stamp is not None:
             raw_stamp = np.ascontiguousarray(block[:, 4 + main_stamp:4 + main_stamp + 8])
@@ -169,9 +169,8 @@ def decode(raw: Sequence[bytes], msgtype: str, fallback) -> Tuple[np.ndarray, Di
                 row = row[permutation]
             if path not in columns:
                 columns[path] = np.full((n, row.size), np.nan)
-            if columns[path].shape[1] != row.size:
-                raise ValueError(f'{path} changes length within the topic')
-            columns[path][index] = row
+            if columns[path].shape[1] == row.size:
+                columns[path][index] = row
         if not first_strings:
             first_strings = strings
     return stamps, columns, first_strings

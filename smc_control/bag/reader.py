@@ -125,14 +125,19 @@ def _decode(raw, msgtype):
         raise BagError(f'cannot decode {msgtype} messages: {_reason(error)}') from None
 
 
-def read_run(path: str, t_from: Optional[float] = None, t_to: Optional[float] = None) -> RunData:
-    """Read the contract topics of the bag at ``path``; optionally keep only [t_from, t_to]."""
+def read_run(path: str, t_from: Optional[float] = None, t_to: Optional[float] = None,
+             require_reference: bool = True) -> RunData:
+    """
+    Read the contract topics of the bag at ``path``; optionally keep only [t_from, t_to].
+
+    Without ``require_reference`` a bag lacking /reference reads with NaN references.
+    """
     reader = _open_reader(path)
     try:
         raw = _collect(reader)
     finally:
         reader.close()
-    return _assemble(path, raw, t_from, t_to)
+    return _assemble(path, raw, t_from, t_to, require_reference)
 
 
 def _collect(reader) -> Dict[str, tuple]:
@@ -157,7 +162,7 @@ def _collect(reader) -> Dict[str, tuple]:
     return wanted
 
 
-def _assemble(path, raw, t_from, t_to) -> RunData:
+def _assemble(path, raw, t_from, t_to, require_reference) -> RunData:
     if contract.JOINT_STATES not in raw or not raw[contract.JOINT_STATES][2]:
         raise BagError(f'bag {path} has no {contract.JOINT_STATES} messages')
     msgtype, _, messages = raw[contract.JOINT_STATES]
@@ -190,7 +195,9 @@ def _assemble(path, raw, t_from, t_to) -> RunData:
     position, velocity, effort = joints('position'), joints('velocity'), joints('effort')
     ref = _reference(raw, canonical, time)
     if ref is None:
-        raise BagError(f'bag {path} has no {contract.REFERENCE} messages')
+        if require_reference:
+            raise BagError(f'bag {path} has no {contract.REFERENCE} messages')
+        ref = tuple(np.full_like(position, np.nan) for _ in range(3))
     commands, states, switches, loop_stats = {}, {}, [], None
     for topic, (msgtype, times, messages) in raw.items():
         if not messages:

@@ -18,11 +18,20 @@ Thesis values: Gamma1 = 500, Gamma2 = 0.5, n = 0.1, k1 = k2 = 35, five
 centres [-0.5, -0.25, 0, 0.25, 0.5] (per input), width 15, initial weights 0.1,
 with h_j = exp(-||x - c_j||^2 / (2 b^2)).
 
-Guard against g_hat crossing zero: the true g is positive for |x1| < pi/2, so
-g_hat is kept at or above ``g_min`` by projection: an update of W2 that would
-take g_hat below g_min is not applied, and the control divides by
-max(g_hat, g_min).  Both laws use the networks' outputs and the control of
-the current step and are integrated with the control period (Euler).
+Guard against g_hat crossing zero: the true g is positive for |x1| < pi/2 and
+bounded below by a known g_min > 0 (an assumption of every such design), so
+the weights W2 are projected onto {W2 : W2^T h(x) >= g_min} at the current
+state: whenever the law would leave g_hat below g_min, W2 moves along h by the
+least amount that restores g_hat = g_min.  The control divides by that g_hat.
+Both laws use the networks' outputs and the control of the current step and
+are integrated with the control period (Euler).
+
+Identifiability.  Along a tracked trajectory the control is a function of the
+state, so the adaptive law can only learn the combination f + g u that the
+tracking needs, not f and g separately: with the thesis's near-constant
+features (width 15 against centres 0.25 apart) g_hat settles at the lower
+bound while f_hat + g_hat u matches f + g u.  The tests and docs/REPRODUCTION.md
+show both.
 """
 
 import numpy as np
@@ -42,7 +51,7 @@ class PendulumRBF(Controller):
         gain('gamma1', 500.0, 'adaptation gain of the f network (thesis: 500)'),
         gain('gamma2', 0.5, 'adaptation gain of the g network (thesis: 0.5)'),
         gain('n', 0.1, 'sigma-modification factor n (thesis: 0.1)'),
-        gain('g_min', 0.05, 'lower bound kept on g_hat (projection)', low=1e-9),
+        gain('g_min', 1.0, 'known lower bound of g, kept on g_hat by projection', low=1e-9),
         Param('centres', (-0.5, -0.25, 0.0, 0.25, 0.5), 'centre values, the same on both '
               'inputs (thesis 4.47)', read_only=True, length=5),
         gain('width', 15.0, 'Gaussian width b (thesis: 15)', low=1e-9, read_only=True),
@@ -73,7 +82,8 @@ class PendulumRBF(Controller):
         h = self.f_network.features(x)
         f_hat = self.f_network.output(h)[..., 0]
         g_hat = self.g_network.output(h)[..., 0]
-        u = (-e1 - f_hat + dx2d - k2 * e2) / np.maximum(g_hat, p['g_min'])
+        g_hat = np.maximum(g_hat, p['g_min'])  # the projection below keeps W2 there
+        u = (-e1 - f_hat + dx2d - k2 * e2) / g_hat
 
         xi_norm = np.sqrt(e1 ** 2 + e2 ** 2)[..., None, None]
         e2_col = e2[..., None, None]
@@ -82,9 +92,10 @@ class PendulumRBF(Controller):
         dg = p['gamma2'] * (h[..., None] * e2_col * u_col
                             - p['n'] * xi_norm * self.g_network.weights)
         self.f_network.adapt(self.dt * df)
-        g_next = np.einsum('...j,...jk->...k', h, self.g_network.weights + self.dt * dg)
-        keep = (g_next[..., 0] >= p['g_min']) | (g_next[..., 0] >= g_hat)
-        self.g_network.adapt(self.dt * dg * keep[..., None, None])
+        self.g_network.adapt(self.dt * dg)
+        shortfall = p['g_min'] - self.g_network.output(h)[..., 0]
+        shortfall = np.maximum(shortfall, 0.0)[..., None, None]
+        self.g_network.adapt(shortfall * h[..., None] / np.sum(h * h, axis=-1)[..., None, None])
         return u[..., None], {'e1': e1, 'e2': e2, 'f_hat': f_hat, 'g_hat': g_hat,
                               'w_norm': np.sqrt(self.f_network.weight_norm() ** 2
                                                 + self.g_network.weight_norm() ** 2)}

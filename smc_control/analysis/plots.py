@@ -1,0 +1,166 @@
+"""
+Figures of a recorded run: the counterparts of the thesis's Figures 5.1 to 5.23.
+
+Written as PNG with matplotlib's non-interactive Agg backend.  Every figure
+marks controller switches with dashed vertical lines.
+"""
+
+import os
+from typing import Dict, List
+
+import matplotlib
+matplotlib.use('Agg')
+import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
+import numpy as np  # noqa: E402
+
+from ..bag.reader import RunData  # noqa: E402
+
+UNITS = {'joint1': 'rad', 'joint2': 'rad', 'pole': 'rad', 'cart': 'm'}
+EFFORT_UNITS = {'arm': 'N m', 'pendulum': 'N', 'cartpole': 'N'}
+
+
+def _mark_switches(axes, run: RunData):
+    for t, name in run.switches[1:]:
+        axes.axvline(t, color='grey', linestyle='--', linewidth=0.8)
+        axes.annotate(name, (t, 1.0), xycoords=('data', 'axes fraction'), fontsize=7,
+                      rotation=90, va='top', ha='right', color='grey')
+
+
+def _save(fig, directory, name) -> str:
+    path = os.path.join(directory, name)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _unit(joint):
+    return UNITS.get(joint, '')
+
+
+def plot_run(run: RunData, directory: str) -> List[str]:
+    """Write every figure of ``run`` into ``directory``; return the paths."""
+    os.makedirs(directory, exist_ok=True)
+    written = []
+    for j, joint in enumerate(run.joint_names):
+        unit = _unit(joint)
+        fig, axes = plt.subplots(figsize=(7, 3.2))
+        axes.plot(run.time, run.ref_position[:, j], label='desired', linewidth=1.5)
+        axes.plot(run.time, run.position[:, j], '--', label='actual', linewidth=1.2)
+        axes.set(xlabel='time [s]', ylabel=f'{joint} position [{unit}]',
+                 title=f'Desired and actual {joint}')
+        axes.legend()
+        _mark_switches(axes, run)
+        written.append(_save(fig, directory, f'position_{joint}.png'))
+
+        vel_unit = f'{unit}/s'
+        fig, axes = plt.subplots(figsize=(7, 3.2))
+        axes.plot(run.time, run.ref_velocity[:, j], label='desired')
+        axes.plot(run.time, run.velocity[:, j], '--', label='actual')
+        axes.set(xlabel='time [s]', ylabel=f'{joint} velocity [{vel_unit}]',
+                 title=f'Velocity tracking of {joint}')
+        axes.legend()
+        _mark_switches(axes, run)
+        written.append(_save(fig, directory, f'velocity_{joint}.png'))
+
+    fig, axes = plt.subplots(figsize=(7, 3.2))
+    for j, joint in enumerate(run.joint_names):
+        axes.plot(run.time, run.error[:, j], label=f'{joint} [{_unit(joint)}]')
+    axes.set(xlabel='time [s]', ylabel='tracking error e = desired - actual',
+             title='Tracking error')
+    axes.legend()
+    _mark_switches(axes, run)
+    written.append(_save(fig, directory, 'tracking_error.png'))
+
+    unit = EFFORT_UNITS.get(run.system, '')
+    inputs = 1 if run.system == 'cartpole' else run.effort.shape[1]
+    for i in range(inputs):
+        fig, axes = plt.subplots(figsize=(7, 3.2))
+        axes.plot(run.time, run.effort[:, i], linewidth=0.8)
+        name = 'cart force' if run.system in ('pendulum', 'cartpole') else \
+            f'torque {run.joint_names[i]}'
+        axes.set(xlabel='time [s]', ylabel=f'{name} [{unit}]', title=f'Control input: {name}')
+        _mark_switches(axes, run)
+        written.append(_save(fig, directory, f'effort_u{i}.png'))
+
+    written += _internals(run, directory)
+    return written
+
+
+def _internals(run: RunData, directory: str) -> List[str]:
+    written = []
+    for controller, series in run.states.items():
+        sliding = [k for k, label in enumerate(series.labels) if label.startswith('s')]
+        if sliding:
+            fig, axes = plt.subplots(figsize=(7, 3.2))
+            for k in sliding:
+                axes.plot(series.time, series.values[:, k], label=series.labels[k],
+                          linewidth=0.8)
+            axes.set(xlabel='time [s]', ylabel='sliding variable s', yscale='symlog',
+                     title=f'Sliding variable of {controller}')
+            axes.legend()
+            _mark_switches(axes, run)
+            written.append(_save(fig, directory, f'sliding_{controller}.png'))
+        estimates = _estimates(run, controller, series)
+        if estimates:
+            fig, axes = plt.subplots(figsize=(7, 3.2))
+            for label, (t, values) in estimates.items():
+                axes.plot(t, values, label=label, linewidth=1.0)
+            axes.set(xlabel='time [s]', ylabel='value', title=f'Function approximation by '
+                     f'{controller}')
+            axes.legend()
+            _mark_switches(axes, run)
+            written.append(_save(fig, directory, f'approximation_{controller}.png'))
+    return written
+
+
+def _estimates(run: RunData, controller: str, series) -> Dict[str, tuple]:
+    """Return {label: (t, values)} of ||f||, ||f_hat|| (arm) or f, f_hat, g, g_hat (pendulum)."""
+    labels = series.labels
+    out = {}
+    if 'f_hat1' in labels:
+        f_hat = series.values[:, [labels.index('f_hat1'), labels.index('f_hat2')]]
+        out['||f_hat||'] = (series.time, np.linalg.norm(f_hat, axis=1))
+        truth = _true_function(run, controller)
+        if truth is not None:
+            out['||f||'] = (run.time, np.linalg.norm(truth['f'], axis=1))
+    elif 'g_hat' in labels:
+        out['f_hat'] = (series.time, series.column('f_hat'))
+        out['g_hat'] = (series.time, series.column('g_hat'))
+        truth = _true_function(run, controller)
+        if truth is not None:
+            out['f'] = (run.time, truth['f'])
+            out['g'] = (run.time, truth['g'])
+    return out
+
+
+def _true_function(run: RunData, controller: str):
+    from .report import true_functions
+    return true_functions(run, controller, np.ones(len(run.time), dtype=bool))
+
+
+def plot_compare(runs: List[RunData], names: List[str], directory: str) -> List[str]:
+    """Overlay the runs' positions, errors and efforts; one figure per joint or input."""
+    os.makedirs(directory, exist_ok=True)
+    written = []
+    first = runs[0]
+    for j, joint in enumerate(first.joint_names):
+        fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+        axes[0].plot(first.time, first.ref_position[:, j], 'k', label='desired', linewidth=1.5)
+        for run, name in zip(runs, names):
+            axes[0].plot(run.time, run.position[:, j], '--', label=name, linewidth=1.0)
+            axes[1].plot(run.time, run.error[:, j], label=name, linewidth=1.0)
+        axes[0].set(ylabel=f'{joint} [{_unit(joint)}]', title=f'{joint}: comparison')
+        axes[1].set(xlabel='time [s]', ylabel=f'error [{_unit(joint)}]')
+        axes[0].legend(fontsize=8)
+        written.append(_save(fig, directory, f'compare_{joint}.png'))
+    inputs = 1 if first.system == 'cartpole' else first.effort.shape[1]
+    for i in range(inputs):
+        fig, axes = plt.subplots(figsize=(7, 3.2))
+        for run, name in zip(runs, names):
+            axes.plot(run.time, run.effort[:, i], label=name, linewidth=0.8)
+        axes.set(xlabel='time [s]', ylabel=f'u{i} [{EFFORT_UNITS.get(first.system, "")}]',
+                 title=f'Control input u{i}: comparison')
+        axes.legend(fontsize=8)
+        written.append(_save(fig, directory, f'compare_effort_u{i}.png'))
+    return written

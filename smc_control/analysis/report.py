@@ -1,0 +1,288 @@
+"""
+Analysis of one recorded run: segments, metrics, and their table, JSON and CSV forms.
+
+A run is split into segments at controller switches (the recorded
+``/<plant>/active_controller`` messages).  For each segment and joint the
+report holds the tracking metrics (``metrics.tracking_metrics``; the settling
+band is 2 % of the segment's largest |reference|, at least 1e-6), the
+thesis's response figures for the actual and the desired signal
+(``response``), and per input the control metrics (the high-frequency share
+above ``cutoff_hz``, 50 Hz by default).  RBF controllers also get the RMS
+approximation error of their estimate against the true function computed
+from the recorded states with the plant model of ``/run_config``; ROS runs
+also get command latency percentiles and late, missing and rejected counts
+from ``/<plant>/loop_stats``.
+
+JSON layout (stable; ``schema`` is bumped on any change)::
+
+    {"schema": 1, "bag": str, "system": str|null, "joints": [str],
+     "definitions": {name: text},
+     "segments": [{"controller": str, "t_start": s, "t_end": s,
+                   "joints": {joint: {"tracking": {...}, "response":
+                              {"actual": {...}, "desired": {...}}}},
+                   "effort": {"u0": {...}, ...},
+                   "approximation": {name: {"rmse": x, "reference_rms": x}} | null,
+                   "loop": {"latency_ms": {"p50", "p90", "p99", "max"}, "fresh_fraction",
+                            "late", "missing", "rejected"} | null}]}
+"""
+
+import csv
+import json
+import math
+from typing import List, Optional
+
+import numpy as np
+
+from . import metrics, response
+from ..bag.reader import RunData
+
+SCHEMA = 1
+DEFINITIONS = {
+    'rmse': 'sqrt(1/T integral e^2 dt), e = desired - actual',
+    'iae / ise / itae': 'integral of |e|, e^2, (t - t0)|e| over the segment',
+    'steady_state_error': 'mean |e| over the last 10 % of the segment',
+    'settling_time': 'time from segment start after which |e| stays within the band '
+                     '(2 % of the largest |reference|)',
+    'delay/rise/peak/overshoot/settling (response)': response.__doc__.split('\n\n')[1].strip(),
+    'chattering': 'total variation of u per second, sum |u[k+1] - u[k]| / T',
+    'hf_share': 'share of the power of u - mean(u) above the cutoff frequency',
+}
+
+
+def segments_of(run: RunData) -> List[tuple]:
+    """Return [(controller, t_start, t_end)] split at the recorded switches."""
+    end = float(run.time[-1])
+    switches = [(t, name) for t, name in run.switches if t <= end]
+    if not switches:
+        name = next(iter(run.commands), 'unknown') if len(run.commands) == 1 else 'unknown'
+        switches = [(float(run.time[0]), name)]
+    out = []
+    for i, (t, name) in enumerate(switches):
+        stop = switches[i + 1][0] if i + 1 < len(switches) else math.inf
+        out.append((name, max(t, float(run.time[0])), stop))
+    return [(n, a, b) for n, a, b in out if np.any((run.time >= a) & (run.time < b))]
+
+
+def _clean(value):
+    """Make ``value`` JSON-safe: NaN and inf become None, numpy scalars floats."""
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, (np.floating, np.integer)):
+        return _clean(float(value))
+    return value
+
+
+def true_functions(run: RunData, controller: str, mask) -> Optional[dict]:
+    """
+    Return the true functions an RBF controller estimates, from the recorded states.
+
+    Arm ``rbf_smc``: {'f': f(x) of thesis 3.60, shape (N, 2)}; pendulum
+    ``rbf_smc``: {'f': f(x), 'g': g(x)} of thesis 4.2.  None when the bag has
+    no /run_config (so the plant model is unknown) or the controller has none.
+    """
+    from ..config import build
+    state = run.states.get(controller)
+    if state is None or run.run_config is None or run.system is None:
+        return None
+    try:
+        cfg = build(run.system, controller, documents=[run.run_config.get('params', {})])
+    except ValueError:
+        return None
+    model = cfg.system.build_model(cfg.plant)
+    x = np.hstack((run.position[mask], run.velocity[mask]))
+    if run.system == 'arm' and 'f_hat1' in state.labels:
+        from ..controllers.arm_rbf_smc import ideal_output
+        from ..trajectories import ReferencePoint
+        lam = cfg.build_controller(controller).params['lambda']
+        reference = ReferencePoint(run.ref_position[mask], run.ref_velocity[mask],
+                                   run.ref_acceleration[mask])
+        return {'f': ideal_output(model, x, reference, lam)}
+    if run.system == 'pendulum' and 'g_hat' in state.labels:
+        return {'f': model.drift(x), 'g': model.input_gain(x)}
+    return None
+
+
+def _approximation(run: RunData, controller: str, mask) -> Optional[dict]:
+    truth = true_functions(run, controller, mask)
+    if truth is None:
+        return None
+    series = run.states[controller]
+    values = series.sample_at(run.time[mask])
+    labels = series.labels
+    if 'f_hat1' in labels:
+        f_hat = values[:, [labels.index('f_hat1'), labels.index('f_hat2')]]
+        return {'f': _rms_pair(np.linalg.norm(truth['f'] - f_hat, axis=1),
+                               np.linalg.norm(truth['f'], axis=1))}
+    return {name: _rms_pair(truth[name] - values[:, labels.index(f'{name}_hat')], truth[name])
+            for name in ('f', 'g')}
+
+
+def _rms_pair(error, reference):
+    return {'rmse': float(np.sqrt(np.nanmean(error ** 2))),
+            'reference_rms': float(np.sqrt(np.nanmean(reference ** 2)))}
+
+
+def _loop(run: RunData, a: float, b: float) -> Optional[dict]:
+    stats = run.loop_stats
+    if stats is None or not stats.labels:
+        return None
+    mask = (stats.time >= a) & (stats.time < b)
+    if not mask.any():
+        return None
+    latency = stats.column('latency')[mask] * 1e3
+    latency = latency[np.isfinite(latency)]
+    fresh = stats.column('fresh')[mask]
+    percentiles = (np.percentile(latency, [50, 90, 99]) if latency.size
+                   else [math.nan] * 3)
+    first = np.flatnonzero(mask)[0]
+    last = np.flatnonzero(mask)[-1]
+
+    def delta(label):
+        column = stats.column(label)
+        before = column[first - 1] if first > 0 else 0.0
+        return int(column[last] - before)
+    return {'latency_ms': {'p50': percentiles[0], 'p90': percentiles[1],
+                           'p99': percentiles[2],
+                           'max': float(latency.max()) if latency.size else math.nan},
+            'fresh_fraction': float(np.mean(fresh)),
+            'late': delta('late'), 'missing': delta('missing'), 'rejected': delta('rejected')}
+
+
+def analyze(run: RunData, cutoff_hz: float = 50.0) -> dict:
+    """Return the JSON-able report of ``run``."""
+    segments = []
+    for controller, a, b in segments_of(run):
+        mask = (run.time >= a) & (run.time < b)
+        time = run.time[mask]
+        joints = {}
+        for j, name in enumerate(run.joint_names):
+            desired = run.ref_position[mask, j]
+            actual = run.position[mask, j]
+            band = max(1e-6, 0.02 * float(np.nanmax(np.abs(desired))))
+            tracking = metrics.tracking_metrics(desired - actual, time, band)
+            initial, target, end = response.target_window(time, desired)
+            joints[name] = {'tracking': tracking, 'response': {
+                'actual': response.response_figures(time[:end], actual[:end], actual[0],
+                                                    target),
+                'desired': response.response_figures(time[:end], desired[:end], initial,
+                                                     target)}}
+        n_inputs = run.effort.shape[1]
+        if run.system == 'cartpole':
+            n_inputs = 1
+        effort = {f'u{i}': metrics.control_metrics(run.effort[mask, i], time, cutoff_hz)
+                  for i in range(n_inputs)}
+        segments.append({'controller': controller, 't_start': float(time[0]),
+                         't_end': float(time[-1]), 'joints': joints, 'effort': effort,
+                         'approximation': _approximation(run, controller, mask),
+                         'loop': _loop(run, a, b)})
+    return _clean({'schema': SCHEMA, 'bag': run.path, 'system': run.system,
+                   'joints': list(run.joint_names), 'definitions': DEFINITIONS,
+                   'segments': segments})
+
+
+def _fmt(value) -> str:
+    if value is None:
+        return '-'
+    if isinstance(value, float):
+        return f'{value:.4g}'
+    return str(value)
+
+
+TRACKING_COLUMNS = ('rmse', 'max_abs_error', 'iae', 'ise', 'itae', 'steady_state_error',
+                    'settling_time')
+RESPONSE_COLUMNS = ('delay_time', 'rise_time', 'peak_time', 'overshoot_pct', 'settling_time')
+EFFORT_COLUMNS = ('effort_rms', 'effort_peak', 'effort_min', 'effort_max', 'effort_energy',
+                  'chattering', 'hf_share')
+
+
+def _table(header, rows) -> List[str]:
+    widths = [max(len(str(x)) for x in column) for column in zip(header, *rows)]
+    line = '  '.join(h.ljust(w) for h, w in zip(header, widths))
+    out = [line, '  '.join('-' * w for w in widths)]
+    out += ['  '.join(str(c).ljust(w) for c, w in zip(row, widths)) for row in rows]
+    return out
+
+
+def format_text(report: dict) -> str:
+    """Render the report as readable tables, one block per segment."""
+    lines = [f'bag: {report["bag"]}  system: {report["system"]}']
+    for seg in report['segments']:
+        lines.append('')
+        lines.append(f'segment {seg["controller"]}: t = {seg["t_start"]:.3f} .. '
+                     f'{seg["t_end"]:.3f} s')
+        rows = [[joint] + [_fmt(v['tracking'][c]) for c in TRACKING_COLUMNS]
+                for joint, v in seg['joints'].items()]
+        lines += _table(['tracking'] + list(TRACKING_COLUMNS), rows)
+        rows = []
+        for joint, v in seg['joints'].items():
+            for which in ('actual', 'desired'):
+                rows.append([f'{joint} {which}'] + [_fmt(v['response'][which][c])
+                                                    for c in RESPONSE_COLUMNS])
+        lines += [''] + _table(['response'] + list(RESPONSE_COLUMNS), rows)
+        rows = [[name] + [_fmt(values[c]) for c in EFFORT_COLUMNS]
+                for name, values in seg['effort'].items()]
+        lines += [''] + _table(['effort'] + list(EFFORT_COLUMNS), rows)
+        if seg['approximation']:
+            lines.append('')
+            for name, values in seg['approximation'].items():
+                lines.append(f'approximation of {name}: RMS error {_fmt(values["rmse"])} '
+                             f'(RMS of {name}: {_fmt(values["reference_rms"])})')
+        if seg['loop']:
+            loop = seg['loop']
+            lat = loop['latency_ms']
+            lines.append('')
+            lines.append(f'commands: fresh {100 * loop["fresh_fraction"]:.2f} %, late '
+                         f'{loop["late"]}, missing {loop["missing"]}, rejected '
+                         f'{loop["rejected"]}; latency ms p50 {_fmt(lat["p50"])} p90 '
+                         f'{_fmt(lat["p90"])} p99 {_fmt(lat["p99"])} max {_fmt(lat["max"])}')
+    return '\n'.join(lines)
+
+
+def flat_rows(report: dict) -> List[dict]:
+    """Return one row per segment, joint or input and metric (the CSV form)."""
+    rows = []
+    for index, seg in enumerate(report['segments']):
+        base = {'segment': index, 'controller': seg['controller']}
+        for joint, values in seg['joints'].items():
+            for metric, value in values['tracking'].items():
+                rows.append(dict(base, item=joint, group='tracking', metric=metric,
+                                 value=value))
+            for which in ('actual', 'desired'):
+                for metric, value in values['response'][which].items():
+                    rows.append(dict(base, item=joint, group=f'response_{which}',
+                                     metric=metric, value=value))
+        for name, values in seg['effort'].items():
+            for metric, value in values.items():
+                rows.append(dict(base, item=name, group='effort', metric=metric, value=value))
+        for name, values in (seg['approximation'] or {}).items():
+            for metric, value in values.items():
+                rows.append(dict(base, item=name, group='approximation', metric=metric,
+                                 value=value))
+        if seg['loop']:
+            for metric, value in seg['loop']['latency_ms'].items():
+                rows.append(dict(base, item='commands', group='latency_ms', metric=metric,
+                                 value=value))
+            for metric in ('fresh_fraction', 'late', 'missing', 'rejected'):
+                rows.append(dict(base, item='commands', group='loop', metric=metric,
+                                 value=seg['loop'][metric]))
+    return rows
+
+
+def write_json(report: dict, path: str) -> None:
+    """Write the report as JSON."""
+    with open(path, 'w') as handle:
+        json.dump(report, handle, indent=2)
+
+
+def write_csv(report: dict, path: str) -> None:
+    """Write the report's flat rows as CSV."""
+    rows = flat_rows(report)
+    with open(path, 'w', newline='') as handle:
+        writer = csv.DictWriter(handle, fieldnames=['segment', 'controller', 'item', 'group',
+                                                    'metric', 'value'])
+        writer.writeheader()
+        writer.writerows(rows)

@@ -1,0 +1,142 @@
+"""
+Controller node: one controller of the numpy core between /joint_states and its commands.
+
+Subscribes ``/joint_states`` and ``/reference``, pairs them by stamp, calls the
+controller once per state and publishes ``/<name>/commands`` (the effort, in
+joint order: the ros2_control forward_command_controller convention) and
+``/<name>/state`` (the internals, labelled in layout.dim).  Gains are
+parameters, validated on every change; structural ones are read-only.
+Run alone with ``controller --ros-args -p system:=arm -p type:=rbf_smc``
+(the node is named after its type unless remapped).
+"""
+
+import sys
+
+import numpy as np
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory
+
+from .endpoints import publisher, subscription
+from .plant_node import labelled_array
+from .ros_params import DeclaredParams
+from .. import config as run_config
+from ..bag import contract
+from ..parameters import Param
+from ..systems import get_system, SYSTEMS
+from ..trajectories import ReferencePoint, Trajectory
+
+
+def _ns(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+class ControllerNode(Node):
+    """Wrap one controller as a node."""
+
+    def __init__(self, system_name: str, controller: str, node_name: str = None,
+                 **node_kwargs):
+        """Declare parameters, build the controller, create the endpoints."""
+        system = get_system(system_name)
+        node_kwargs.setdefault('parameter_overrides', [])
+        node_kwargs['parameter_overrides'].append(Parameter('use_sim_time', value=True))
+        super().__init__(node_name or controller, **node_kwargs)
+        cls = system.controller_class(controller)
+        self.system = system
+        self.declared = DeclaredParams(self)
+        shared = [p for p in run_config.run_params(system) if p.name in run_config.SHARED_RUN_KEYS]
+        rate = self.declared.declare(shared)['rate']
+        plant = self.declared.declare(system.model_params, prefix='plant.')
+        reference = self.declared.declare(system.reference_params, prefix='reference.')
+        gains = self.declared.declare(cls.PARAMS, on_change=self._on_gain)
+        self.controller = system.build_controller(controller, plant, 1.0 / rate, gains,
+                                                  Trajectory(reference))
+        self.names = list(system.joint_names)
+        self.states = {}
+        self.references = {}
+        self.last_done = -1
+        name = self.get_name()
+        self.commands_pub = publisher(self, Float64MultiArray, contract.commands_topic(name))
+        self.state_pub = publisher(self, Float64MultiArray, contract.state_topic(name))
+        subscription(self, JointState, contract.JOINT_STATES, self._on_state)
+        subscription(self, JointTrajectory, contract.REFERENCE, self._on_reference)
+
+    def _on_gain(self, name, value):
+        self.controller.set_param(name, value)
+
+    def _order(self, names):
+        if list(names) == self.names:
+            return None
+        if sorted(names) != sorted(self.names):
+            raise ValueError(f'joints {list(names)} are not {self.names}')
+        return [list(names).index(n) for n in self.names]
+
+    def _on_state(self, msg):
+        try:
+            order = self._order(msg.name)
+        except ValueError as error:
+            self.get_logger().warn(str(error), throttle_duration_sec=1.0)
+            return
+        position, velocity = np.array(msg.position), np.array(msg.velocity)
+        if order is not None:
+            position, velocity = position[order], velocity[order]
+        self.states[_ns(msg.header.stamp)] = np.concatenate((position, velocity))
+        self._compute()
+
+    def _on_reference(self, msg):
+        if not msg.points:
+            return
+        try:
+            order = self._order(msg.joint_names)
+        except ValueError as error:
+            self.get_logger().warn(str(error), throttle_duration_sec=1.0)
+            return
+        point = msg.points[0]
+        arrays = [np.array(a) for a in (point.positions, point.velocities,
+                                        point.accelerations)]
+        if order is not None:
+            arrays = [a[order] for a in arrays]
+        self.references[_ns(msg.header.stamp)] = ReferencePoint(*arrays)
+        self._compute()
+
+    def _compute(self):
+        for t_ns in sorted(set(self.states) & set(self.references)):
+            if t_ns > self.last_done:
+                x = self.states[t_ns]
+                effort, internals = self.controller.update(t_ns / 1e9, x, self.references[t_ns])
+                self.commands_pub.publish(labelled_array(effort))
+                self.state_pub.publish(labelled_array(
+                    [internals[label] for label in self.controller.labels],
+                    self.controller.labels))
+                self.last_done = t_ns
+        for table in (self.states, self.references):
+            for t_ns in [t for t in table if t <= self.last_done]:
+                del table[t_ns]
+
+
+def controller_main(args=None) -> int:
+    """Run the ``controller`` executable: one controller node of ``system`` and ``type``."""
+    from .launch import spin_nodes
+    argv = sys.argv if args is None else args
+
+    def build(context_args):
+        probe = _probe_params(context_args, (
+            Param('system', 'arm', 'system: ' + ', '.join(SYSTEMS), choices=tuple(SYSTEMS)),
+            Param('type', 'smc', 'controller type')))
+        return [ControllerNode(probe['system'], probe['type'])]
+    return spin_nodes(argv, build)
+
+
+def _probe_params(args, params):
+    """Read a few parameters (system, type) before the real node exists."""
+    node = Node('_smc_control_probe')
+    try:
+        values = DeclaredParams(node).declare(params)
+    finally:
+        node.destroy_node()
+    return values
+
+
+main = controller_main

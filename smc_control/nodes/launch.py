@@ -1,0 +1,117 @@
+"""
+Process entry points: a whole loop in one process, or single nodes.
+
+``arm_sim`` (and ``pendulum_sim``, ``cartpole_sim``) starts the plant node
+``/<system>_sim``, the reference node and one node per controller of the
+system, all as separate nodes on one executor; ``-p plant_only:=true`` starts
+the plant alone so that the others can run in other processes.  SIGINT and
+SIGTERM stop the run cleanly (the bag is closed).  Exit codes: 0 done,
+1 the run failed (the plant diverged), 2 bad parameters.
+"""
+
+import signal
+import sys
+
+import rclpy
+from rclpy.exceptions import InvalidParameterValueException, ParameterException
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+
+from ..bag.writer import BagExistsError
+
+SETUP_ERRORS = (ValueError, InvalidParameterValueException, ParameterException,
+                BagExistsError)
+
+
+def _init(argv):
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+
+
+def _on_signals(callback):
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: callback())
+
+
+def _fail(name, error) -> int:
+    print(f'{name}: {error}', file=sys.stderr)
+    return 2
+
+
+def _shutdown(executor, nodes):
+    for node in nodes:
+        executor.remove_node(node)
+        node.destroy_node()
+    executor.shutdown()
+    if rclpy.ok():
+        rclpy.shutdown()
+
+
+def run_system(system_name, argv) -> int:
+    """Run a system's loop (plant, reference, controllers); return the exit code."""
+    from .controller_node import ControllerNode
+    from .plant_node import PlantNode
+    from .reference_node import ReferenceNode
+    _init(argv)
+    executor = SingleThreadedExecutor()
+    nodes = []
+    try:
+        plant = PlantNode(system_name)
+        nodes.append(plant)
+        if not plant.config.run['plant_only']:
+            nodes.append(ReferenceNode(system_name))
+            for name in plant.system.controllers:
+                if name != 'none':
+                    nodes.append(ControllerNode(system_name, name))
+    except SETUP_ERRORS as error:
+        _shutdown(executor, nodes)
+        return _fail(f'{system_name}_sim', error)
+    for node in nodes:
+        executor.add_node(node)
+
+    def stop():
+        plant.stop_requested = True
+    _on_signals(stop)
+    try:
+        return plant.run(executor)
+    finally:
+        _shutdown(executor, nodes)
+
+
+def spin_nodes(argv, build) -> int:
+    """Build nodes with ``build(argv)`` and spin them until SIGINT or SIGTERM."""
+    _init(argv)
+    executor = SingleThreadedExecutor()
+    try:
+        nodes = build(argv)
+    except SETUP_ERRORS as error:
+        _shutdown(executor, [])
+        return _fail(argv[0] if argv else 'smc_control', error)
+    for node in nodes:
+        executor.add_node(node)
+    stopping = []
+    _on_signals(lambda: stopping.append(True))
+    try:
+        while not stopping:
+            executor.spin_once(timeout_sec=0.1)
+    finally:
+        for node in nodes:
+            close = getattr(node, 'close', None)
+            if close:
+                close()
+        _shutdown(executor, nodes)
+    return 0
+
+
+def arm_sim() -> int:
+    """``arm_sim``: the two-link arm loop."""
+    return run_system('arm', sys.argv)
+
+
+def pendulum_sim() -> int:
+    """``pendulum_sim``: the inverted pendulum loop."""
+    return run_system('pendulum', sys.argv)
+
+
+def cartpole_sim() -> int:
+    """``cartpole_sim``: the cart-pole loop."""
+    return run_system('cartpole', sys.argv)

@@ -1,0 +1,350 @@
+"""
+Plant-simulator node: integrates a system, owns time, applies effort commands.
+
+Publishes ``/clock`` and ``/joint_states`` (sensor_msgs/JointState) each
+control step and applies the std_msgs/Float64MultiArray commands on
+``/<controller>/commands`` of the controller named by its ``controller``
+parameter, which ``ros2 param set`` changes at the next step (the switch is
+latched on ``/<node>/active_controller``).
+
+Time.  In ``lockstep`` mode each step waits until the active controller (and,
+so that a recording is complete, every other live controller and the
+reference node) has answered the published state; results then equal
+``smc_control simulate``.  In ``realtime`` mode steps are paced to the wall
+clock times ``real_time_factor`` and apply the latest valid command
+(``smc_control.supervisor`` counts fresh, late and missing commands, and
+zeroes the effort when the watchdog trips).
+
+Effort field.  When /joint_states of step k is published, the effort of step
+k is not decided yet, so the live message carries the effort applied over the
+previous step.  Bags (``-p bag:=DIR`` here, or the ``recorder``) store the
+bag contract: JointState k with the effort applied over the step starting at
+its stamp.
+"""
+
+import time
+
+import numpy as np
+from rclpy.node import Node
+from rclpy.serialization import serialize_message
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
+from trajectory_msgs.msg import JointTrajectory
+
+from .endpoints import LATCHED_QOS, publisher, subscription
+from .ros_params import DeclaredParams
+from .. import config as run_config
+from ..bag import contract
+from ..bag.writer import BagWriter, run_config_text
+from ..simulation import PlantIntegrator, SimulationDiverged
+from ..supervisor import EffortSupervisor, STAT_LABELS
+from ..systems import get_system
+
+#: a live controller that has not answered for this long (wall s) is no longer waited for
+PEER_TIMEOUT = 2.0
+
+
+def stamp_of(t_ns: int):
+    """Return a builtin_interfaces/Time for ``t_ns``."""
+    from builtin_interfaces.msg import Time
+    return Time(sec=int(t_ns // 1_000_000_000), nanosec=int(t_ns % 1_000_000_000))
+
+
+def labelled_array(values, labels=()) -> Float64MultiArray:
+    """Build a Float64MultiArray whose layout names each value."""
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=label, size=1, stride=1) for label in labels]
+    msg.data = [float(v) for v in values]
+    return msg
+
+
+class PlantNode(Node):
+    """Simulate one system and close the loop over ROS topics."""
+
+    def __init__(self, system_name: str, node_name: str = None, **node_kwargs):
+        """Declare and validate every parameter, open the bag, create the endpoints."""
+        system = get_system(system_name)
+        super().__init__(node_name or system.node_name, **node_kwargs)
+        self.system = system
+        self.declared = DeclaredParams(self)
+        run = self.declared.declare(run_config.run_params(system), on_change=self._on_change)
+        plant = self.declared.declare(system.model_params, prefix='plant.')
+        reference = self.declared.declare(system.reference_params, prefix='reference.')
+        system.build_model(plant)  # rejects a non-physical plant before anything runs
+        self.config = run_config.RunConfig(system, run['controller'], run, plant, reference)
+        self.active = run['controller']
+        self.pending_switch = None
+        self.watchdog_periods = run['watchdog_periods']
+        self.integrator = PlantIntegrator(system.build_model(plant), self.config.dt,
+                                          run['substeps'], run['initial_state'],
+                                          run['effort_limit'], run['state_limit'])
+        self.supervisor = EffortSupervisor(system.n_inputs, run['watchdog_periods'])
+        self.names = list(system.joint_names)
+        self.n_joints = len(self.names)
+        self.step = -1
+        self.published_at = 0.0
+        self.previous_effort = np.zeros(self.n_joints)
+        self.stop_requested = False
+        self.replies = {}
+        self.silent_since = {}
+        self.reference_seen = -1
+        self.bag = BagWriter(run['bag']) if run['bag'] else None
+
+        self.clock_pub = publisher(self, Clock, contract.CLOCK)
+        self.state_pub = publisher(self, JointState, contract.JOINT_STATES)
+        self.stats_pub = publisher(self, Float64MultiArray, self.stats_topic)
+        self.active_pub = publisher(self, String, contract.active_controller_topic(
+            self.get_name()), LATCHED_QOS)
+        self.config_pub = publisher(self, String, contract.RUN_CONFIG, LATCHED_QOS)
+        self.controller_names = [c for c in system.controllers if c != 'none']
+        for name in self.controller_names:
+            subscription(self, Float64MultiArray, contract.commands_topic(name),
+                         lambda msg, name=name: self._on_command(name, msg))
+            subscription(self, Float64MultiArray, contract.state_topic(name),
+                         lambda data, name=name: self._on_controller_state(name, data),
+                         raw=True)
+        subscription(self, JointTrajectory, contract.REFERENCE, self._on_reference, raw=True)
+        self._publish_latched(self.config_pub, contract.RUN_CONFIG,
+                              String(data=run_config_text(self.config)))
+        self._announce_controller()
+
+    @property
+    def stats_topic(self) -> str:
+        """Topic of the per-step loop statistics."""
+        return f'/{self.get_name()}/loop_stats'
+
+    # parameters -----------------------------------------------------------------------
+    def _on_change(self, name, value):
+        if name == 'controller':
+            self.pending_switch = value
+        elif name == 'watchdog_periods':
+            self.supervisor.watchdog_periods = value
+        elif name in ('duration', 'effort_limit', 'state_limit'):
+            self.config.run[name] = value
+            self.integrator.effort_limit = self.config.run['effort_limit']
+            self.integrator.state_limit = self.config.run['state_limit']
+
+    def _announce_controller(self):
+        self._publish_latched(self.active_pub,
+                              contract.active_controller_topic(self.get_name()),
+                              String(data=self.active))
+        self.get_logger().info(f'active controller: {self.active}')
+
+    def _publish_latched(self, publisher, topic, msg):
+        publisher.publish(msg)
+        self._record(topic, msg, max(self.step, 0))
+
+    # incoming -----------------------------------------------------------------------------
+    def _on_command(self, name, msg):
+        reason = self.supervisor.offer(name, msg.data, self.step, time.monotonic())
+        if reason:
+            self.get_logger().warn(f'rejected: {reason} ({self.supervisor.rejected} so far)',
+                                   throttle_duration_sec=1.0)
+        self.replies.setdefault(name, set()).add('commands')
+        self.silent_since.pop(name, None)
+        self._record(contract.commands_topic(name), msg, self.step)
+
+    def _on_controller_state(self, name, data):
+        self.replies.setdefault(name, set()).add('state')
+        self._record_raw(contract.state_topic(name), contract.ARRAY_TYPE, data, self.step)
+
+    def _on_reference(self, data):
+        if self.reference_seen != self.step:  # a nudged step may bring a second copy
+            self._record_raw(contract.REFERENCE, contract.TRAJECTORY_TYPE, data, self.step)
+        self.reference_seen = self.step
+
+    # recording ----------------------------------------------------------------------------
+    def _t_ns(self, step):
+        return int(round(step * self.config.dt * 1e9))
+
+    def _record(self, topic, msg, step):
+        if self.bag is not None:
+            self._record_raw(topic, _msgtype(msg), serialize_message(msg), step)
+
+    def _record_raw(self, topic, msgtype, data, step):
+        if self.bag is not None and step >= 0:
+            self.bag.write_raw(topic, msgtype, self._t_ns(step), bytes(data))
+
+    # stepping -----------------------------------------------------------------------------
+    def _expected_peers(self):
+        """Return the controllers the lockstep barrier waits for: the active and the live ones."""
+        peers = set()
+        for name in self.controller_names:
+            live = self.count_publishers(contract.commands_topic(name)) > 0
+            if name == self.active or (live and name not in self.silent_since):
+                peers.add(name)
+        return peers
+
+    def _publish_state(self):
+        t_ns = self._t_ns(self.step)
+        stamp = stamp_of(t_ns)
+        msg = JointState()
+        msg.header.stamp = stamp
+        msg.name = self.names
+        x = self.integrator.state
+        msg.position = x[:self.n_joints].tolist()
+        msg.velocity = x[self.n_joints:].tolist()
+        msg.effort = self.previous_effort.tolist()
+        self.replies = {}
+        self.published_at = time.monotonic()
+        self._republish(msg)
+        return msg
+
+    def _republish(self, msg):
+        """Publish /clock and /joint_states of the current step (again, when nudging)."""
+        self.clock_pub.publish(Clock(clock=msg.header.stamp))
+        self.state_pub.publish(msg)
+
+    def wait_for_peers(self, executor):
+        """In lockstep, wait until the active controller and the reference are discovered."""
+        if self.config.run['mode'] != 'lockstep' or self.active == 'none':
+            return
+        start = time.monotonic()
+        while not self.stop_requested:
+            ready = (self.count_publishers(contract.commands_topic(self.active)) > 0
+                     and self.count_publishers(contract.REFERENCE) > 0
+                     and self.count_subscribers(contract.JOINT_STATES) > 0
+                     and self.count_subscribers(contract.CLOCK) > 0)
+            if ready:
+                return
+            if time.monotonic() - start > 5.0:
+                self.get_logger().info(f'waiting for {self.active} and the reference node',
+                                       throttle_duration_sec=10.0)
+            executor.spin_once(timeout_sec=0.05)
+
+    def _barrier_done(self, peers, wait_reference):
+        if wait_reference and self.reference_seen != self.step:
+            return False
+        for name in peers:
+            got = self.replies.get(name, set())
+            if self.active == name and 'commands' not in got:
+                return False
+            if name != self.active and got != {'commands', 'state'}:
+                return False
+            if name == self.active and self.bag is not None and 'state' not in got:
+                return False
+        return True
+
+    def _wait_lockstep(self, executor, state_msg):
+        peers = self._expected_peers() if self.active != 'none' or self.bag else set()
+        if self.active == 'none':
+            peers.discard('none')
+        wait_reference = self.bag is not None and self.count_publishers(contract.REFERENCE) > 0
+        start = time.monotonic()
+        warned = False
+        nudged = start
+        while not self.stop_requested and not self._barrier_done(peers, wait_reference):
+            executor.spin_once(timeout_sec=0.05)
+            now = time.monotonic()
+            waited = now - start
+            if now - nudged > 0.5 and self.active not in self.replies:
+                # a peer that matched just after the publication missed it: send it again
+                # (controllers answer each stamp once, so this cannot double a command)
+                self._republish(state_msg)
+                nudged = now
+            if waited > PEER_TIMEOUT:
+                for name in list(peers):
+                    if name != self.active and self.replies.get(name) != {'commands', 'state'}:
+                        self.silent_since[name] = self.step
+                        peers.discard(name)
+                        self.get_logger().warn(f'{name} stopped answering; no longer waited for')
+                if wait_reference and self.reference_seen != self.step:
+                    wait_reference = False
+                    self.get_logger().warn('no reference for this step; not waiting for it')
+                if not warned and self.active not in self.replies:
+                    self.get_logger().warn(f'waiting for {self.active} to answer step '
+                                           f'{self.step}', throttle_duration_sec=5.0)
+                    warned = True
+
+    def _spin_until(self, executor, deadline):
+        while not self.stop_requested:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                break
+            executor.spin_once(timeout_sec=remaining)
+
+    def run(self, executor) -> int:
+        """Step until ``duration`` (0: until stopped); return the process exit code."""
+        run = self.config.run
+        lockstep = run['mode'] == 'lockstep'
+        rtf = run['real_time_factor']
+        period = self.config.dt / rtf if rtf > 0 else 0.0
+        if not lockstep and period == 0.0:
+            self.get_logger().error('realtime mode needs real_time_factor > 0')
+            return 2
+        code = 0
+        self.wait_for_peers(executor)
+        next_tick = time.monotonic()
+        try:
+            while not self.stop_requested:
+                duration = run['duration']
+                if duration > 0 and self.integrator.step_index >= round(duration / self.config.dt):
+                    break
+                if self.pending_switch and self.pending_switch != self.active:
+                    self.active = self.pending_switch
+                    self.step = self.integrator.step_index
+                    self._announce_controller()
+                self.pending_switch = None
+                self.step = self.integrator.step_index
+                state_msg = self._publish_state()
+                next_tick += period
+                if lockstep:
+                    self._wait_lockstep(executor, state_msg)
+                    if period:
+                        self._spin_until(executor, next_tick)
+                else:
+                    self._spin_until(executor, next_tick)
+                if self.stop_requested:
+                    break
+                controller = None if self.active == 'none' else self.active
+                trips = self.supervisor.watchdog_trips
+                effort, stats = self.supervisor.decide(controller, self.step, self.published_at)
+                if self.supervisor.watchdog_trips > trips:
+                    self.get_logger().warn(f'watchdog: no command from {controller} for '
+                                           f'{self.supervisor.watchdog_periods} periods; '
+                                           'applying zero effort')
+                applied = self.integrator.saturate(effort)
+                joint_effort = np.zeros(self.n_joints)
+                joint_effort[:applied.size] = applied
+                state_msg.effort = joint_effort.tolist()
+                # a step is recorded when complete, so an interrupted one leaves no half
+                self._record(contract.CLOCK, Clock(clock=state_msg.header.stamp), self.step)
+                self._record(contract.JOINT_STATES, state_msg, self.step)
+                stats_msg = labelled_array(stats, STAT_LABELS)
+                self.stats_pub.publish(stats_msg)
+                self._record(self.stats_topic, stats_msg, self.step)
+                self.previous_effort = joint_effort
+                self.integrator.step(applied)
+        except SimulationDiverged as error:
+            self.get_logger().error(f'stopping: {error}')
+            code = 1
+        finally:
+            self.close()
+        self.get_logger().info(self.report())
+        return code
+
+    def report(self) -> str:
+        """Summarize the run's commands: fresh, late, missing, rejected, watchdog."""
+        s = self.supervisor
+        latencies = np.array(s.latencies) * 1e3
+        text = (f'{self.integrator.step_index} steps, {len(latencies)} fresh commands, '
+                f'{s.late} late, {s.missing} missing, {s.rejected} rejected, '
+                f'{s.watchdog_trips} watchdog trips')
+        if latencies.size:
+            p50, p99 = np.percentile(latencies, [50, 99])
+            text += f'; command latency p50 {p50:.3f} ms, p99 {p99:.3f} ms'
+        return text
+
+    def close(self):
+        """Close the bag (idempotent), so an interrupted run leaves a readable one."""
+        if self.bag is not None:
+            self.bag.close()
+            self.get_logger().info(f'bag closed: {self.bag.path} '
+                                   f'({sum(self.bag.counts.values())} messages)')
+            self.bag = None
+
+
+def _msgtype(msg) -> str:
+    module = type(msg).__module__.split('.')[0]
+    return f'{module}/msg/{type(msg).__name__}'

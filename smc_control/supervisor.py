@@ -1,0 +1,91 @@
+"""
+Which effort the plant applies each step, and how the commands behaved (no ROS).
+
+The plant node offers every command it receives here.  A command with the
+wrong length or a non-finite value is rejected and never reaches the
+integrator.  A valid command is *fresh* for step k when it arrives after the
+state of step k was published (in lockstep the plant waits for it); otherwise
+the latest valid command of the active controller is held and the step counts
+as *late*, or as *missing* when that controller has sent nothing yet.  After
+``watchdog_periods`` steps without a command the watchdog applies zero effort
+until commands return.
+"""
+
+from dataclasses import dataclass, field
+import math
+from typing import Dict, List, Optional, Tuple
+
+import numpy as np
+
+#: labels of the per-step loop statistics (the plant's /<plant>/loop_stats topic)
+STAT_LABELS = ('latency', 'fresh', 'late', 'missing', 'rejected', 'watchdog')
+
+
+@dataclass
+class _Latest:
+    effort: np.ndarray
+    step: int
+    arrival: float
+
+
+@dataclass
+class EffortSupervisor:
+    """Validate commands, hold the latest per controller, decide each step's effort."""
+
+    n_inputs: int
+    watchdog_periods: int
+    latest: Dict[str, _Latest] = field(default_factory=dict)
+    late: int = 0
+    missing: int = 0
+    rejected: int = 0
+    watchdog_trips: int = 0
+    latencies: List[float] = field(default_factory=list)
+    _watchdog_on: bool = False
+
+    def offer(self, controller: str, data, step: int, arrival: float) -> Optional[str]:
+        """Store a command received during ``step``; return the reason if it is rejected."""
+        values = np.asarray(data, dtype=float)
+        if values.shape != (self.n_inputs,):
+            self.rejected += 1
+            return (f'command from {controller} has {values.size} values, '
+                    f'expected {self.n_inputs}')
+        if not np.all(np.isfinite(values)):
+            self.rejected += 1
+            return f'command from {controller} is not finite: {values.tolist()}'
+        self.latest[controller] = _Latest(values, step, arrival)
+        return None
+
+    def has_fresh(self, controller: str, step: int) -> bool:
+        """Whether ``controller`` has sent a valid command during ``step``."""
+        entry = self.latest.get(controller)
+        return entry is not None and entry.step == step
+
+    def decide(self, controller: Optional[str], step: int,
+               published: float) -> Tuple[np.ndarray, tuple]:
+        """Return the effort for ``step`` and its loop statistics row (STAT_LABELS order)."""
+        zero = np.zeros(self.n_inputs)
+        if controller is None:  # the passive plant
+            return zero, (math.nan, 1.0, self.late, self.missing, self.rejected, 0.0)
+        entry = self.latest.get(controller)
+        fresh = entry is not None and entry.step == step
+        latency = math.nan
+        if fresh:
+            latency = entry.arrival - published
+            self.latencies.append(latency)
+        elif entry is None:
+            self.missing += 1
+        else:
+            self.late += 1
+        silent = entry is None or step - entry.step >= self.watchdog_periods
+        if silent and entry is not None and not self._watchdog_on:
+            self.watchdog_trips += 1
+        self._watchdog_on = silent and entry is not None
+        effort = zero if (entry is None or self._watchdog_on) else entry.effort
+        row = (latency, float(fresh), self.late, self.missing, self.rejected,
+               float(self._watchdog_on))
+        return effort, row
+
+    @property
+    def watchdog_active(self) -> bool:
+        """Whether the last decision applied zero effort because commands stopped."""
+        return self._watchdog_on

@@ -1,0 +1,84 @@
+"""Helpers for tests that start real ROS 2 processes talking over DDS on localhost."""
+
+import itertools
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+BIN = os.path.dirname(sys.executable)
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+_domains = itertools.count(1)
+
+
+def new_domain() -> int:
+    """Return a ROS_DOMAIN_ID no other test of this session uses."""
+    return 10 + (os.getpid() * 7 + next(_domains)) % 90
+
+
+def ros_env(domain: int) -> dict:
+    """Environment of a ROS process: localhost discovery only, its own domain."""
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED='1')
+    return env
+
+
+class Processes:
+    """Start executables and make sure every one is gone at the end of the test."""
+
+    def __init__(self, tmp_path, domain):
+        """Log each process's output under ``tmp_path``."""
+        self.tmp_path = tmp_path
+        self.domain = domain
+        self.started = []
+
+    def start(self, name, *args):
+        """Start an installed executable (``arm_sim``, ``controller``...)."""
+        log = open(self.tmp_path / f'{name}-{len(self.started)}.log', 'w+')
+        proc = subprocess.Popen([os.path.join(BIN, name), *args], stdout=log,
+                                stderr=subprocess.STDOUT, env=ros_env(self.domain), cwd=ROOT)
+        proc.log = log
+        self.started.append(proc)
+        return proc
+
+    @staticmethod
+    def output(proc) -> str:
+        """Everything the process printed so far."""
+        proc.log.flush()
+        proc.log.seek(0)
+        return proc.log.read()
+
+    def wait(self, proc, timeout=120.0) -> int:
+        """Wait for ``proc`` to exit; fail the test (with its output) on timeout."""
+        try:
+            return proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f'process did not exit in {timeout} s:\n{self.output(proc)}')
+
+    def stop_all(self):
+        """SIGINT, then SIGKILL, every process still running."""
+        for proc in self.started:
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + 10.0
+        for proc in self.started:
+            try:
+                proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+            proc.log.close()
+
+
+def wait_until(predicate, timeout=60.0, interval=0.05, what='condition'):
+    """Poll ``predicate`` until true; fail after ``timeout`` seconds."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return
+        time.sleep(interval)
+    pytest.fail(f'timed out waiting for {what}')

@@ -1,0 +1,270 @@
+"""The ROS 2 runtime over real DDS: separate processes, lockstep, swaps, faults, recording."""
+
+import math
+import signal
+import subprocess
+import threading
+import time
+
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+import numpy as np
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rosbags.rosbag2 import Reader
+from ros_helpers import BIN, wait_until
+from smc_control import config, simulation
+from smc_control.bag.reader import read_run
+from std_msgs.msg import Float64MultiArray
+
+pytestmark = pytest.mark.ros
+
+
+def counts(bag):
+    with Reader(bag) as reader:
+        return {c.topic: c.msgcount for c in reader.connections}
+
+
+def test_lockstep_ros_run_equals_offline_simulation(procs, tmp_path):
+    bag = tmp_path / 'ros'
+    sim = procs.start('arm_sim', '--ros-args', '-p', 'controller:=computed_torque',
+                      '-p', 'duration:=5.0', '-p', 'real_time_factor:=0.0', '-p', f'bag:={bag}')
+    assert procs.wait(sim, timeout=300) == 0, procs.output(sim)
+    ros = read_run(str(bag))
+    offline = simulation.simulate(config.build('arm', 'computed_torque'), duration=5.0)
+    assert len(ros.time) == 5000
+    assert np.abs(ros.position - offline.position()).max() < 1e-9
+    assert np.abs(ros.velocity - offline.velocity()).max() < 1e-9
+    assert np.abs(ros.effort - offline.effort).max() < 1e-6
+    # lockstep: every message of every running controller and the reference is in the bag
+    topic_counts = counts(bag)
+    for topic in ('/joint_states', '/clock', '/reference', '/arm_sim/loop_stats'):
+        assert topic_counts[topic] == 5000
+    for name in ('smc', 'rbf_smc', 'computed_torque', 'backstepping'):
+        assert topic_counts[f'/{name}/commands'] == topic_counts[f'/{name}/state'] == 5000
+    assert 'fresh commands, 0 late, 0 missing, 0 rejected' in procs.output(sim)
+
+
+def test_plant_and_controller_in_separate_processes_track(procs, tmp_path):
+    bag = tmp_path / 'split'
+    sim = procs.start('arm_sim', '--ros-args', '-p', 'plant_only:=true', '-p', 'controller:=rbf_smc',
+                      '-p', 'duration:=3.0', '-p', 'real_time_factor:=0.0', '-p', f'bag:={bag}')
+    procs.start('reference', '--ros-args', '-p', 'system:=arm')
+    procs.start('controller', '--ros-args', '-p', 'system:=arm', '-p', 'type:=rbf_smc',
+                '-p', 'kv:=[80.0, 80.0]')
+    assert procs.wait(sim, timeout=300) == 0, procs.output(sim)
+    run = read_run(str(bag))
+    assert set(run.commands) == {'rbf_smc'}
+    last = run.time >= 2.0
+    assert np.sqrt(np.mean(run.error[last] ** 2, axis=0)).max() < 0.02
+    offline = simulation.simulate(config.build('arm', 'rbf_smc', overrides={
+        'plant.model': 'point_mass', 'plant.friction': False, 'plant.disturbance': False,
+        'rbf_smc.kv': [80.0, 80.0]}), duration=3.0)
+    assert np.abs(run.position - offline.position()).max() < 1e-9
+
+
+def test_runtime_swap_is_applied_recorded_and_validated(procs, tmp_path):
+    bag = tmp_path / 'swap'
+    sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=4.0', '-p', 'real_time_factor:=0.0',
+                      '-p', f'bag:={bag}')
+    switch = [f'{BIN}/switch_controller', '--node', '/arm_sim']
+    refused = subprocess.run(switch + ['bogus'], capture_output=True, text=True,
+                             env=procs_env(procs), timeout=60)
+    assert refused.returncode == 1
+    assert 'controller must be one of smc, rbf_smc, computed_torque, backstepping, none' \
+        in refused.stderr
+    done = subprocess.run(switch + ['rbf_smc'], capture_output=True, text=True,
+                          env=procs_env(procs), timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert procs.wait(sim, timeout=300) == 0, procs.output(sim)
+    run = read_run(str(bag))
+    assert [name for _, name in run.switches] == ['smc', 'rbf_smc']
+    switch_time = run.switches[1][0]
+    assert 0.0 < switch_time < 4.0
+    # after the switch the applied effort is rbf_smc's command, before it smc's
+    after = run.time >= switch_time + 0.01
+    rbf = run.commands['rbf_smc'].sample_at(run.time[after])
+    assert np.allclose(run.effort[after], rbf)
+    before = run.time < switch_time - 0.01
+    smc = run.commands['smc'].sample_at(run.time[before])
+    assert np.allclose(run.effort[before], smc)
+
+
+def procs_env(procs):
+    from ros_helpers import ros_env
+    return ros_env(procs.domain)
+
+
+def test_gain_changes_are_validated_over_the_parameter_service(procs):
+    sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=0.0', '-p', 'real_time_factor:=1.0')
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=procs.domain)
+    node = Node('gain_tester', context=context)
+    try:
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import Parameter
+        client = node.create_client(SetParameters, '/smc/set_parameters')
+        assert client.wait_for_service(timeout_sec=60.0)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+
+        def call(name, value):
+            future = client.call_async(SetParameters.Request(
+                parameters=[Parameter(name, value=value).to_parameter_msg()]))
+            executor.spin_until_future_complete(future, timeout_sec=30.0)
+            return future.result().results[0]
+        bad = call('k', [-1.0, 1.0])
+        assert not bad.successful and 'k must be >= 0' in bad.reason
+        good = call('k', [2.0, 2.0])
+        assert good.successful
+        frozen = call('lambda', 'x')
+        assert not frozen.successful
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+    assert sim.poll() is None
+
+
+class CommandSender:
+    """A real node that publishes (good and bad) commands on /smc/commands."""
+
+    def __init__(self, domain):
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = Node('command_sender', context=self.context)
+        self.pub = self.node.create_publisher(Float64MultiArray, '/smc/commands', 100)
+
+    def send(self, values, count, rate=500.0):
+        for _ in range(count):
+            self.pub.publish(Float64MultiArray(data=[float(v) for v in values]))
+            time.sleep(1.0 / rate)
+
+    def close(self):
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+def test_bad_commands_are_rejected_and_the_watchdog_zeroes_effort(procs, tmp_path):
+    bag = tmp_path / 'faults'
+    sim = procs.start('arm_sim', '--ros-args', '-p', 'plant_only:=true', '-p', 'mode:=realtime',
+                      '-p', 'duration:=4.0', '-p', 'watchdog_periods:=50', '-p', f'bag:={bag}',
+                      '-p', 'plant.g:=0.0')
+    sender = CommandSender(procs.domain)
+    try:
+        wait_until(lambda: sender.pub.get_subscription_count() > 0, what='plant subscription')
+        sender.send([1.0, 0.5], 200)
+        sender.send([math.nan, 0.0], 3)
+        sender.send([1.0, 0.5, 2.0], 2)
+        sender.send([math.inf, 0.0], 2)
+        time.sleep(0.5)  # silence: the watchdog trips after 50 periods
+        sender.send([1.0, 0.5], 300)
+    finally:
+        sender.close()
+    assert procs.wait(sim, timeout=60) == 0, procs.output(sim)
+    output = procs.output(sim)
+    assert '7 rejected' in output and 'watchdog' in output
+    run = read_run(str(bag), require_reference=False)
+    assert np.all(np.isfinite(run.position)) and np.all(np.isfinite(run.effort))
+    assert set(np.unique(run.effort[:, 0])) <= {0.0, 1.0}
+    stats = run.loop_stats
+    rejected = stats.column('rejected')
+    assert rejected[-1] == 7
+    watchdog = stats.column('watchdog')
+    tripped = np.flatnonzero(watchdog == 1.0)
+    assert tripped.size > 0
+    assert np.all(run.effort[np.isin(run.time, stats.time[tripped])] == 0.0)
+    # commands came back: the watchdog released and the effort returned
+    first_trip = stats.time[tripped[0]]
+    released = (stats.time > first_trip) & (watchdog == 0.0)
+    assert released.any()
+    assert np.any(run.effort[np.isin(run.time, stats.time[released]), 0] == 1.0)
+
+
+def test_killed_controller_trips_the_watchdog(procs, tmp_path):
+    bag = tmp_path / 'killed'
+    sim = procs.start('arm_sim', '--ros-args', '-p', 'plant_only:=true', '-p', 'mode:=realtime',
+                      '-p', 'duration:=0.0', '-p', f'bag:={bag}', '-p', 'plant.g:=0.0')
+    procs.start('reference', '--ros-args', '-p', 'system:=arm')
+    controller = procs.start('controller', '--ros-args', '-p', 'type:=smc')
+    sender_context = rclpy.Context()
+    rclpy.init(context=sender_context, domain_id=procs.domain)
+    node = Node('watcher', context=sender_context)
+    seen = []
+    node.create_subscription(Float64MultiArray, '/smc/commands', lambda m: seen.append(1), 100)
+    stats = []
+    node.create_subscription(Float64MultiArray, '/arm_sim/loop_stats',
+                             lambda m: stats.append(list(m.data)), 1000)
+    executor = SingleThreadedExecutor(context=sender_context)
+    executor.add_node(node)
+    stop = threading.Event()
+    spinner = threading.Thread(target=lambda: [executor.spin_once(timeout_sec=0.05)
+                                               for _ in iter(stop.is_set, True)])
+    spinner.start()
+    try:
+        wait_until(lambda: len(seen) > 200, what='controller commands')
+        controller.kill()
+        controller.wait()
+        wait_until(lambda: stats and stats[-1][5] == 1.0, timeout=30, what='watchdog')
+    finally:
+        stop.set()
+        spinner.join()
+        node.destroy_node()
+        rclpy.shutdown(context=sender_context)
+    sim.send_signal(signal.SIGTERM)
+    assert procs.wait(sim, timeout=60) == 0
+    assert 'watchdog: no command from smc' in procs.output(sim)
+    run = read_run(str(bag))
+    assert run.effort[-1].tolist() == [0.0, 0.0]
+
+
+def test_sigint_leaves_a_readable_bag(procs, tmp_path):
+    bag = tmp_path / 'interrupted'
+    sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=0.0', '-p', 'real_time_factor:=0.0',
+                      '-p', f'bag:={bag}')
+    wait_until(lambda: (bag / 'interrupted_0.mcap').exists() or any(bag.glob('*.mcap')),
+               what='bag file')
+    time.sleep(2.0)  # let it record a while: the point is to interrupt a running recording
+    sim.send_signal(signal.SIGINT)
+    assert procs.wait(sim, timeout=60) == 0, procs.output(sim)
+    topic_counts = counts(bag)
+    assert topic_counts['/joint_states'] > 50
+    assert topic_counts['/joint_states'] == topic_counts['/clock']
+    mcap_file = next(bag.glob('*.mcap'))
+    with open(mcap_file, 'rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        names = {channel.topic for _, channel, _, _ in reader.iter_decoded_messages(
+            topics=['/joint_states', '/smc/commands'])}
+    assert names == {'/joint_states', '/smc/commands'}
+    run = read_run(str(bag))
+    assert len(run.time) == topic_counts['/joint_states']
+
+
+def test_standalone_recorder_writes_the_contract(procs, tmp_path):
+    bag = tmp_path / 'recorded'
+    recorder = procs.start('recorder', '--ros-args', '-p', f'bag:={bag}')
+    sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=1.0', '-p', 'real_time_factor:=1.0')
+    assert procs.wait(sim, timeout=120) == 0, procs.output(sim)
+    time.sleep(0.5)
+    recorder.send_signal(signal.SIGINT)
+    assert procs.wait(recorder, timeout=60) == 0, procs.output(recorder)
+    run = read_run(str(bag))
+    assert run.system == 'arm'
+    steps = len(run.time)
+    assert steps > 900
+    commands = run.commands['smc'].sample_at(run.time)
+    match = np.all(np.isclose(run.effort, commands, atol=1e-9), axis=1)
+    assert match.mean() > 0.95
+
+
+def test_existing_bag_and_bad_parameters_are_refused(procs, tmp_path):
+    bag = tmp_path / 'exists'
+    bag.mkdir()
+    sim = procs.start('arm_sim', '--ros-args', '-p', f'bag:={bag}', '-p', 'duration:=1.0')
+    assert procs.wait(sim, timeout=60) == 2
+    assert 'exists already' in procs.output(sim)
+    assert list(bag.iterdir()) == []
+    bad = procs.start('arm_sim', '--ros-args', '-p', 'plant.m1:=-1.0')
+    assert procs.wait(bad, timeout=60) == 2
+    assert 'plant.m1' in procs.output(bad) or 'm1 must be >=' in procs.output(bad)
