@@ -13,8 +13,8 @@ import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from ros_helpers import BIN, ros_env, wait_until
 from rosbags.rosbag2 import Reader
-from ros_helpers import BIN, wait_until
 from smc_control import config, simulation
 from smc_control.bag.reader import read_run
 from std_msgs.msg import Float64MultiArray
@@ -49,8 +49,9 @@ def test_lockstep_ros_run_equals_offline_simulation(procs, tmp_path):
 
 def test_plant_and_controller_in_separate_processes_track(procs, tmp_path):
     bag = tmp_path / 'split'
-    sim = procs.start('arm_sim', '--ros-args', '-p', 'plant_only:=true', '-p', 'controller:=rbf_smc',
-                      '-p', 'duration:=3.0', '-p', 'real_time_factor:=0.0', '-p', f'bag:={bag}')
+    sim = procs.start('arm_sim', '--ros-args', '-p', 'plant_only:=true',
+                      '-p', 'controller:=rbf_smc', '-p', 'duration:=3.0',
+                      '-p', 'real_time_factor:=0.0', '-p', f'bag:={bag}')
     procs.start('reference', '--ros-args', '-p', 'system:=arm')
     procs.start('controller', '--ros-args', '-p', 'system:=arm', '-p', 'type:=rbf_smc',
                 '-p', 'kv:=[80.0, 80.0]')
@@ -67,8 +68,8 @@ def test_plant_and_controller_in_separate_processes_track(procs, tmp_path):
 
 def test_runtime_swap_is_applied_recorded_and_validated(procs, tmp_path):
     bag = tmp_path / 'swap'
-    sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=4.0', '-p', 'real_time_factor:=0.0',
-                      '-p', f'bag:={bag}')
+    sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=4.0',
+                      '-p', 'real_time_factor:=0.0', '-p', f'bag:={bag}')
     switch = [f'{BIN}/switch_controller', '--node', '/arm_sim']
     refused = subprocess.run(switch + ['bogus'], capture_output=True, text=True,
                              env=procs_env(procs), timeout=60)
@@ -93,12 +94,12 @@ def test_runtime_swap_is_applied_recorded_and_validated(procs, tmp_path):
 
 
 def procs_env(procs):
-    from ros_helpers import ros_env
     return ros_env(procs.domain)
 
 
 def test_gain_changes_are_validated_over_the_parameter_service(procs):
-    sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=0.0', '-p', 'real_time_factor:=1.0')
+    sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=0.0',
+                      '-p', 'real_time_factor:=1.0')
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=procs.domain)
     node = Node('gain_tester', context=context)
@@ -221,8 +222,8 @@ def test_killed_controller_trips_the_watchdog(procs, tmp_path):
 
 def test_sigint_leaves_a_readable_bag(procs, tmp_path):
     bag = tmp_path / 'interrupted'
-    sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=0.0', '-p', 'real_time_factor:=0.0',
-                      '-p', f'bag:={bag}')
+    sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=0.0',
+                      '-p', 'real_time_factor:=0.0', '-p', f'bag:={bag}')
     wait_until(lambda: (bag / 'interrupted_0.mcap').exists() or any(bag.glob('*.mcap')),
                what='bag file')
     time.sleep(2.0)  # let it record a while: the point is to interrupt a running recording
@@ -244,7 +245,8 @@ def test_sigint_leaves_a_readable_bag(procs, tmp_path):
 def test_standalone_recorder_writes_the_contract(procs, tmp_path):
     bag = tmp_path / 'recorded'
     recorder = procs.start('recorder', '--ros-args', '-p', f'bag:={bag}')
-    sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=1.0', '-p', 'real_time_factor:=1.0')
+    sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=1.0',
+                      '-p', 'real_time_factor:=1.0')
     assert procs.wait(sim, timeout=120) == 0, procs.output(sim)
     time.sleep(0.5)
     recorder.send_signal(signal.SIGINT)

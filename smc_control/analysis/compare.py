@@ -40,7 +40,7 @@ def render(table: dict, fmt: str) -> str:
     """Render the table as markdown, CSV or JSON."""
     if fmt == 'json':
         return json.dumps({'runs': table['runs'],
-                           'metrics': {m: v for m, v in table['rows']}}, indent=2)
+                           'metrics': dict(table['rows'])}, indent=2)
     if fmt == 'csv':
         out = io.StringIO()
         writer = csv.writer(out)
