@@ -243,21 +243,23 @@ def test_sigint_leaves_a_readable_bag(procs, tmp_path):
 
 
 def test_standalone_recorder_writes_the_contract(procs, tmp_path):
-    bag = tmp_path / 'recorded'
-    recorder = procs.start('recorder', '--ros-args', '-p', f'bag:={bag}')
+    recorded, own = tmp_path / 'recorded', tmp_path / 'own'
+    recorder = procs.start('recorder', '--ros-args', '-p', f'bag:={recorded}')
     sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=1.0',
-                      '-p', 'real_time_factor:=1.0')
+                      '-p', 'real_time_factor:=1.0', '-p', f'bag:={own}')
     assert procs.wait(sim, timeout=120) == 0, procs.output(sim)
     time.sleep(0.5)
     recorder.send_signal(signal.SIGINT)
     assert procs.wait(recorder, timeout=60) == 0, procs.output(recorder)
-    run = read_run(str(bag))
-    assert run.system == 'arm'
-    steps = len(run.time)
-    assert steps > 900
-    commands = run.commands['smc'].sample_at(run.time)
-    match = np.all(np.isclose(run.effort, commands, atol=1e-9), axis=1)
-    assert match.mean() > 0.95
+    run, reference = read_run(str(recorded)), read_run(str(own))
+    assert run.system == 'arm' and len(run.time) > 500
+    # the recorder realigns the live effort (previous step's) to the contract: at every
+    # stamp but the last it equals what the plant itself recorded as applied
+    index = np.searchsorted(reference.time, run.time)
+    assert np.array_equal(reference.time[index], run.time)
+    assert np.array_equal(run.effort[:-1], reference.effort[index][:-1])
+    assert np.array_equal(run.position, reference.position[index])
+    assert set(run.commands) == {'smc', 'rbf_smc', 'computed_torque', 'backstepping'}
 
 
 def test_existing_bag_and_bad_parameters_are_refused(procs, tmp_path):

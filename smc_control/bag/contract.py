@@ -51,18 +51,18 @@ def joint_state(t_ns: int, names: Sequence[str], position, velocity, effort):
     """Build a JointState."""
     header = _T['std_msgs/msg/Header'](stamp=stamp(t_ns), frame_id='')
     return _T[JOINT_STATE_TYPE](header=header, name=list(names),
-                                position=np.asarray(position, dtype=float),
-                                velocity=np.asarray(velocity, dtype=float),
-                                effort=np.asarray(effort, dtype=float))
+                                position=np.ascontiguousarray(position, dtype=float),
+                                velocity=np.ascontiguousarray(velocity, dtype=float),
+                                effort=np.ascontiguousarray(effort, dtype=float))
 
 
 def trajectory(t_ns: int, names: Sequence[str], position, velocity, acceleration):
     """Build a one-point JointTrajectory (time_from_start zero)."""
     header = _T['std_msgs/msg/Header'](stamp=stamp(t_ns), frame_id='')
     point = _T['trajectory_msgs/msg/JointTrajectoryPoint'](
-        positions=np.asarray(position, dtype=float),
-        velocities=np.asarray(velocity, dtype=float),
-        accelerations=np.asarray(acceleration, dtype=float),
+        positions=np.ascontiguousarray(position, dtype=float),
+        velocities=np.ascontiguousarray(velocity, dtype=float),
+        accelerations=np.ascontiguousarray(acceleration, dtype=float),
         effort=np.zeros(0), time_from_start=_T['builtin_interfaces/msg/Duration'](
             sec=0, nanosec=0))
     return _T[TRAJECTORY_TYPE](header=header, joint_names=list(names), points=[point])
@@ -73,7 +73,7 @@ def float_array(values, labels: Sequence[str] = ()):
     dims = [_T['std_msgs/msg/MultiArrayDimension'](label=label, size=1, stride=1)
             for label in labels]
     layout = _T['std_msgs/msg/MultiArrayLayout'](dim=dims, data_offset=0)
-    return _T[ARRAY_TYPE](layout=layout, data=np.asarray(values, dtype=float))
+    return _T[ARRAY_TYPE](layout=layout, data=np.ascontiguousarray(values, dtype=float))
 
 
 def clock(t_ns: int):

@@ -152,6 +152,8 @@ def _collect(reader) -> Dict[str, tuple]:
             if wanted[topic][0] != msgtype:
                 raise BagError(f'topic {topic} is recorded with two types')
     connections = [c for c in reader.connections if c.topic in wanted]
+    if not connections:
+        return wanted
     try:
         for connection, timestamp, data in reader.messages(connections=connections):
             entry = wanted[connection.topic]

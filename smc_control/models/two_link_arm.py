@@ -24,6 +24,7 @@ G = dU/dq, so H, C and G form one consistent Lagrangian system for any p.
 """
 
 from dataclasses import dataclass
+import math
 
 import numpy as np
 
@@ -80,6 +81,9 @@ class TwoLinkArm:
         if not np.all((p2 > 0) & (p1 * p2 > p3 ** 2)):
             raise ValueError('p does not give a positive definite H(q) for every q2 '
                              '(need p2 > 0 and p1 p2 > p3^2)')
+        self._p_floats = tuple(float(v) for v in self.p) if self.p.ndim == 1 else None
+        self._friction = bool(np.any(self.friction_coeff))
+        self._disturbance = bool(np.any(self.disturbance_amplitude))
 
     @classmethod
     def from_params(cls, params: dict, nominal: bool = False) -> 'TwoLinkArm':
@@ -129,31 +133,52 @@ class TwoLinkArm:
 
     def derivative(self, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Return dx/dt for x = [q1, q2, dq1, dq2] under joint torques u (thesis 3.81)."""
-        q, dq = x[..., :2], x[..., 2:]
-        p1, p2, p3, p4, p5 = self.p
-        c2, s2 = np.cos(q[..., 1]), np.sin(q[..., 1])
-        g12 = self.g * p5 * np.cos(q[..., 0] + q[..., 1])
-        # tau - C dq - G - F - tau_d, written out per joint to avoid building C.
-        rhs1 = (u[..., 0] + p3 * s2 * (2.0 * dq[..., 0] + dq[..., 1]) * dq[..., 1]
-                - p4 * self.g * np.cos(q[..., 0]) - g12)
-        rhs2 = u[..., 1] - p3 * s2 * dq[..., 0] ** 2 - g12
-        if np.any(self.friction_coeff):
-            rhs1 = rhs1 - self.friction_coeff * np.sign(dq[..., 0])
-            rhs2 = rhs2 - self.friction_coeff * np.sign(dq[..., 1])
-        if np.any(self.disturbance_amplitude):
-            rhs1 = rhs1 - self.disturbance_amplitude * np.sin(t)
-            rhs2 = rhs2 - self.disturbance_amplitude * np.sin(t)
+        single = x.ndim == 1 and np.ndim(u) == 1
+        if single:  # one arm: Python floats and math are several times faster than numpy
+            q1, q2, dq1, dq2 = x.tolist()
+            u1, u2 = u.tolist()
+            cos, sin, sign = math.cos, math.sin, _sign
+            p1, p2, p3, p4, p5 = self._p_floats
+        else:
+            q1, q2, dq1, dq2 = x[..., 0], x[..., 1], x[..., 2], x[..., 3]
+            u1, u2 = u[..., 0], u[..., 1]
+            cos, sin, sign = np.cos, np.sin, np.sign
+            p1, p2, p3, p4, p5 = self.p
+        c2, s2 = cos(q2), sin(q2)
+        g12 = self.g * p5 * cos(q1 + q2)
+        # tau - C dq - G - F - tau_d, written out per joint (the hot path of every run)
+        rhs1 = u1 + p3 * s2 * (2.0 * dq1 + dq2) * dq2 - p4 * self.g * cos(q1) - g12
+        rhs2 = u2 - p3 * s2 * dq1 * dq1 - g12
+        if self._friction:
+            rhs1 = rhs1 - self.friction_coeff * sign(dq1)
+            rhs2 = rhs2 - self.friction_coeff * sign(dq2)
+        if self._disturbance:
+            rhs1 = rhs1 - self.disturbance_amplitude * sin(t)
+            rhs2 = rhs2 - self.disturbance_amplitude * sin(t)
         h11 = p1 + p2 + 2.0 * p3 * c2
         h12 = p2 + p3 * c2
         det = h11 * p2 - h12 * h12
         ddq1 = (p2 * rhs1 - h12 * rhs2) / det
         ddq2 = (h11 * rhs2 - h12 * rhs1) / det
-        return np.stack((dq[..., 0], dq[..., 1], ddq1, ddq2), axis=-1)
+        if single:
+            return np.array((dq1, dq2, ddq1, ddq2))
+        out = np.empty(np.shape(rhs1) + (4,))
+        out[..., 0], out[..., 1], out[..., 2], out[..., 3] = dq1, dq2, ddq1, ddq2
+        return out
 
     def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """Return H(q) ddq + C(q, dq) dq + G(q), the torque that gives ddq (no F, tau_d)."""
-        return (np.einsum('...ij,...j->...i', self.mass_matrix(q), ddq)
-                + np.einsum('...ij,...j->...i', self.coriolis(q, dq), dq) + self.gravity(q))
+        p1, p2, p3, p4, p5 = self.p
+        q1, q2, dq1, dq2 = q[..., 0], q[..., 1], dq[..., 0], dq[..., 1]
+        a1, a2 = ddq[..., 0], ddq[..., 1]
+        c2, s2 = np.cos(q2), np.sin(q2)
+        g12 = self.g * p5 * np.cos(q1 + q2)
+        h12 = p2 + p3 * c2
+        out = np.empty(np.broadcast_shapes(np.shape(q1), np.shape(a1)) + (2,))
+        out[..., 0] = ((p1 + p2 + 2.0 * p3 * c2) * a1 + h12 * a2
+                       - p3 * s2 * dq2 * (2.0 * dq1 + dq2) + p4 * self.g * np.cos(q1) + g12)
+        out[..., 1] = h12 * a1 + p2 * a2 + p3 * s2 * dq1 * dq1 + g12
+        return out
 
     def energy(self, x: np.ndarray) -> np.ndarray:
         """Kinetic plus potential energy, conserved when u, F and tau_d vanish."""
@@ -162,6 +187,11 @@ class TwoLinkArm:
         potential = self.g * (p4 * np.sin(q[..., 0]) + p5 * np.sin(q[..., 0] + q[..., 1]))
         kinetic = 0.5 * np.einsum('...i,...ij,...j->...', dq, self.mass_matrix(q), dq)
         return kinetic + potential
+
+
+def _sign(value: float) -> float:
+    """Return the sign of a float as numpy does (0 at 0)."""
+    return (value > 0.0) - (value < 0.0)
 
 
 def _matrix(a11, a12, a21, a22) -> np.ndarray:

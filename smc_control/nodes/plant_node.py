@@ -89,6 +89,7 @@ class PlantNode(Node):
         self.replies = {}
         self.silent_since = {}
         self.reference_seen = -1
+        self.callbacks_served = 0
         self.bag = BagWriter(run['bag']) if run['bag'] else None
 
         self.clock_pub = publisher(self, Clock, contract.CLOCK)
@@ -137,6 +138,7 @@ class PlantNode(Node):
 
     # incoming -----------------------------------------------------------------------------
     def _on_command(self, name, msg):
+        self.callbacks_served += 1
         reason = self.supervisor.offer(name, msg.data, self.step, time.monotonic())
         if reason:
             self.get_logger().warn(f'rejected: {reason} ({self.supervisor.rejected} so far)',
@@ -146,10 +148,12 @@ class PlantNode(Node):
         self._record(contract.commands_topic(name), msg, self.step)
 
     def _on_controller_state(self, name, data):
+        self.callbacks_served += 1
         self.replies.setdefault(name, set()).add('state')
         self._record_raw(contract.state_topic(name), contract.ARRAY_TYPE, data, self.step)
 
     def _on_reference(self, data):
+        self.callbacks_served += 1
         if self.reference_seen != self.step:  # a nudged step may bring a second copy
             self._record_raw(contract.REFERENCE, contract.TRAJECTORY_TYPE, data, self.step)
         self.reference_seen = self.step
@@ -258,11 +262,18 @@ class PlantNode(Node):
                     warned = True
 
     def _spin_until(self, executor, deadline):
+        """Serve callbacks until ``deadline``, and at least everything already waiting."""
         while not self.stop_requested:
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 break
             executor.spin_once(timeout_sec=remaining)
+        # behind schedule the loop above does nothing: still take what has arrived
+        while not self.stop_requested:
+            before = self.callbacks_served
+            executor.spin_once(timeout_sec=0.0)
+            if self.callbacks_served == before:
+                break
 
     def run(self, executor) -> int:
         """Step until ``duration`` (0: until stopped); return the process exit code."""
@@ -289,6 +300,10 @@ class PlantNode(Node):
                 self.step = self.integrator.step_index
                 state_msg = self._publish_state()
                 next_tick += period
+                if not lockstep and time.monotonic() > next_tick + 10 * period:
+                    self.get_logger().warn('falling behind real time; skipping ahead',
+                                           throttle_duration_sec=5.0)
+                    next_tick = time.monotonic() + period
                 if lockstep:
                     self._wait_lockstep(executor, state_msg)
                     if period:

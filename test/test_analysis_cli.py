@@ -1,0 +1,185 @@
+"""``smc_control analyze`` and ``compare`` on real bags, and their failure modes."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from smc_control.bag import contract
+from smc_control.bag.reader import read_run
+from smc_control.bag.writer import BagWriter
+from smc_control.cli import main
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+@pytest.fixture(scope='module')
+def bags(tmp_path_factory):
+    base = tmp_path_factory.mktemp('bags')
+    out = {}
+    for controller in ('smc', 'rbf_smc'):
+        path = base / controller
+        assert main(['simulate', '--quiet', '--controller', controller, '--duration', '3',
+                     '--bag', str(path)]) == 0
+        out[controller] = path
+    return out
+
+
+def cli(*args):
+    return subprocess.run([sys.executable, '-m', 'smc_control.cli', *args], cwd=ROOT,
+                          capture_output=True, text=True)
+
+
+def test_analyze_prints_tables_and_writes_json_csv_plots(bags, tmp_path):
+    done = cli('analyze', str(bags['rbf_smc']), '--json', str(tmp_path / 'r.json'),
+               '--csv', str(tmp_path / 'r.csv'), '--plots', str(tmp_path / 'plots'))
+    assert done.returncode == 0, done.stderr
+    for word in ('segment rbf_smc', 'rmse', 'delay_time', 'chattering', 'approximation of f'):
+        assert word in done.stdout
+    report = json.loads((tmp_path / 'r.json').read_text())
+    assert report['schema'] == 1 and report['system'] == 'arm'
+    segment = report['segments'][0]
+    assert set(segment['joints']) == {'joint1', 'joint2'}
+    assert segment['approximation']['f']['rmse'] > 0
+    rows = (tmp_path / 'r.csv').read_text().splitlines()
+    assert rows[0] == 'segment,controller,item,group,metric,value'
+    assert any(',joint1,tracking,rmse,' in row for row in rows)
+    figures = sorted(os.listdir(tmp_path / 'plots'))
+    for name in ('position_joint1.png', 'position_joint2.png', 'tracking_error.png',
+                 'effort_u0.png', 'velocity_joint1.png', 'sliding_rbf_smc.png',
+                 'approximation_rbf_smc.png'):
+        assert name in figures
+
+
+def test_analyze_numbers_match_the_simulation(bags):
+    from smc_control import config, simulation
+    from smc_control.analysis import metrics, report
+    result = simulation.simulate(config.build('arm', 'smc'), duration=3.0)
+    rmse = metrics.rmse(result.ref_position[:, 0] - result.position()[:, 0], result.time)
+    analyzed = report.analyze(read_run(str(bags['smc'])))
+    assert analyzed['segments'][0]['joints']['joint1']['tracking']['rmse'] == \
+        pytest.approx(rmse, rel=1e-12)
+
+
+def test_time_window(bags):
+    run = read_run(str(bags['smc']), t_from=1.0, t_to=2.0)
+    assert run.time[0] == pytest.approx(1.0) and run.time[-1] == pytest.approx(2.0)
+
+
+def test_segments_split_at_switches(tmp_path, bags):
+    # a recording with a switch: splice the smc run, then announce rbf_smc at t = 1.5 s
+    run = read_run(str(bags['smc']))
+    path = tmp_path / 'switched'
+    with BagWriter(str(path)) as bag:
+        for k, t in enumerate(run.time):
+            t_ns = int(round(t * 1e9))
+            bag.write(contract.JOINT_STATES, t_ns, contract.joint_state(
+                t_ns, run.joint_names, run.position[k], run.velocity[k], run.effort[k]))
+            bag.write(contract.REFERENCE, t_ns, contract.trajectory(
+                t_ns, run.joint_names, run.ref_position[k], run.ref_velocity[k],
+                run.ref_acceleration[k]))
+        bag.write('/arm_sim/active_controller', 0, contract.string('smc'))
+        bag.write('/arm_sim/active_controller', int(1.5e9), contract.string('rbf_smc'))
+    done = cli('analyze', str(path))
+    assert done.returncode == 0, done.stderr
+    assert 'segment smc: t = 0.000 .. 1.499 s' in done.stdout
+    assert 'segment rbf_smc: t = 1.500 .. 2.999 s' in done.stdout
+
+
+def test_compare_markdown_csv_json(bags, tmp_path):
+    done = cli('compare', str(bags['smc']), str(bags['rbf_smc']), '--plots',
+               str(tmp_path / 'cmp'))
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    assert lines[0] == '| metric | smc (smc) | rbf_smc (rbf_smc) |'
+    assert any(line.startswith('| joint1 RMSE |') for line in lines)
+    assert (tmp_path / 'cmp' / 'compare_joint1.png').exists()
+    as_json = json.loads(cli('compare', str(bags['smc']), str(bags['rbf_smc']), '--format',
+                             'json').stdout)
+    assert len(as_json['metrics']['joint1 RMSE']) == 2
+    as_csv = cli('compare', str(bags['smc']), '--format', 'csv').stdout.splitlines()
+    assert as_csv[0] == 'metric,smc (smc)'
+
+
+def test_joint_names_in_another_order_give_the_same_result(bags, tmp_path):
+    run = read_run(str(bags['smc']))
+    path = tmp_path / 'reordered'
+    flip = [1, 0]
+    names = [run.joint_names[i] for i in flip]
+    with BagWriter(str(path)) as bag:
+        bag.write(contract.RUN_CONFIG, 0, contract.string('system: arm\n'))
+        for k, t in enumerate(run.time):
+            t_ns = int(round(t * 1e9))
+            bag.write(contract.JOINT_STATES, t_ns, contract.joint_state(
+                t_ns, names, run.position[k, flip], run.velocity[k, flip], run.effort[k, flip]))
+            bag.write(contract.REFERENCE, t_ns, contract.trajectory(
+                t_ns, run.joint_names, run.ref_position[k], run.ref_velocity[k],
+                run.ref_acceleration[k]))
+    again = read_run(str(path))
+    assert again.joint_names == ('joint1', 'joint2')
+    assert np.array_equal(again.position, run.position)
+    assert np.array_equal(again.effort, run.effort)
+
+
+def expect_one_line_error(args, text):
+    done = cli(*args)
+    assert done.returncode == 2, done.stdout + done.stderr
+    assert 'Traceback' not in done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1, done.stderr
+    assert text in done.stderr, done.stderr
+
+
+def test_missing_path(tmp_path):
+    expect_one_line_error(['analyze', str(tmp_path / 'nope')], 'no such bag')
+
+
+def test_directory_that_is_not_a_bag(tmp_path):
+    expect_one_line_error(['analyze', str(tmp_path)], 'is not a rosbag2 bag')
+
+
+def test_truncated_mcap(bags, tmp_path):
+    copy = tmp_path / 'truncated'
+    shutil.copytree(bags['smc'], copy)
+    mcap = next(copy.glob('*.mcap'))
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[:len(data) // 2])
+    expect_one_line_error(['analyze', str(copy)], 'cannot')
+
+
+def test_corrupted_mcap(bags, tmp_path):
+    copy = tmp_path / 'corrupted'
+    shutil.copytree(bags['smc'], copy)
+    mcap = next(copy.glob('*.mcap'))
+    data = bytearray(mcap.read_bytes())
+    rng = np.random.default_rng(0)
+    start = len(data) // 3
+    data[start:start + 4096] = rng.integers(0, 256, 4096, dtype=np.uint8).tobytes()
+    mcap.write_bytes(bytes(data))
+    expect_one_line_error(['analyze', str(copy)], 'cannot')
+
+
+def test_empty_bag(tmp_path):
+    path = tmp_path / 'empty'
+    BagWriter(str(path)).close()
+    expect_one_line_error(['analyze', str(path)], 'has no /joint_states messages')
+
+
+def test_bag_without_the_needed_topics(tmp_path):
+    path = tmp_path / 'clock_only'
+    with BagWriter(str(path)) as bag:
+        for k in range(10):
+            bag.write(contract.CLOCK, k * 1000000, contract.clock(k * 1000000))
+    expect_one_line_error(['analyze', str(path)], 'has no /joint_states messages')
+
+
+def test_bag_without_reference(bags, tmp_path):
+    run = read_run(str(bags['smc']))
+    path = tmp_path / 'no_reference'
+    with BagWriter(str(path)) as bag:
+        for k in range(5):
+            bag.write(contract.JOINT_STATES, k, contract.joint_state(
+                k, run.joint_names, run.position[k], run.velocity[k], run.effort[k]))
+    expect_one_line_error(['analyze', str(path)], 'has no /reference messages')
