@@ -47,8 +47,8 @@ def scipy_loop(cfg, rtol, duration=DURATION):
 
 def main():
     cfg = config.build('arm', 'smc', overrides={'smc.switching': 'saturation'})
-    fine = config.build('arm', 'smc', overrides={'smc.switching': 'saturation',
-                                                  'substeps': 50})
+    fine = config.build('arm', 'smc',
+                        overrides={'smc.switching': 'saturation', 'substeps': 50})
     reference, _ = ours(fine)
     state, our_rate = ours(cfg)
     our_error = np.abs(state - reference).max()
