@@ -163,7 +163,30 @@ def cmd_compare(args) -> int:
     return 0
 
 
-_EXTRA_COMMANDS = [_analyze_parser, _compare_parser]
+def _reproduce_parser(sub):
+    parser = sub.add_parser('reproduce', help='run every thesis chapter 5 scenario, '
+                            'write bags, figures and REPORT.md')
+    parser.add_argument('--out', default='runs/reproduce', help='output directory (new)')
+    parser.add_argument('--jobs', type=int, default=2, help='parallel processes')
+    parser.add_argument('--duration', type=float, default=10.0, help='seconds per scenario')
+    parser.set_defaults(func=cmd_reproduce)
+
+
+def cmd_reproduce(args) -> int:
+    """Run ``reproduce``."""
+    from .bag.writer import BagExistsError
+    from .reproduce import main_progress, reproduce
+    if args.jobs < 1 or args.duration <= 0:
+        raise UsageError('--jobs must be >= 1 and --duration > 0')
+    try:
+        results = reproduce(args.out, args.jobs, args.duration, progress=main_progress)
+    except BagExistsError as error:
+        raise UsageError(str(error)) from None
+    print(f'{len(results)} scenarios; report: {args.out}/REPORT.md')
+    return 0
+
+
+_EXTRA_COMMANDS = [_analyze_parser, _compare_parser, _reproduce_parser]
 
 
 def main(argv=None) -> int:

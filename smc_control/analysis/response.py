@@ -20,6 +20,10 @@ so the
 desired signal has zero overshoot by construction and the actual one's
 overshoot is how far its first peak exceeds the desired one.  Times are from
 the window start.  A figure that is never reached is NaN.
+
+``definition='thesis'`` gives the variant whose numbers come closest to the
+thesis's own tables (see docs/REPRODUCTION.md): delay time = time to 10 % of
+the way, rise time = time from the window start to 90 %.
 """
 
 import numpy as np
@@ -39,7 +43,7 @@ def _first_crossing(time, progress, level):
 
 
 def response_figures(time: np.ndarray, values: np.ndarray, initial: float, target: float,
-                     band: float = 0.02) -> dict:
+                     band: float = 0.02, definition: str = 'standard') -> dict:
     """Return delay, rise, peak and settling time and overshoot of ``values``."""
     time = time - time[0]
     span = target - initial
@@ -57,6 +61,8 @@ def response_figures(time: np.ndarray, values: np.ndarray, initial: float, targe
         settling = nan
     else:
         settling = float(time[outside[-1] + 1])
+    if definition == 'thesis':
+        t50, t10 = t10, 0.0
     return {
         'delay_time': t50,
         'rise_time': t90 - t10,
