@@ -114,10 +114,10 @@ class ArmRBFSMC(Controller):
         s = de + self.gains('lambda') * e
         h = self.network.features(z)
         f_hat = self.network.output(h)
-        robust = self.switch(s, self.params['eps_n'] + self.params['b_d'], self.params)
+        robust = self.switch(s, self.gains('eps_n') + self.gains('b_d'), self.params)
         tau = f_hat + self.gains('kv') * s + robust
         if self.params['adapt']:
-            rate = self.params['gamma'] * h[..., :, None] * s[..., None, :]
+            rate = self.gains('gamma')[..., None] * h[..., :, None] * s[..., None, :]
             self.network.adapt(self.dt * rate)
         return tau, {'s1': s[..., 0], 's2': s[..., 1], 'f_hat1': f_hat[..., 0],
                      'f_hat2': f_hat[..., 1], 'w_norm': self.network.weight_norm()}

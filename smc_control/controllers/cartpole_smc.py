@@ -86,21 +86,22 @@ class CartPoleSMC(Controller):
     def update(self, t, x, reference):
         """Return the cart force of the reaching law and s."""
         z = self.error(x, reference)
-        s = z @ self.surface
+        # s and every term of ds keep a trailing axis of one (batch gains are (B, 1))
+        s = (z @ self.surface)[..., None]
         drift_x, drift_phi = self.model.accelerations(x, 0.0)
         unit_x, unit_phi = self.model.accelerations(x, 1.0)
         ds_drift = (self.surface[0] * z[..., 2] + self.surface[1] * z[..., 3]
                     + self.surface[2] * (drift_x - reference.acceleration[0])
-                    + self.surface[3] * (drift_phi - reference.acceleration[1]))
+                    + self.surface[3] * (drift_phi - reference.acceleration[1]))[..., None]
         input_gain = (self.surface[2] * (unit_x - drift_x)
-                      + self.surface[3] * (unit_phi - drift_phi))
-        floor = self.params['min_input_gain']
+                      + self.surface[3] * (unit_phi - drift_phi))[..., None]
+        floor = self.gains('min_input_gain')
         input_gain = np.where(np.abs(input_gain) < floor,
                               np.where(input_gain < 0, -floor, floor), input_gain)
-        switch = self.switch(s[..., None], self.params['eta'], self.params)[..., 0]
+        switch = self.switch(s, self.gains('eta'), self.params)
         delta_hat = self.compensation(z, s)
-        u = -(ds_drift + delta_hat + self.params['k'] * s + switch) / input_gain
-        return u[..., None], self.internals(s, delta_hat)
+        u = -(ds_drift + delta_hat + self.gains('k') * s + switch) / input_gain
+        return u, self.internals(s[..., 0], delta_hat)
 
     def internals(self, s, delta_hat):
         """Return the internals dict."""
@@ -133,12 +134,12 @@ class CartPoleRBFSMC(CartPoleSMC):
     def compensation(self, z, s):
         """Return delta_hat = W^T h(z) and adapt W by dW/dt = Gamma h s."""
         h = self.network.features(z / np.asarray(self.params['state_scale']))
-        delta_hat = self.network.output(h)[..., 0]
+        delta_hat = self.network.output(h)
         if self.params['adapt']:
-            self.network.adapt(self.dt * self.params['gamma'] * h[..., None]
-                               * s[..., None, None])
+            self.network.adapt(self.dt * self.gains('gamma')[..., None] * h[..., None]
+                               * s[..., None])
         return delta_hat
 
     def internals(self, s, delta_hat):
         """Return s, the model-error estimate and the weight norm."""
-        return {'s': s, 'delta_hat': delta_hat, 'w_norm': self.network.weight_norm()}
+        return {'s': s, 'delta_hat': delta_hat[..., 0], 'w_norm': self.network.weight_norm()}

@@ -72,30 +72,30 @@ class PendulumRBF(Controller):
 
     def update(self, t, x, reference):
         """Return the control of 4.34 and adapt both networks by 4.42."""
-        p = self.params
-        k1, k2 = p['k1'], p['k2']
-        e1 = x[..., 0] - reference.position[0]
-        de1 = x[..., 1] - reference.velocity[0]
-        x2d = reference.velocity[0] - k1 * e1
-        e2 = x[..., 1] - x2d
-        dx2d = reference.acceleration[0] - k1 * de1
+        k1, k2, g_min = self.gains('k1'), self.gains('k2'), self.gains('g_min')
+        # signals keep a trailing axis of one; weight updates add a node axis before it
+        e1 = x[..., :1] - reference.position
+        de1 = x[..., 1:] - reference.velocity
+        x2d = reference.velocity - k1 * e1
+        e2 = x[..., 1:] - x2d
+        dx2d = reference.acceleration - k1 * de1
         h = self.f_network.features(x)
-        f_hat = self.f_network.output(h)[..., 0]
-        g_hat = self.g_network.output(h)[..., 0]
-        g_hat = np.maximum(g_hat, p['g_min'])  # the projection below keeps W2 there
+        f_hat = self.f_network.output(h)
+        g_hat = np.maximum(self.g_network.output(h), g_min)  # the projection keeps W2 there
         u = (-e1 - f_hat + dx2d - k2 * e2) / g_hat
 
-        xi_norm = np.sqrt(e1 ** 2 + e2 ** 2)[..., None, None]
-        e2_col = e2[..., None, None]
-        df = p['gamma1'] * (h[..., None] * e2_col - p['n'] * xi_norm * self.f_network.weights)
-        u_col = u[..., None, None]
-        dg = p['gamma2'] * (h[..., None] * e2_col * u_col
-                            - p['n'] * xi_norm * self.g_network.weights)
+        xi_norm = np.sqrt(e1 ** 2 + e2 ** 2)[..., None]
+        n = self.gains('n')[..., None]
+        h_col = h[..., None]
+        df = self.gains('gamma1')[..., None] * (h_col * e2[..., None]
+                                                - n * xi_norm * self.f_network.weights)
+        dg = self.gains('gamma2')[..., None] * (h_col * (e2 * u)[..., None]
+                                                - n * xi_norm * self.g_network.weights)
         self.f_network.adapt(self.dt * df)
         self.g_network.adapt(self.dt * dg)
-        shortfall = p['g_min'] - self.g_network.output(h)[..., 0]
-        shortfall = np.maximum(shortfall, 0.0)[..., None, None]
-        self.g_network.adapt(shortfall * h[..., None] / np.sum(h * h, axis=-1)[..., None, None])
-        return u[..., None], {'e1': e1, 'e2': e2, 'f_hat': f_hat, 'g_hat': g_hat,
-                              'w_norm': np.sqrt(self.f_network.weight_norm() ** 2
-                                                + self.g_network.weight_norm() ** 2)}
+        shortfall = np.maximum(g_min - self.g_network.output(h), 0.0)[..., None]
+        self.g_network.adapt(shortfall * h_col / np.sum(h * h, axis=-1)[..., None, None])
+        return u, {'e1': e1[..., 0], 'e2': e2[..., 0], 'f_hat': f_hat[..., 0],
+                   'g_hat': g_hat[..., 0],
+                   'w_norm': np.sqrt(self.f_network.weight_norm() ** 2
+                                     + self.g_network.weight_norm() ** 2)}

@@ -35,12 +35,12 @@ class PendulumSMC(Controller):
 
     def update(self, t, x, reference):
         """Return the cart force of 4.22 (switching term corrected) and s."""
-        c1, c2 = self.params['c1'], self.params['c2']
-        e1 = x[..., 0] - reference.position[0]
-        de1 = x[..., 1] - reference.velocity[0]
+        c1, c2 = self.gains('c1'), self.gains('c2')
+        # signals keep a trailing axis of one, like the arm's per-joint vectors
+        e1 = x[..., :1] - reference.position
+        de1 = x[..., 1:] - reference.velocity
         s = c1 * e1 + de1
-        # The switching term works on per-joint vectors: give s a joint axis of one.
-        switch = self.switch(s[..., None], self.params['eta'], self.params)[..., 0]
-        u = (-self.model.drift(x) - c2 * s - e1 - c1 * de1 + reference.acceleration[0]
-             - switch) / self.model.input_gain(x)
-        return u[..., None], {'s': s}
+        switch = self.switch(s, self.gains('eta'), self.params)
+        u = (-self.model.drift(x)[..., None] - c2 * s - e1 - c1 * de1 + reference.acceleration
+             - switch) / self.model.input_gain(x)[..., None]
+        return u, {'s': s[..., 0]}

@@ -52,10 +52,11 @@ class SwitchingTerm:
         kind = params['switching']
         if kind == 'sign':
             return gain * np.sign(s)
+        layer = np.asarray(params['boundary_layer'])
         if kind == 'saturation':
-            return gain * np.clip(s / params['boundary_layer'], -1.0, 1.0)
+            return gain * np.clip(s / layer, -1.0, 1.0)
         if kind == 'tanh':
-            return gain * np.tanh(s / params['boundary_layer'])
+            return gain * np.tanh(s / layer)
         alpha = np.asarray(params['st_alpha'])
         beta = np.asarray(params['st_beta'])
         term = alpha * np.sqrt(np.abs(s)) * np.sign(s) + self.integral
