@@ -186,7 +186,95 @@ def cmd_reproduce(args) -> int:
     return 0
 
 
-_EXTRA_COMMANDS = [_analyze_parser, _compare_parser, _reproduce_parser]
+def _add_run_options(parser):
+    parser.add_argument('--system', default='arm', help='arm, pendulum or cartpole')
+    parser.add_argument('--controller', required=True)
+    parser.add_argument('--params', action='append', default=[], metavar='FILE')
+    parser.add_argument('--set', action='append', default=[], metavar='KEY=VALUE')
+    parser.add_argument('--duration', type=float, help='simulated seconds per run')
+    parser.add_argument('--seed', type=int, default=0)
+
+
+def _tune_parser(sub):
+    parser = sub.add_parser('tune', help='tune gains with differential evolution')
+    _add_run_options(parser)
+    parser.add_argument('--objective', choices=('itae', 'rmse'), default='itae')
+    parser.add_argument('--budget', type=int, default=300, help='simulations to spend')
+    parser.add_argument('--samples', type=int, default=1,
+                        help='perturbed plants each gain set is scored on (robust tuning)')
+    parser.add_argument('--spread', type=float, default=0.2)
+    parser.add_argument('--w-chattering', type=float, default=0.1)
+    parser.add_argument('--w-peak', type=float, default=0.1)
+    parser.add_argument('--out', help='write the tuned gains as a params YAML')
+    parser.set_defaults(func=cmd_tune)
+
+
+def cmd_tune(args) -> int:
+    """Run ``tune``."""
+    import yaml
+    from .tune import params_document, tune
+    config = run_config.build(args.system, args.controller, args.params,
+                              run_config.parse_overrides(args.set))
+    if args.budget < 1 or args.samples < 1 or not 0 <= args.spread < 1:
+        raise UsageError('--budget and --samples must be >= 1, --spread in [0, 1)')
+    duration = args.duration or 3.0
+    try:
+        result = tune(config, budget=args.budget, seed=args.seed, objective=args.objective,
+                      duration=duration, samples=args.samples, spread=args.spread,
+                      w_chattering=args.w_chattering, w_peak=args.w_peak,
+                      progress=lambda g, best: print(f'generation {g}: best objective '
+                                                     f'{best:.4f}', file=sys.stderr))
+    except ValueError as error:
+        raise UsageError(str(error)) from None
+    print(f'objective before {result["before"]:.4f}, after {result["after"]:.4f} '
+          f'({result["evaluations"]} simulations, {result["generations"]} generations)')
+    for name, value in result['gains'].items():
+        print(f'  {args.controller}.{name}: {result["start"][name]} -> {value}')
+    if args.out:
+        header = (f'# smc_control tune --system {args.system} --controller {args.controller}: '
+                  f'objective ({args.objective}, {duration:g} s, {args.samples} plant(s)) '
+                  f'{result["before"]:.4f} -> {result["after"]:.4f}\n')
+        with open(args.out, 'w') as handle:
+            handle.write(header)
+            yaml.safe_dump(params_document(config, result), handle, sort_keys=False)
+        print(f'params: {args.out}')
+    return 0
+
+
+def _robustness_parser(sub):
+    parser = sub.add_parser('robustness', help='Monte Carlo over plant parameters')
+    _add_run_options(parser)
+    parser.add_argument('--samples', type=int, default=200)
+    parser.add_argument('--spread', type=float, default=0.2)
+    parser.add_argument('--divergence-error', type=float, default=2.0,
+                        help='a run whose tracking error exceeds this has diverged')
+    parser.add_argument('--plots', help='write histograms and the error envelope here')
+    parser.add_argument('--json', help='write the summary as JSON')
+    parser.set_defaults(func=cmd_robustness)
+
+
+def cmd_robustness(args) -> int:
+    """Run ``robustness``."""
+    import json
+    from .robustness import format_table, plot, study
+    config = run_config.build(args.system, args.controller, args.params,
+                              run_config.parse_overrides(args.set))
+    if args.samples < 1 or not 0 <= args.spread < 1:
+        raise UsageError('--samples must be >= 1 and --spread in [0, 1)')
+    summary = study(config, args.samples, args.spread, args.seed, args.duration or 5.0,
+                    args.divergence_error, progress=Progress('monte carlo'))
+    print(format_table(summary))
+    if args.json:
+        with open(args.json, 'w') as handle:
+            json.dump({k: v for k, v in summary.items() if k != 'result'}, handle, indent=2)
+    if args.plots:
+        written = plot(summary, args.plots)
+        print(f'{len(written)} figures in {args.plots}')
+    return 0
+
+
+_EXTRA_COMMANDS = [_analyze_parser, _compare_parser, _reproduce_parser, _tune_parser,
+                   _robustness_parser]
 
 
 def main(argv=None) -> int:

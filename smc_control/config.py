@@ -80,6 +80,9 @@ class RunConfig:
     plant: dict
     reference: dict
     controllers: Dict[str, dict] = field(default_factory=dict)
+    #: parameters of the simulated plant when they differ from the nominal ``plant`` the
+    #: controllers are built with (robustness studies); None means the same
+    true_plant: Optional[dict] = None
 
     @property
     def dt(self) -> float:
@@ -89,6 +92,17 @@ class RunConfig:
     def trajectory(self) -> Trajectory:
         """Build the run's reference trajectory."""
         return Trajectory(self.reference)
+
+    def simulated_plant(self) -> dict:
+        """Return the parameters of the plant that is simulated."""
+        return self.plant if self.true_plant is None else self.true_plant
+
+    def with_true_plant(self, overrides: dict) -> 'RunConfig':
+        """Return a copy whose simulated plant differs from the nominal one by ``overrides``."""
+        from dataclasses import replace
+        plant = resolve(self.system.model_params, dict(self.plant, **overrides), 'plant')
+        self.system.build_model(plant)
+        return replace(self, true_plant=plant)
 
     def build_controller(self, name: Optional[str] = None):
         """Instantiate a controller (the active one by default) for this run."""

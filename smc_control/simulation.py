@@ -112,7 +112,8 @@ def simulate(config: RunConfig, duration: Optional[float] = None,
     """Run the closed loop of ``config`` for ``duration`` seconds of simulated time."""
     duration = config.run['duration'] if duration is None else duration
     system = config.system
-    plant = PlantIntegrator(system.build_model(config.plant), config.dt, config.run['substeps'],
+    plant = PlantIntegrator(system.build_model(config.simulated_plant()), config.dt,
+                            config.run['substeps'],
                             config.run['initial_state'], config.run['effort_limit'],
                             config.run['state_limit'])
     controller = config.build_controller()

@@ -51,7 +51,8 @@ PARAMS = (
 
 
 def point_mass_p(m1: float, m2: float, l1: float, l2: float) -> np.ndarray:
-    """Return the p-vector of a point-mass arm (from thesis 3.24 to 3.26)."""
+    """Return the p-vector of a point-mass arm (from thesis 3.24 to 3.26); arrays give (5, B)."""
+    m1, m2, l1, l2 = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (m1, m2, l1, l2)))
     return np.array([(m1 + m2) * l1 ** 2, m2 * l2 ** 2, m2 * l1 * l2,
                      (m1 + m2) * l1, m2 * l2])
 

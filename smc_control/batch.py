@@ -1,0 +1,169 @@
+"""
+Many closed loops at once: one numpy operation steps every member of a batch.
+
+Every model and controller of the core accepts leading batch dimensions, so
+the batched loop is the single-run loop of ``simulation`` with states of
+shape (B, n): member k may have its own plant parameters (a ``plant``
+override set: masses, lengths, p-vector, friction, disturbance amplitude...)
+and its own controller gains, while the reference is shared.  Member k gives
+the same result as ``simulation.simulate`` with member k's settings (tests
+check this to 1e-12).
+
+Scalar gains of a batch are stored with shape (B, 1) and per-joint gains with
+shape (B, n_joints), which broadcast against the controllers' signals; the
+switching function, the network sizes and other structural settings are the
+same for the whole batch.  A member whose state becomes non-finite, leaves
+``state_limit`` or whose tracking error exceeds ``divergence_error`` is marked
+diverged and frozen; the others go on.
+"""
+
+from dataclasses import dataclass
+from typing import Callable, Optional, Sequence
+
+import numpy as np
+
+from .config import RunConfig
+from .simulation import rk4_step
+
+
+@dataclass
+class BatchResult:
+    """Per-member metrics (always) and trajectories (when recorded)."""
+
+    time: np.ndarray
+    rmse: np.ndarray
+    itae: np.ndarray
+    effort_peak: np.ndarray
+    chattering: np.ndarray
+    diverged: np.ndarray
+    diverged_at: np.ndarray
+    state: Optional[np.ndarray] = None
+    effort: Optional[np.ndarray] = None
+    error_envelope: Optional[np.ndarray] = None
+    envelope_time: Optional[np.ndarray] = None
+
+
+def _stack_plant(config: RunConfig, plants: Sequence[dict]) -> dict:
+    """Merge per-member plant overrides into one parameter dict of arrays."""
+    merged = dict(config.plant)
+    names = sorted({name for plant in plants for name in plant})
+    for name in names:
+        declared = next(p for p in config.system.model_params if p.name == name)
+        values = [declared.validate(plant.get(name, config.plant[name])) for plant in plants]
+        if declared.kind in ('bool', 'str'):
+            if len(set(values)) > 1:
+                raise ValueError(f'plant.{name} must be the same for the whole batch')
+            merged[name] = values[0]
+        elif declared.kind == 'float_list':
+            merged[name] = np.array(values).T  # (length, B): one column per member
+        else:
+            merged[name] = np.array(values, dtype=float)
+    return merged
+
+
+def _batch_gains(controller, gains: Sequence[dict]) -> None:
+    """Give the controller one value per member for every gain named in ``gains``."""
+    declared = {p.name: p for p in controller.PARAMS}
+    names = sorted({name for member in gains for name in member})
+    for name in names:
+        param = declared[name]
+        if param.read_only or param.kind in ('bool', 'str', 'int'):
+            raise ValueError(f'{controller.name}.{name} cannot vary within a batch')
+        values = [param.validate(member.get(name, controller.params[name])) for member in gains]
+        array = np.array(values, dtype=float)
+        controller.params[name] = array[:, None] if array.ndim == 1 else array
+
+
+def simulate_batch(config: RunConfig, plants: Optional[Sequence[dict]] = None,
+                   gains: Optional[Sequence[dict]] = None, duration: Optional[float] = None,
+                   record: bool = False, metrics_from: float = 0.0,
+                   divergence_error: float = 2.0, envelope_every: int = 0,
+                   progress: Optional[Callable[[float], None]] = None) -> BatchResult:
+    """
+    Simulate B members of ``config``: member k uses plants[k] and gains[k] overrides.
+
+    Metrics (per member): RMSE and ITAE per joint over t >= ``metrics_from``,
+    peak effort and chattering index (total variation of u per second) per input.
+    """
+    plants = list(plants or [])
+    gains = list(gains or [])
+    size = max(len(plants), len(gains), 1)
+    plants = plants or [{}] * size
+    gains = gains or [{}] * size
+    if len(plants) != size or len(gains) != size:
+        raise ValueError('plants and gains must have one entry per member')
+    duration = config.run['duration'] if duration is None else duration
+    system = config.system
+    model = system.build_model(_stack_plant(config, plants))  # the controller keeps the nominal
+    controller = config.build_controller()
+    _batch_gains(controller, gains)
+    trajectory = config.trajectory()
+    dt, substeps = config.dt, config.run['substeps']
+    limit, state_limit = config.run['effort_limit'], config.run['state_limit']
+    n_joints = len(system.joint_names)
+    x = np.tile(np.array(config.run['initial_state'], dtype=float), (size, 1))
+    steps = int(round(duration * config.run['rate']))
+    time = np.arange(steps) * dt
+    squared = np.zeros((size, n_joints))
+    itae = np.zeros((size, n_joints))
+    peak = np.zeros((size, system.n_inputs))
+    variation = np.zeros((size, system.n_inputs))
+    diverged = np.zeros(size, dtype=bool)
+    diverged_at = np.full(size, np.nan)
+    previous = None
+    counted = 0
+    states = np.empty((steps, size, x.shape[1])) if record else None
+    efforts = np.empty((steps, size, system.n_inputs)) if record else None
+    envelope, envelope_time = [], []
+    h = dt / substeps
+    report_every = max(1, steps // 100)
+    with np.errstate(all='ignore'):
+        for k in range(steps):
+            t = k * dt
+            reference = trajectory(t)
+            raw, _ = controller.update(t, x, reference)
+            effort = np.clip(raw, -limit, limit)
+            effort[diverged] = 0.0
+            error = reference.position - x[:, :n_joints]
+            if record:
+                states[k], efforts[k] = x, effort
+            if envelope_every and k % envelope_every == 0:
+                envelope.append(np.percentile(np.where(diverged[:, None], np.nan, error),
+                                              [0, 50, 100], axis=0)
+                                if not diverged.all() else np.full((3, n_joints), np.nan))
+                envelope_time.append(t)
+            if t >= metrics_from:
+                squared += error ** 2
+                itae += (t - metrics_from) * np.abs(error) * dt
+                peak = np.maximum(peak, np.abs(effort))
+                if previous is not None:
+                    variation += np.abs(effort - previous)
+                previous = effort
+                counted += 1
+            for i in range(substeps):
+                x = rk4_step(model.derivative, t + i * h, x, effort, h)
+            bad = (~np.all(np.isfinite(x), axis=1) | np.any(np.abs(x) > state_limit, axis=1)
+                   | np.any(np.abs(error) > divergence_error, axis=1)) & ~diverged
+            if bad.any():
+                diverged_at[bad] = t
+                diverged |= bad
+                x[bad] = 0.0  # frozen at a harmless value; its metrics are NaN below
+            if progress and (k + 1) % report_every == 0:
+                progress((k + 1) / steps)
+    span = max(counted - 1, 1) * dt
+    rmse = np.sqrt(squared / max(counted, 1))
+    chattering = variation / span
+    for array in (rmse, itae, peak, chattering):
+        array[diverged] = np.nan
+    return BatchResult(time, rmse, itae, peak, chattering, diverged, diverged_at,
+                       states, efforts,
+                       np.array(envelope) if envelope_every else None,
+                       np.array(envelope_time) if envelope_every else None)
+
+
+def member_config(config: RunConfig, plant: dict, gains: dict) -> RunConfig:
+    """Return the single-run configuration equal to one batch member."""
+    from .config import build
+    base = build(config.system.name, config.controller, documents=[config.as_params_file()],
+                 overrides={f'{config.controller}.{k}': v for k, v in gains.items()})
+    return base.with_true_plant(plant)

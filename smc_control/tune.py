@@ -1,0 +1,150 @@
+"""
+Automatic gain tuning with differential evolution on the batched simulator.
+
+Thesis 6.2 proposes nature-inspired tuning (PSO, GA); scipy's differential
+evolution is an evolutionary method of that family.  Each generation's whole
+population is simulated as one batch (``vectorized=True``).  The objective
+of a gain set is
+
+    J = T / T0 + w_chattering C / C0 + w_peak P / P0
+
+with T the tracking term (ITAE or RMSE, summed over joints), C the chattering
+index and P the peak effort (summed and maxed over inputs), each divided by
+its value for the starting gains, so J = 1 + w_chattering + w_peak at the
+start.  With ``samples`` > 1 every gain set is scored on that many perturbed
+plants (``robustness.sample_plants``) and J is their mean, so the result is
+robust rather than tuned to one model.  A diverged run scores ``PENALTY``.
+"""
+
+from typing import Callable, Dict, Optional
+
+import numpy as np
+from scipy.optimize import differential_evolution
+
+from .batch import simulate_batch
+from .config import RunConfig
+from .robustness import sample_plants
+
+PENALTY = 1e6
+
+#: documented search bounds: (system, controller) -> {gain: (low, high)}
+BOUNDS: Dict[tuple, Dict[str, tuple]] = {
+    ('arm', 'smc'): {'lambda': (1.0, 50.0), 'k': (0.1, 50.0)},
+    ('arm', 'rbf_smc'): {'lambda': (1.0, 30.0), 'kv': (1.0, 200.0), 'gamma': (1.0, 500.0)},
+    ('arm', 'computed_torque'): {'kp': (1.0, 400.0), 'kd': (1.0, 60.0)},
+    ('arm', 'backstepping'): {'c1': (0.5, 50.0), 'c2': (0.5, 50.0), 'eta': (0.0, 20.0)},
+    ('pendulum', 'smc'): {'c1': (1.0, 100.0), 'c2': (1.0, 100.0), 'eta': (0.0, 5.0)},
+    ('pendulum', 'rbf_smc'): {'k1': (1.0, 100.0), 'k2': (1.0, 100.0),
+                              'gamma1': (1.0, 2000.0)},
+    ('cartpole', 'smc'): {'k': (0.1, 50.0), 'eta': (0.0, 5.0)},
+    ('cartpole', 'rbf_smc'): {'k': (0.1, 50.0), 'eta': (0.0, 5.0), 'gamma': (0.0, 200.0)},
+}
+
+
+class Tuner:
+    """Map between gain dicts and DE vectors, and score populations in batches."""
+
+    def __init__(self, config: RunConfig, objective: str = 'itae', duration: float = 3.0,
+                 samples: int = 1, spread: float = 0.2, seed: int = 0,
+                 w_chattering: float = 0.1, w_peak: float = 0.1):
+        """Set up the search space from ``BOUNDS`` and score the starting gains."""
+        key = (config.system.name, config.controller)
+        if key not in BOUNDS:
+            raise ValueError(f'no tuning bounds for {key[1]} on {key[0]}; tunable: '
+                             f'{", ".join(f"{s}/{c}" for s, c in BOUNDS)}')
+        self.config = config
+        self.objective = objective
+        self.duration = duration
+        self.w_chattering, self.w_peak = w_chattering, w_peak
+        self.plants = sample_plants(config, samples, spread, seed) if samples > 1 else [{}]
+        controller = config.build_controller()
+        self.start = {name: controller.params[name] for name in BOUNDS[key]}
+        self.layout = []  # (gain name, element index or None)
+        self.bounds = []
+        for name, (low, high) in BOUNDS[key].items():
+            value = self.start[name]
+            if isinstance(value, tuple):
+                for index in range(len(value)):
+                    self.layout.append((name, index))
+                    self.bounds.append((low, high))
+            else:
+                self.layout.append((name, None))
+                self.bounds.append((low, high))
+        self.scale = None
+        raw = self._raw(self.vector(self.start)[:, None])
+        # normalize by the starting gains' terms (by 1 where those diverged)
+        self.scale = np.where(np.isfinite(raw[:, 0]), np.maximum(raw[:, 0], 1e-12), 1.0)
+        self.evaluations = 0
+
+    def vector(self, gains: dict) -> np.ndarray:
+        """Return the DE vector of a gain dict."""
+        return np.array([gains[name][index] if index is not None else gains[name]
+                         for name, index in self.layout], dtype=float)
+
+    def gains(self, vector) -> dict:
+        """Return the gain dict of a DE vector."""
+        out = {}
+        for (name, index), value in zip(self.layout, vector):
+            if index is None:
+                out[name] = float(value)
+            else:
+                current = list(out.get(name, self.start[name]))
+                current[index] = float(value)
+                out[name] = tuple(current)
+        return out
+
+    def _raw(self, population: np.ndarray) -> np.ndarray:
+        """Return (3, S) raw terms [tracking, chattering, peak] averaged over the plants."""
+        size = population.shape[1]
+        members = [self.gains(population[:, s]) for s in range(size)]
+        gains = [m for m in members for _ in self.plants]
+        plants = [p for _ in members for p in self.plants]
+        result = simulate_batch(self.config, plants, gains, duration=self.duration)
+        tracking = result.itae if self.objective == 'itae' else result.rmse
+        terms = np.vstack((tracking.sum(axis=1), result.chattering.sum(axis=1),
+                           result.effort_peak.max(axis=1)))
+        terms[:, result.diverged] = np.nan
+        return terms.reshape(3, size, len(self.plants)).mean(axis=2)
+
+    def __call__(self, population: np.ndarray) -> np.ndarray:
+        """Score a population of shape (n_gains, S); vectorized differential evolution."""
+        population = np.atleast_2d(population)
+        if population.shape[0] != len(self.layout):
+            population = population.T
+        self.evaluations += population.shape[1] * len(self.plants)
+        raw = self._raw(population) / self.scale[:, None]
+        score = raw[0] + self.w_chattering * raw[1] + self.w_peak * raw[2]
+        return np.where(np.isfinite(score), score, PENALTY)
+
+
+def tune(config: RunConfig, budget: int = 200, popsize: int = 5, seed: int = 0,
+         progress: Optional[Callable[[int, float], None]] = None, **options) -> dict:
+    """Run differential evolution within ``budget`` simulations; return the result."""
+    tuner = Tuner(config, seed=seed, **options)
+    before = float(tuner(tuner.vector(tuner.start)[:, None])[0])
+    dims = len(tuner.layout)
+    per_generation = popsize * dims * len(tuner.plants)
+    maxiter = max(1, budget // per_generation - 1)
+    generation = [0]
+
+    def callback(intermediate_result):
+        generation[0] += 1
+        if progress:
+            progress(generation[0], float(intermediate_result.fun))
+
+    start = np.clip(tuner.vector(tuner.start), [b[0] for b in tuner.bounds],
+                    [b[1] for b in tuner.bounds])
+    found = differential_evolution(tuner, tuner.bounds, vectorized=True, updating='deferred',
+                                   popsize=popsize, maxiter=maxiter, seed=seed, polish=False,
+                                   x0=start, callback=callback, tol=0.0)
+    after = float(found.fun)
+    best = tuner.gains(found.x) if after < before else dict(tuner.start)
+    return {'gains': best, 'before': before, 'after': min(after, before),
+            'start': tuner.start, 'generations': generation[0],
+            'evaluations': tuner.evaluations}
+
+
+def params_document(config: RunConfig, result: dict) -> dict:
+    """Return the tuned gains in the params-file layout (loadable by simulate and ROS)."""
+    gains = {k: list(v) if isinstance(v, tuple) else v for k, v in result['gains'].items()}
+    return {config.controller: {'ros__parameters': gains}}

@@ -1,0 +1,104 @@
+"""The batched simulator, gain tuning and Monte Carlo robustness."""
+
+import numpy as np
+import pytest
+from smc_control import config, simulation
+from smc_control.batch import member_config, simulate_batch
+from smc_control.cli import main
+from smc_control.robustness import sample_plants, study
+from smc_control.tune import tune
+import yaml
+
+CASES = [
+    ('arm', 'smc', [{'m1': 1.0}, {'m1': 1.3, 'l2': 0.9}, {'m2': 0.8}],
+     [{'k': [5, 5]}, {'k': [2, 3], 'boundary_layer': 0.1}, {'lambda': [4, 4]}]),
+    ('arm', 'rbf_smc', [{'friction_coeff': 0.02}, {'friction_coeff': 0.05}],
+     [{'gamma': 100.0}, {'gamma': 50.0, 'kv': [30, 40]}]),
+    ('arm', 'computed_torque', [{'m1': 0.9}, {}], [{'kp': [10, 20]}, {}]),
+    ('arm', 'backstepping', [{'l1': 1.1}, {}], [{'eta': [0.5, 0.5]}, {'c1': [2, 3]}]),
+    ('pendulum', 'smc', [{'m': 0.1}, {'m': 0.12}], [{'eta': 0.2}, {'eta': 1.0, 'c1': 20.0}]),
+    ('pendulum', 'rbf_smc', [{'m': 0.1}, {'l': 0.45}], [{'k1': 35.0}, {'gamma1': 100.0}]),
+    ('cartpole', 'smc', [{'M': 1.2}, {}], [{'k': 3.0}, {'eta': 0.2}]),
+    ('cartpole', 'rbf_smc', [{'M': 1.0}, {'b': 0.2}], [{'k': 5.0}, {'gamma': 5.0}]),
+]
+
+
+@pytest.mark.parametrize('system, controller, plants, gains', CASES)
+def test_batch_members_equal_single_runs(system, controller, plants, gains):
+    cfg = config.build(system, controller)
+    batch = simulate_batch(cfg, plants, gains, duration=1.0, record=True)
+    for k, (plant, gain) in enumerate(zip(plants, gains)):
+        single = simulation.simulate(member_config(cfg, plant, gain), duration=1.0)
+        assert np.abs(single.state - batch.state[:, k]).max() < 1e-12
+        assert np.abs(single.effort - batch.effort[:, k]).max() < 1e-9
+    # the members really differ
+    assert np.abs(batch.state[:, 0] - batch.state[:, 1]).max() > 1e-6
+
+
+def test_batch_structural_settings_must_agree():
+    cfg = config.build('arm', 'rbf_smc')
+    with pytest.raises(ValueError, match='cannot vary'):
+        simulate_batch(cfg, gains=[{'n_nodes': 4}, {'n_nodes': 8}], duration=0.01)
+    with pytest.raises(ValueError, match='same for the whole batch'):
+        simulate_batch(cfg, plants=[{'friction': True}, {'friction': False}], duration=0.01)
+
+
+def test_tuning_improves_a_poor_start_within_a_small_budget():
+    cfg = config.build('arm', 'computed_torque', overrides={
+        'computed_torque.kp': [4.0, 4.0], 'computed_torque.kd': [2.0, 2.0]})
+    result = tune(cfg, budget=80, duration=1.0)
+    assert result['before'] == pytest.approx(1.2)  # 1 + w_chattering + w_peak at the start
+    assert result['after'] < 0.95 * result['before']
+    assert result['evaluations'] <= 80 + 20  # the budget, give or take a generation
+    tuned = config.build('arm', 'computed_torque', overrides={
+        f'computed_torque.{k}': list(v) for k, v in result['gains'].items()})
+    poor = simulation.simulate(cfg, duration=1.0)
+    better = simulation.simulate(tuned, duration=1.0)
+    error = (lambda r: np.abs(r.ref_position - r.position()).mean())
+    assert error(better) < error(poor)
+
+
+def test_tune_cli_writes_loadable_params(tmp_path, capsys):
+    out = tmp_path / 'tuned.yaml'
+    code = main(['tune', '--system', 'pendulum', '--controller', 'smc', '--duration', '0.5',
+                 '--budget', '30', '--samples', '2', '--set', 'smc.c1=2', '--out', str(out)])
+    assert code == 0
+    text = capsys.readouterr().out
+    assert 'objective before' in text and 'after' in text
+    document = yaml.safe_load(out.read_text())
+    assert set(document['smc']['ros__parameters']) == {'c1', 'c2', 'eta'}
+    loaded = config.build('pendulum', 'smc', params_files=[str(out)])
+    assert loaded.controllers['smc']['c1'] == document['smc']['ros__parameters']['c1']
+
+
+def test_robustness_of_a_stable_tuning_has_no_divergence():
+    cfg = config.build('arm', 'smc', overrides={'smc.switching': 'saturation'})
+    summary = study(cfg, samples=50, spread=0.2, duration=2.0)
+    assert summary['diverged_fraction'] == 0.0
+    assert summary['metrics']['joint1 RMSE']['max'] < 0.5
+    assert summary['metrics']['joint1 RMSE']['p95'] >= summary['metrics']['joint1 RMSE']['p5']
+
+
+def test_robustness_flags_an_unstable_one():
+    cfg = config.build('pendulum', 'none')
+    summary = study(cfg, samples=20, spread=0.2, duration=3.0)
+    assert summary['diverged_fraction'] == 1.0
+
+
+def test_samples_are_within_the_spread_and_reproducible():
+    cfg = config.build('arm', 'smc', overrides={'plant.model': 'p_vector'})
+    plants = sample_plants(cfg, 100, 0.2, seed=3)
+    assert plants == sample_plants(cfg, 100, 0.2, seed=3)
+    ratios = np.array([np.array(p['p']) / np.array(cfg.plant['p']) for p in plants])
+    assert ratios.min() >= 0.8 and ratios.max() <= 1.2 and ratios.std() > 0.05
+
+
+def test_robustness_cli_table_and_plots(tmp_path, capsys):
+    code = main(['robustness', '--system', 'pendulum', '--controller', 'smc', '--samples', '30',
+                 '--duration', '1', '--plots', str(tmp_path), '--json',
+                 str(tmp_path / 'r.json')])
+    assert code == 0
+    out = capsys.readouterr().out
+    assert 'diverged: 0.0 %' in out and 'pole RMSE' in out and 'worst case' in out
+    assert (tmp_path / 'robustness_histograms.png').is_file()
+    assert (tmp_path / 'robustness_envelope.png').is_file()
