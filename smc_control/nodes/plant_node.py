@@ -7,10 +7,10 @@ control step and applies the std_msgs/Float64MultiArray commands on
 parameter, which ``ros2 param set`` changes at the next step (the switch is
 latched on ``/<node>/active_controller``).
 
-Time.  In ``lockstep`` mode each step waits until the active controller (and,
-so that a recording is complete, every other live controller and the
-reference node) has answered the published state; results then equal
-``smc_control simulate``.  In ``realtime`` mode steps are paced to the wall
+Time.  In ``lockstep`` mode each step waits until the active controller has
+answered the published state (and, when recording, every other live
+controller and the reference node, so that the bag is complete); results
+then equal ``smc_control simulate``.  In ``realtime`` mode steps are paced to the wall
 clock times ``real_time_factor`` and apply the latest valid command
 (``smc_control.supervisor`` counts fresh, late and missing commands, and
 zeroes the effort when the watchdog trips).
@@ -22,6 +22,7 @@ bag contract: JointState k with the effort applied over the step starting at
 its stamp.
 """
 
+import struct
 import time
 
 import numpy as np
@@ -90,6 +91,9 @@ class PlantNode(Node):
         self.silent_since = {}
         self.reference_seen = -1
         self.callbacks_served = 0
+        self._graph_checked = -1.0
+        self._live, self._reference_live = set(), False
+        self.started_at = None
         self.bag = BagWriter(run['bag']) if run['bag'] else None
 
         self.clock_pub = publisher(self, Clock, contract.CLOCK)
@@ -102,10 +106,13 @@ class PlantNode(Node):
         for name in self.controller_names:
             subscription(self, Float64MultiArray, contract.commands_topic(name),
                          lambda msg, name=name: self._on_command(name, msg))
-            subscription(self, Float64MultiArray, contract.state_topic(name),
-                         lambda data, name=name: self._on_controller_state(name, data),
+        if self.bag is not None:  # only a recording needs the internals and the reference
+            for name in self.controller_names:
+                subscription(self, Float64MultiArray, contract.state_topic(name),
+                             lambda data, name=name: self._on_controller_state(name, data),
+                             raw=True)
+            subscription(self, JointTrajectory, contract.REFERENCE, self._on_reference,
                          raw=True)
-        subscription(self, JointTrajectory, contract.REFERENCE, self._on_reference, raw=True)
         self._publish_latched(self.config_pub, contract.RUN_CONFIG,
                               String(data=run_config_text(self.config)))
         self._announce_controller()
@@ -154,9 +161,12 @@ class PlantNode(Node):
 
     def _on_reference(self, data):
         self.callbacks_served += 1
-        if self.reference_seen != self.step:  # a nudged step may bring a second copy
-            self._record_raw(contract.REFERENCE, contract.TRAJECTORY_TYPE, data, self.step)
-        self.reference_seen = self.step
+        # the reference node publishes a step ahead: its stamp, not our step, places it
+        sec, nanosec = struct.unpack_from('<iI', data, 4)
+        step = int(round((sec * 1_000_000_000 + nanosec) / (self.config.dt * 1e9)))
+        if step > self.reference_seen:  # a nudged step may bring a second copy
+            self._record_raw(contract.REFERENCE, contract.TRAJECTORY_TYPE, data, step)
+            self.reference_seen = step
 
     # recording ----------------------------------------------------------------------------
     def _t_ns(self, step):
@@ -173,11 +183,14 @@ class PlantNode(Node):
     # stepping -----------------------------------------------------------------------------
     def _expected_peers(self):
         """Return the controllers the lockstep barrier waits for: the active and the live ones."""
-        peers = set()
-        for name in self.controller_names:
-            live = self.count_publishers(contract.commands_topic(name)) > 0
-            if name == self.active or (live and name not in self.silent_since):
-                peers.add(name)
+        now = time.monotonic()
+        if now - self._graph_checked > 0.25:  # graph queries cost more than a whole step
+            self._live = {name for name in self.controller_names
+                          if self.count_publishers(contract.commands_topic(name)) > 0}
+            self._reference_live = self.count_publishers(contract.REFERENCE) > 0
+            self._graph_checked = now
+        peers = {name for name in self._live if name not in self.silent_since}
+        peers.add(self.active)
         return peers
 
     def _publish_state(self):
@@ -196,9 +209,9 @@ class PlantNode(Node):
         return msg
 
     def _republish(self, msg):
-        """Publish /clock and /joint_states of the current step (again, when nudging)."""
+        """Publish /joint_states and /clock of the current step (again, when nudging)."""
+        self.state_pub.publish(msg)  # first: it is on the loop's critical path, /clock is not
         self.clock_pub.publish(Clock(clock=msg.header.stamp))
-        self.state_pub.publish(msg)
 
     def wait_for_peers(self, executor):
         """In lockstep, wait until the active controller and the reference are discovered."""
@@ -218,23 +231,23 @@ class PlantNode(Node):
             executor.spin_once(timeout_sec=0.05)
 
     def _barrier_done(self, peers, wait_reference):
-        if wait_reference and self.reference_seen != self.step:
+        if wait_reference and self.reference_seen < self.step:
             return False
         for name in peers:
             got = self.replies.get(name, set())
             if self.active == name and 'commands' not in got:
                 return False
-            if name != self.active and got != {'commands', 'state'}:
+            if name != self.active and self.bag is not None and got != {'commands', 'state'}:
                 return False
             if name == self.active and self.bag is not None and 'state' not in got:
                 return False
         return True
 
     def _wait_lockstep(self, executor, state_msg):
-        peers = self._expected_peers() if self.active != 'none' or self.bag else set()
-        if self.active == 'none':
-            peers.discard('none')
-        wait_reference = self.bag is not None and self.count_publishers(contract.REFERENCE) > 0
+        # without a recording only the active controller's answer matters
+        peers = self._expected_peers() if self.bag is not None else {self.active}
+        peers.discard('none')
+        wait_reference = self.bag is not None and self._reference_live
         start = time.monotonic()
         warned = False
         nudged = start
@@ -253,7 +266,7 @@ class PlantNode(Node):
                         self.silent_since[name] = self.step
                         peers.discard(name)
                         self.get_logger().warn(f'{name} stopped answering; no longer waited for')
-                if wait_reference and self.reference_seen != self.step:
+                if wait_reference and self.reference_seen < self.step:
                     wait_reference = False
                     self.get_logger().warn('no reference for this step; not waiting for it')
                 if not warned and self.active not in self.replies:
@@ -286,7 +299,7 @@ class PlantNode(Node):
             return 2
         code = 0
         self.wait_for_peers(executor)
-        next_tick = time.monotonic()
+        next_tick = self.started_at = time.monotonic()
         try:
             while not self.stop_requested:
                 duration = run['duration']
@@ -326,9 +339,10 @@ class PlantNode(Node):
                 # a step is recorded when complete, so an interrupted one leaves no half
                 self._record(contract.CLOCK, Clock(clock=state_msg.header.stamp), self.step)
                 self._record(contract.JOINT_STATES, state_msg, self.step)
-                stats_msg = labelled_array(stats, STAT_LABELS)
-                self.stats_pub.publish(stats_msg)
-                self._record(self.stats_topic, stats_msg, self.step)
+                if self.bag is not None or self.stats_pub.get_subscription_count() > 0:
+                    stats_msg = labelled_array(stats, STAT_LABELS)
+                    self.stats_pub.publish(stats_msg)
+                    self._record(self.stats_topic, stats_msg, self.step)
                 self.previous_effort = joint_effort
                 self.integrator.step(applied)
         except SimulationDiverged as error:
@@ -343,12 +357,15 @@ class PlantNode(Node):
         """Summarize the run's commands: fresh, late, missing, rejected, watchdog."""
         s = self.supervisor
         latencies = np.array(s.latencies) * 1e3
-        text = (f'{self.integrator.step_index} steps, {len(latencies)} fresh commands, '
-                f'{s.late} late, {s.missing} missing, {s.rejected} rejected, '
-                f'{s.watchdog_trips} watchdog trips')
+        steps = self.integrator.step_index
+        wall = time.monotonic() - self.started_at if self.started_at else 0.0
+        text = (f'{steps} steps in {wall:.3f} s wall ({steps / max(wall, 1e-9):.0f} steps/s), '
+                f'{len(latencies)} fresh commands, {s.late} late, {s.missing} missing, '
+                f'{s.rejected} rejected, {s.watchdog_trips} watchdog trips')
         if latencies.size:
-            p50, p99 = np.percentile(latencies, [50, 99])
-            text += f'; command latency p50 {p50:.3f} ms, p99 {p99:.3f} ms'
+            p50, p90, p99 = np.percentile(latencies, [50, 90, 99])
+            text += (f'; command latency p50 {p50:.3f} ms, p90 {p90:.3f} ms, p99 {p99:.3f} ms,'
+                     f' max {latencies.max():.3f} ms')
         return text
 
     def close(self):

@@ -1,10 +1,13 @@
 """
-Reference node: publishes the desired trajectory on every /clock tick.
+Reference node: publishes the desired trajectory, one control period ahead of /clock.
 
-For each /clock message it publishes ``/reference`` (trajectory_msgs/
-JointTrajectory, one point with positions, velocities and accelerations,
-stamped with the clock time), from the ``reference.*`` parameters: by default
-sin(pi t) and cos(pi t) for the arm (thesis 3.55).
+``/reference`` (trajectory_msgs/JointTrajectory, one point with positions,
+velocities and accelerations) comes from the ``reference.*`` parameters: by
+default sin(pi t) and cos(pi t) for the arm (thesis 3.55).  On the /clock tick
+of time t it publishes the point stamped t + 1/rate (and, at the first tick,
+the one stamped t), so the reference of a step is already at the controllers
+when the plant publishes that step's state: the loop's critical path is one
+round trip, plant to controller and back, instead of two.
 """
 
 import sys
@@ -16,6 +19,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from .endpoints import publisher, subscription
 from .ros_params import DeclaredParams
+from .. import config as run_config
 from ..bag import contract
 from ..parameters import Param
 from ..systems import get_system, SYSTEMS
@@ -33,6 +37,10 @@ class ReferenceNode(Node):
         super().__init__(node_name, **node_kwargs)
         self.names = list(system.joint_names)
         self.declared = DeclaredParams(self)
+        shared = [p for p in run_config.run_params(system) if p.name in run_config.SHARED_RUN_KEYS]
+        self.period_ns = int(round(1e9 / self.declared.declare(shared)['rate']))
+        self.published_ns = -1
+        self.clock_ns = -1
         values = self.declared.declare(system.reference_params, prefix='reference.',
                                        on_change=self._on_change)
         self.values = dict(values)
@@ -45,10 +53,19 @@ class ReferenceNode(Node):
         self.trajectory = Trajectory(self.values)
 
     def _on_clock(self, msg):
-        t = msg.clock.sec + msg.clock.nanosec * 1e-9
-        point = self.trajectory(t)
+        now_ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+        # a repeated tick is the plant nudging a stalled step: send that step's points again
+        repeat = now_ns <= self.clock_ns
+        self.clock_ns = now_ns
+        for t_ns in (now_ns, now_ns + self.period_ns):
+            if repeat or t_ns > self.published_ns:
+                self._publish(t_ns)
+                self.published_ns = max(self.published_ns, t_ns)
+
+    def _publish(self, t_ns):
+        point = self.trajectory(t_ns / 1e9)
         out = JointTrajectory()
-        out.header.stamp = msg.clock
+        out.header.stamp.sec, out.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
         out.joint_names = self.names
         out.points = [JointTrajectoryPoint(positions=point.position.tolist(),
                                            velocities=point.velocity.tolist(),
