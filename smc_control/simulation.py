@@ -25,6 +25,17 @@ class SimulationDiverged(RuntimeError):
 def rk4_step(derivative: Callable, t: float, x: np.ndarray, u: np.ndarray,
              h: float) -> np.ndarray:
     """Advance x by one classical Runge-Kutta step of size h with u held."""
+    if x.ndim == 1:  # one small system: the stage sums are cheaper in Python floats
+        xs = x.tolist()
+        k1 = derivative(t, x, u).tolist()
+        k2 = derivative(t + 0.5 * h, np.array([a + 0.5 * h * b for a, b in zip(xs, k1)]),
+                        u).tolist()
+        k3 = derivative(t + 0.5 * h, np.array([a + 0.5 * h * b for a, b in zip(xs, k2)]),
+                        u).tolist()
+        k4 = derivative(t + h, np.array([a + h * b for a, b in zip(xs, k3)]), u).tolist()
+        sixth = h / 6.0
+        return np.array([a + sixth * (b + 2.0 * c + 2.0 * d + e)
+                         for a, b, c, d, e in zip(xs, k1, k2, k3, k4)])
     k1 = derivative(t, x, u)
     k2 = derivative(t + 0.5 * h, x + 0.5 * h * k1, u)
     k3 = derivative(t + 0.5 * h, x + 0.5 * h * k2, u)
@@ -53,7 +64,7 @@ class PlantIntegrator:
 
     def saturate(self, effort: np.ndarray) -> np.ndarray:
         """Clip the effort to +-effort_limit."""
-        return np.clip(effort, -self.effort_limit, self.effort_limit)
+        return np.minimum(np.maximum(effort, -self.effort_limit), self.effort_limit)
 
     def step(self, effort: np.ndarray) -> np.ndarray:
         """Hold the (already validated) effort over one period; return the new state."""
@@ -70,9 +81,12 @@ class PlantIntegrator:
     def check(self) -> None:
         """Raise SimulationDiverged when the state is non-finite or out of bounds."""
         x = self.state
+        largest = np.max(np.abs(x))
+        if largest <= self.state_limit:  # also False for NaN: the common case costs one test
+            return
         if not np.all(np.isfinite(x)):
             raise SimulationDiverged(f'plant state became non-finite at t = {self.time:.4f} s')
-        if np.any(np.abs(x) > self.state_limit):
+        if largest > self.state_limit:
             raise SimulationDiverged(
                 f'plant state left |x| <= {self.state_limit:g} at t = {self.time:.4f} s: '
                 f'{np.array2string(x, precision=3)}')
@@ -137,7 +151,7 @@ def simulate(config: RunConfig, duration: Optional[float] = None,
         command[k] = raw
         refs[:, k] = reference.position, reference.velocity, reference.acceleration
         internals[k] = [values[label] for label in labels]
-        if not np.all(np.isfinite(raw)):
+        if not np.isfinite(np.sum(raw)):
             raise SimulationDiverged(f'controller {config.controller} returned a non-finite '
                                      f'effort at t = {t:.4f} s')
         effort[k] = plant.saturate(raw)

@@ -54,7 +54,7 @@ class SwitchingTerm:
             return gain * np.sign(s)
         layer = np.asarray(params['boundary_layer'])
         if kind == 'saturation':
-            return gain * np.clip(s / layer, -1.0, 1.0)
+            return gain * np.minimum(np.maximum(s / layer, -1.0), 1.0)
         if kind == 'tanh':
             return gain * np.tanh(s / layer)
         alpha = np.asarray(params['st_alpha'])

@@ -169,16 +169,26 @@ class TwoLinkArm:
 
     def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """Return H(q) ddq + C(q, dq) dq + G(q), the torque that gives ddq (no F, tau_d)."""
-        p1, p2, p3, p4, p5 = self.p
-        q1, q2, dq1, dq2 = q[..., 0], q[..., 1], dq[..., 0], dq[..., 1]
-        a1, a2 = ddq[..., 0], ddq[..., 1]
-        c2, s2 = np.cos(q2), np.sin(q2)
-        g12 = self.g * p5 * np.cos(q1 + q2)
+        single = q.ndim == 1 and np.ndim(dq) == 1 and np.ndim(ddq) == 1
+        if single:  # as in derivative: floats for one arm
+            (q1, q2), (dq1, dq2), (a1, a2) = q.tolist(), dq.tolist(), ddq.tolist()
+            p1, p2, p3, p4, p5 = self._p_floats
+            cos, sin = math.cos, math.sin
+        else:
+            p1, p2, p3, p4, p5 = self.p
+            q1, q2, dq1, dq2 = q[..., 0], q[..., 1], dq[..., 0], dq[..., 1]
+            a1, a2 = ddq[..., 0], ddq[..., 1]
+            cos, sin = np.cos, np.sin
+        c2, s2 = cos(q2), sin(q2)
+        g12 = self.g * p5 * cos(q1 + q2)
         h12 = p2 + p3 * c2
-        out = np.empty(np.broadcast_shapes(np.shape(q1), np.shape(a1)) + (2,))
-        out[..., 0] = ((p1 + p2 + 2.0 * p3 * c2) * a1 + h12 * a2
-                       - p3 * s2 * dq2 * (2.0 * dq1 + dq2) + p4 * self.g * np.cos(q1) + g12)
-        out[..., 1] = h12 * a1 + p2 * a2 + p3 * s2 * dq1 * dq1 + g12
+        tau1 = ((p1 + p2 + 2.0 * p3 * c2) * a1 + h12 * a2
+                - p3 * s2 * dq2 * (2.0 * dq1 + dq2) + p4 * self.g * cos(q1) + g12)
+        tau2 = h12 * a1 + p2 * a2 + p3 * s2 * dq1 * dq1 + g12
+        if single:
+            return np.array((tau1, tau2))
+        out = np.empty(np.broadcast_shapes(np.shape(tau1), np.shape(tau2)) + (2,))
+        out[..., 0], out[..., 1] = tau1, tau2
         return out
 
     def energy(self, x: np.ndarray) -> np.ndarray:
