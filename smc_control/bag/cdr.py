@@ -143,9 +143,14 @@ def decode(raw: Sequence[bytes], msgtype: str, fallback) -> Tuple[np.ndarray, Di
         same = np.all(matrix[:, skeleton] == matrix[0, skeleton], axis=1)
         good = rows[same]
         block = matrix[same]
+        if not first_strings:
+            first_strings = layout.strings
+        permutation = _name_permutation(layout.strings, first_strings)
         for path, (offset, count) in layout.doubles.items():
             values = np.ascontiguousarray(block[:, 4 + offset:4 + offset + 8 * count])
             values = values.view('<f8').reshape(len(good), count)
+            if permutation is not None and count == len(permutation):
+                values = values[:, permutation]
             if path not in columns:
                 columns[path] = np.full((n, count), np.nan)
             if columns[path].shape[1] == count:  # rows of another length stay NaN
@@ -157,8 +162,6 @@ def decode(raw: Sequence[bytes], msgtype: str, fallback) -> Tuple[np.ndarray, Di
             nsec = raw_stamp[:, 4:].copy().view('<u4')[:, 0].astype(np.int64)
             stamps[good] = sec * 1_000_000_000 + nsec
         done[good] = True
-        if not first_strings:
-            first_strings = layout.strings
     for index in np.flatnonzero(~done):
         stamp_ns, values, strings = fallback(raw[index])
         stamps[index] = stamp_ns
