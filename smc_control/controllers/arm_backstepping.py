@@ -20,11 +20,11 @@ e^T s of step 1.
 """
 
 from . import switching
-from .base import Controller
+from .base import SlidingModeController
 from ..parameters import gain
 
 
-class ArmBackstepping(Controller):
+class ArmBackstepping(SlidingModeController):
     """Two-step backstepping sliding mode control."""
 
     name = 'backstepping'
@@ -34,10 +34,6 @@ class ArmBackstepping(Controller):
         gain('eta', (1.0, 1.0), 'switching gain eta per joint [rad/s^2]'),
     ) + switching.params(2)
     labels = ('s1', 's2')
-
-    def reset(self):
-        """Clear the super-twisting integrator."""
-        self.switch = switching.SwitchingTerm(self.dt)
 
     def update(self, t, x, reference):
         """Return the backstepping torque and the sliding variables."""

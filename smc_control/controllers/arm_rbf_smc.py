@@ -32,7 +32,7 @@ those ranges.
 import numpy as np
 
 from . import switching
-from .base import Controller
+from .base import SlidingModeController
 from .rbf_network import RBFNetwork, reference_centres
 from ..parameters import gain, Param
 
@@ -53,7 +53,7 @@ def ideal_output(model, x: np.ndarray, reference, lam) -> np.ndarray:
     return mass + coriolis + model.gravity(q) + model.friction(dq)
 
 
-class ArmRBFSMC(Controller):
+class ArmRBFSMC(SlidingModeController):
     """Adaptive sliding mode control with an RBF estimate of the arm dynamics."""
 
     name = 'rbf_smc'
@@ -80,7 +80,7 @@ class ArmRBFSMC(Controller):
 
     def reset(self):
         """Place the centres and zero the weights."""
-        self.switch = switching.SwitchingTerm(self.dt)
+        super().reset()
         n = self.params['n_nodes']
         amplitude = [np.ones(2)] * 3
         if self.trajectory is not None:

@@ -18,11 +18,11 @@ in the nominal model: K must exceed their effect on d(sigma)/dt.
 """
 
 from . import switching
-from .base import Controller
+from .base import SlidingModeController
 from ..parameters import gain
 
 
-class ArmSMC(Controller):
+class ArmSMC(SlidingModeController):
     """Model-based sliding mode control with a selectable switching function."""
 
     name = 'smc'
@@ -31,10 +31,6 @@ class ArmSMC(Controller):
         gain('k', (5.0, 5.0), 'switching gain K per joint [rad/s^2]'),
     ) + switching.params(2)
     labels = ('s1', 's2')
-
-    def reset(self):
-        """Clear the super-twisting integrator."""
-        self.switch = switching.SwitchingTerm(self.dt)
 
     def update(self, t, x, reference):
         """Return the torque of the control law above and the sliding variables."""

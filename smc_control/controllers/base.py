@@ -14,6 +14,7 @@ from typing import Dict, Sequence, Tuple
 
 import numpy as np
 
+from .switching import SwitchingTerm
 from ..parameters import Param, resolve
 from ..trajectories import ReferencePoint, Trajectory
 
@@ -60,6 +61,14 @@ class Controller:
                reference: ReferencePoint) -> Tuple[np.ndarray, Dict[str, np.ndarray]]:
         """Return (effort, internals) for state x at time t."""
         raise NotImplementedError
+
+
+class SlidingModeController(Controller):
+    """A controller with a switching term (``switching.SwitchingTerm``), reset with it."""
+
+    def reset(self) -> None:
+        """Clear the switching term's integrator (super-twisting)."""
+        self.switch = SwitchingTerm(self.dt)
 
 
 class Passive(Controller):

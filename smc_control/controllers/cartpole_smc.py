@@ -36,7 +36,7 @@ import itertools
 import numpy as np
 
 from . import switching
-from .base import Controller
+from .base import SlidingModeController
 from .rbf_network import RBFNetwork
 from ..parameters import gain, Param
 
@@ -55,7 +55,7 @@ def ackermann_surface(a_matrix: np.ndarray, b_matrix: np.ndarray, poles) -> np.n
     return last_row @ polynomial
 
 
-class CartPoleSMC(Controller):
+class CartPoleSMC(SlidingModeController):
     """Combined sliding surface control of cart position and pole angle."""
 
     name = 'smc'
@@ -70,7 +70,7 @@ class CartPoleSMC(Controller):
 
     def reset(self):
         """Place the sliding surface on the model's linearization."""
-        self.switch = switching.SwitchingTerm(self.dt)
+        super().reset()
         a_matrix, b_matrix = self.model.linear_matrices()
         self.surface = ackermann_surface(a_matrix, b_matrix, self.params['poles'])
 

@@ -14,11 +14,11 @@ term here is -eta sgn(s), or a smoothed version of it.
 """
 
 from . import switching
-from .base import Controller
+from .base import SlidingModeController
 from ..parameters import gain
 
 
-class PendulumSMC(Controller):
+class PendulumSMC(SlidingModeController):
     """Backstepping sliding mode control of the pole angle."""
 
     name = 'smc'
@@ -28,10 +28,6 @@ class PendulumSMC(Controller):
         gain('eta', 0.2, 'switching gain eta >= D [rad/s^2]'),
     ) + switching.params(1, alpha=2.0, beta=5.0)
     labels = ('s',)
-
-    def reset(self):
-        """Clear the super-twisting integrator."""
-        self.switch = switching.SwitchingTerm(self.dt)
 
     def update(self, t, x, reference):
         """Return the cart force of 4.22 (switching term corrected) and s."""
