@@ -8,6 +8,7 @@ topics) raises :class:`BagError` with a one-line reason.
 """
 
 from dataclasses import dataclass, field
+import gc
 import os
 from typing import Dict, List, Optional, Tuple
 
@@ -154,6 +155,10 @@ def _collect(reader) -> Dict[str, tuple]:
     connections = [c for c in reader.connections if c.topic in wanted]
     if not connections:
         return wanted
+    # Millions of small bytes objects and no cycles among them: the cyclic garbage
+    # collector would rescan the growing lists again and again (it doubled the time).
+    collecting = gc.isenabled()
+    gc.disable()
     try:
         for connection, timestamp, data in reader.messages(connections=connections):
             entry = wanted[connection.topic]
@@ -161,6 +166,9 @@ def _collect(reader) -> Dict[str, tuple]:
             entry[2].append(data)
     except Exception as error:
         raise BagError(f'cannot read messages of {reader.path}: {_reason(error)}') from None
+    finally:
+        if collecting:
+            gc.enable()
     return wanted
 
 
