@@ -57,6 +57,8 @@ class ControllerNode(Node):
         self.states = {}
         self.references = {}
         self.last_done = -1
+        self.command_msg = labelled_array([])
+        self.state_msg = labelled_array([], self.controller.labels)
         name = self.get_name()
         self.commands_pub = publisher(self, Float64MultiArray, contract.commands_topic(name))
         self.state_pub = publisher(self, Float64MultiArray, contract.state_topic(name))
@@ -106,10 +108,13 @@ class ControllerNode(Node):
             if t_ns > self.last_done:
                 x = self.states[t_ns]
                 effort, internals = self.controller.update(t_ns / 1e9, x, self.references[t_ns])
-                self.commands_pub.publish(labelled_array(effort))
-                self.state_pub.publish(labelled_array(
-                    [internals[label] for label in self.controller.labels],
-                    self.controller.labels))
+                # messages are reused: publish() serializes at once, and building the
+                # labelled layout anew each step costs as much as the control law
+                self.command_msg.data = effort.tolist()
+                self.commands_pub.publish(self.command_msg)
+                self.state_msg.data = [float(internals[label]) for label in
+                                       self.controller.labels]
+                self.state_pub.publish(self.state_msg)
                 self.last_done = t_ns
         for table in (self.states, self.references):
             for t_ns in [t for t in table if t <= self.last_done]:
