@@ -116,3 +116,36 @@ def test_runtime_gain_change_is_validated():
     rbf = config.build('arm', 'rbf_smc').build_controller()
     with pytest.raises(ValueError, match='read-only'):
         rbf.set_param('n_nodes', 4)
+
+
+@pytest.mark.parametrize('system, controller', [
+    ('arm', 'rbf_smc'), ('pendulum', 'rbf_smc'), ('cartpole', 'rbf_smc')])
+def test_out_of_the_loop_adaptation_pauses(system, controller):
+    cfg = config.build(system, controller)
+    shadow = cfg.build_controller()
+    shadow.in_loop = False
+    trajectory = cfg.trajectory()
+    x = np.array(cfg.run['initial_state']) + 0.05
+    networks = [getattr(shadow, name) for name in ('network', 'f_network', 'g_network')
+                if hasattr(shadow, name)]
+    before = [np.copy(network.weights) for network in networks]
+    for k in range(200):
+        shadow.update(k * cfg.dt, x, trajectory(k * cfg.dt))
+    assert all(np.array_equal(a, n.weights) for a, n in zip(before, networks))
+    shadow.in_loop = True
+    shadow.update(0.2, x, trajectory(0.2))
+    assert not any(np.array_equal(a, n.weights) for a, n in zip(before, networks))
+
+
+def test_out_of_the_loop_super_twisting_integrator_holds():
+    cfg = config.build('arm', 'smc', overrides={'smc.switching': 'super_twisting'})
+    shadow = cfg.build_controller()
+    shadow.in_loop = False
+    reference = cfg.trajectory()(0.0)
+    x = np.array([0.3, -0.2, 0.0, 0.0])
+    for _ in range(100):
+        shadow.update(0.0, x, reference)
+    assert np.all(shadow.switch.integral == 0.0)
+    shadow.in_loop = True
+    shadow.update(0.0, x, reference)
+    assert np.all(shadow.switch.integral != 0.0)

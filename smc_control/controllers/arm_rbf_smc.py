@@ -17,6 +17,12 @@ and with L = 1/2 s^T H s + 1/2 tr(W~^T Gamma^-1 W~) they give
 dL/dt = -s^T Kv s + s^T (eps + tau_d + v) <= 0 (3.79 to 3.80), using the
 skew symmetry of dH/dt - 2C.  W is integrated with the control period (Euler).
 
+Out of the loop (``in_loop`` false, on the ROS graph while another controller
+drives the arm) law 3.78 is paused: it assumes this controller closes the loop,
+and run on another controller's trajectory its s does not respond to its
+output, so W would drift.  Switched back in, the controller resumes from the
+weights it had learned.
+
 Centres.  The thesis warns that with unsuitable Gaussian parameters "the RBF
 network is unavailable" (section 3.5).  With ``centres: reference`` (default)
 the n nodes sit at [0, 0, q_d(t_j), dq_d(t_j), ddq_d(t_j)] for n times t_j
@@ -114,9 +120,10 @@ class ArmRBFSMC(SlidingModeController):
         s = de + self.gains('lambda') * e
         h = self.network.features(z)
         f_hat = self.network.output(h)
-        robust = self.switch(s, self.gains('eps_n') + self.gains('b_d'), self.params)
+        robust = self.switch(s, self.gains('eps_n') + self.gains('b_d'), self.params,
+                             self.in_loop)
         tau = f_hat + self.gains('kv') * s + robust
-        if self.params['adapt']:
+        if self.params['adapt'] and self.in_loop:
             rate = self.gains('gamma')[..., None] * h[..., :, None] * s[..., None, :]
             self.network.adapt(self.dt * rate)
         return tau, {'s1': s[..., 0], 's2': s[..., 1], 'f_hat1': f_hat[..., 0],

@@ -28,6 +28,12 @@ class Controller:
     PARAMS: Sequence[Param] = ()
     #: names of the internals returned by ``update``
     labels: Tuple[str, ...] = ()
+    #: whether this controller's effort drives the plant (the ROS node sets it from the
+    #: plant's active controller; offline the controller simulated is always in the loop).
+    #: Out of the loop, integrators and adaptive laws pause: their convergence arguments
+    #: assume the loop is closed, and run open loop on another controller's trajectory
+    #: they wind up or drift.
+    in_loop = True
 
     def __init__(self, model, dt: float, params: dict = None,
                  trajectory: Trajectory = None):

@@ -98,7 +98,7 @@ class CartPoleSMC(SlidingModeController):
         floor = self.gains('min_input_gain')
         input_gain = np.where(np.abs(input_gain) < floor,
                               np.where(input_gain < 0, -floor, floor), input_gain)
-        switch = self.switch(s, self.gains('eta'), self.params)
+        switch = self.switch(s, self.gains('eta'), self.params, self.in_loop)
         delta_hat = self.compensation(z, s)
         u = -(ds_drift + delta_hat + self.gains('k') * s + switch) / input_gain
         return u, self.internals(s[..., 0], delta_hat)
@@ -135,7 +135,7 @@ class CartPoleRBFSMC(CartPoleSMC):
         """Return delta_hat = W^T h(z) and adapt W by dW/dt = Gamma h s."""
         h = self.network.features(z / np.asarray(self.params['state_scale']))
         delta_hat = self.network.output(h)
-        if self.params['adapt']:
+        if self.params['adapt'] and self.in_loop:
             self.network.adapt(self.dt * self.gains('gamma')[..., None] * h[..., None]
                                * s[..., None])
         return delta_hat

@@ -70,6 +70,20 @@ class PendulumRBF(Controller):
         self.f_network.reset()
         self.g_network.reset()
 
+    def _adapt(self, h, e1, e2, u, g_min):
+        """Integrate law 4.42 over one period and project W2 (module docstring)."""
+        xi_norm = np.sqrt(e1 ** 2 + e2 ** 2)[..., None]
+        n = self.gains('n')[..., None]
+        h_col = h[..., None]
+        df = self.gains('gamma1')[..., None] * (h_col * e2[..., None]
+                                                - n * xi_norm * self.f_network.weights)
+        dg = self.gains('gamma2')[..., None] * (h_col * (e2 * u)[..., None]
+                                                - n * xi_norm * self.g_network.weights)
+        self.f_network.adapt(self.dt * df)
+        self.g_network.adapt(self.dt * dg)
+        shortfall = np.maximum(g_min - self.g_network.output(h), 0.0)[..., None]
+        self.g_network.adapt(shortfall * h_col / np.sum(h * h, axis=-1)[..., None, None])
+
     def update(self, t, x, reference):
         """Return the control of 4.34 and adapt both networks by 4.42."""
         k1, k2, g_min = self.gains('k1'), self.gains('k2'), self.gains('g_min')
@@ -84,17 +98,8 @@ class PendulumRBF(Controller):
         g_hat = np.maximum(self.g_network.output(h), g_min)  # the projection keeps W2 there
         u = (-e1 - f_hat + dx2d - k2 * e2) / g_hat
 
-        xi_norm = np.sqrt(e1 ** 2 + e2 ** 2)[..., None]
-        n = self.gains('n')[..., None]
-        h_col = h[..., None]
-        df = self.gains('gamma1')[..., None] * (h_col * e2[..., None]
-                                                - n * xi_norm * self.f_network.weights)
-        dg = self.gains('gamma2')[..., None] * (h_col * (e2 * u)[..., None]
-                                                - n * xi_norm * self.g_network.weights)
-        self.f_network.adapt(self.dt * df)
-        self.g_network.adapt(self.dt * dg)
-        shortfall = np.maximum(g_min - self.g_network.output(h), 0.0)[..., None]
-        self.g_network.adapt(shortfall * h_col / np.sum(h * h, axis=-1)[..., None, None])
+        if self.in_loop:  # the laws assume this controller closes the loop (base.in_loop)
+            self._adapt(h, e1, e2, u, g_min)
         return u, {'e1': e1[..., 0], 'e2': e2[..., 0], 'f_hat': f_hat[..., 0],
                    'g_hat': g_hat[..., 0],
                    'w_norm': np.sqrt(self.f_network.weight_norm() ** 2

@@ -47,8 +47,8 @@ class SwitchingTerm:
         """Clear the super-twisting integrator."""
         self.integral = 0.0
 
-    def __call__(self, s: np.ndarray, gain, params: dict) -> np.ndarray:
-        """Return the switching term for sliding variable s."""
+    def __call__(self, s: np.ndarray, gain, params: dict, integrate: bool = True) -> np.ndarray:
+        """Return the switching term for s; ``integrate`` false holds the integrator."""
         kind = params['switching']
         if kind == 'sign':
             return gain * np.sign(s)
@@ -60,5 +60,6 @@ class SwitchingTerm:
         alpha = np.asarray(params['st_alpha'])
         beta = np.asarray(params['st_beta'])
         term = alpha * np.sqrt(np.abs(s)) * np.sign(s) + self.integral
-        self.integral = self.integral + self.dt * beta * np.sign(s)
+        if integrate:
+            self.integral = self.integral + self.dt * beta * np.sign(s)
         return term

@@ -16,10 +16,10 @@ import numpy as np
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 from trajectory_msgs.msg import JointTrajectory
 
-from .endpoints import publisher, subscription
+from .endpoints import LATCHED_QOS, publisher, subscription
 from .plant_node import labelled_array
 from .ros_params import DeclaredParams
 from .. import config as run_config
@@ -63,7 +63,12 @@ class ControllerNode(Node):
         self.commands_pub = publisher(self, Float64MultiArray, contract.commands_topic(name))
         self.state_pub = publisher(self, Float64MultiArray, contract.state_topic(name))
         subscription(self, JointState, contract.JOINT_STATES, self._on_state)
+        subscription(self, String, contract.active_controller_topic(system.node_name),
+                     self._on_active, LATCHED_QOS)
         subscription(self, JointTrajectory, contract.REFERENCE, self._on_reference)
+
+    def _on_active(self, msg):
+        self.controller.in_loop = msg.data == self.get_name()
 
     def _on_gain(self, name, value):
         self.controller.set_param(name, value)
