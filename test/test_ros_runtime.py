@@ -91,6 +91,11 @@ def test_runtime_swap_is_applied_recorded_and_validated(procs, tmp_path):
     before = run.time < switch_time - 0.01
     smc = run.commands['smc'].sample_at(run.time[before])
     assert np.allclose(run.effort[before], smc)
+    # rbf_smc ran on the live state all along but adapted only once in the loop
+    state = run.states['rbf_smc']
+    w_norm = state.column('w_norm')
+    assert np.all(w_norm[state.time < switch_time - 0.01] == 0.0)
+    assert w_norm[-1] > 0.0
 
 
 def procs_env(procs):

@@ -53,6 +53,8 @@ class ControllerNode(Node):
         gains = self.declared.declare(cls.PARAMS, on_change=self._on_gain)
         self.controller = system.build_controller(controller, plant, 1.0 / rate, gains,
                                                   Trajectory(reference))
+        # out of the loop until the plant's latched active_controller names this node
+        self.controller.in_loop = False
         self.names = list(system.joint_names)
         self.states = {}
         self.references = {}

@@ -214,15 +214,23 @@ class PlantNode(Node):
         self.clock_pub.publish(Clock(clock=msg.header.stamp))
 
     def wait_for_peers(self, executor):
-        """In lockstep, wait until the active controller and the reference are discovered."""
+        """
+        In lockstep, wait until the active controller and the reference are discovered.
+
+        Also until every controller has matched the latched active-controller topic,
+        so that each knows from the first step whether it is in the loop.
+        """
         if self.config.run['mode'] != 'lockstep' or self.active == 'none':
             return
         start = time.monotonic()
         while not self.stop_requested:
+            controllers = sum(self.count_publishers(contract.commands_topic(name)) > 0
+                              for name in self.controller_names)
             ready = (self.count_publishers(contract.commands_topic(self.active)) > 0
                      and self.count_publishers(contract.REFERENCE) > 0
                      and self.count_subscribers(contract.JOINT_STATES) > 0
-                     and self.count_subscribers(contract.CLOCK) > 0)
+                     and self.count_subscribers(contract.CLOCK) > 0
+                     and self.active_pub.get_subscription_count() >= controllers)
             if ready:
                 return
             if time.monotonic() - start > 5.0:
