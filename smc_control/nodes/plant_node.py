@@ -76,7 +76,6 @@ class PlantNode(Node):
         self.config = run_config.RunConfig(system, run['controller'], run, plant, reference)
         self.active = run['controller']
         self.pending_switch = None
-        self.watchdog_periods = run['watchdog_periods']
         self.integrator = PlantIntegrator(system.build_model(plant), self.config.dt,
                                           run['substeps'], run['initial_state'],
                                           run['effort_limit'], run['state_limit'])
