@@ -15,6 +15,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from ros_helpers import BIN, ros_env, wait_until
 from rosbags.rosbag2 import Reader
+from sensor_msgs.msg import JointState
 from smc_control import config, simulation
 from smc_control.bag.reader import read_run
 from std_msgs.msg import Float64MultiArray
@@ -229,9 +230,20 @@ def test_sigint_leaves_a_readable_bag(procs, tmp_path):
     bag = tmp_path / 'interrupted'
     sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=0.0',
                       '-p', 'real_time_factor:=0.0', '-p', f'bag:={bag}')
-    wait_until(lambda: (bag / 'interrupted_0.mcap').exists() or any(bag.glob('*.mcap')),
-               what='bag file')
-    time.sleep(2.0)  # let it record a while: the point is to interrupt a running recording
+    # interrupt a recording that is well under way: after 300 published states
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=procs.domain)
+    node = Node('watcher', context=context)
+    seen = []
+    node.create_subscription(JointState, '/joint_states', lambda m: seen.append(1), 100)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    try:
+        while len(seen) < 300 and sim.poll() is None:
+            executor.spin_once(timeout_sec=0.1)
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=context)
     sim.send_signal(signal.SIGINT)
     assert procs.wait(sim, timeout=60) == 0, procs.output(sim)
     topic_counts = counts(bag)
@@ -253,8 +265,7 @@ def test_standalone_recorder_writes_the_contract(procs, tmp_path):
     sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=1.0',
                       '-p', 'real_time_factor:=1.0', '-p', f'bag:={own}')
     assert procs.wait(sim, timeout=120) == 0, procs.output(sim)
-    time.sleep(0.5)
-    recorder.send_signal(signal.SIGINT)
+    recorder.send_signal(signal.SIGINT)  # what is still in flight is simply not compared
     assert procs.wait(recorder, timeout=60) == 0, procs.output(recorder)
     run, reference = read_run(str(recorded)), read_run(str(own))
     assert run.system == 'arm' and len(run.time) > 500
