@@ -55,11 +55,6 @@ class EffortSupervisor:
         self.latest[controller] = _Latest(values, step, arrival)
         return None
 
-    def has_fresh(self, controller: str, step: int) -> bool:
-        """Whether ``controller`` has sent a valid command during ``step``."""
-        entry = self.latest.get(controller)
-        return entry is not None and entry.step == step
-
     def decide(self, controller: Optional[str], step: int,
                published: float) -> Tuple[np.ndarray, tuple]:
         """Return the effort for ``step`` and its loop statistics row (STAT_LABELS order)."""
@@ -84,8 +79,3 @@ class EffortSupervisor:
         row = (latency, float(fresh), self.late, self.missing, self.rejected,
                float(self._watchdog_on))
         return effort, row
-
-    @property
-    def watchdog_active(self) -> bool:
-        """Whether the last decision applied zero effort because commands stopped."""
-        return self._watchdog_on

@@ -130,6 +130,14 @@ def test_shipped_config_declares_every_parameter(system):
     assert set(config.read_params_file(path, cfg.system)) == declared
 
 
+@pytest.mark.parametrize('system', ['arm', 'pendulum', 'cartpole'])
+def test_shipped_config_holds_the_defaults(system):
+    path = os.path.join(ROOT, 'config', f'{system}.yaml')
+    with open(path) as stream:
+        shipped = yaml.safe_load(stream)
+    assert shipped == config.default_document(config.get_system(system))
+
+
 def test_params_file_errors_are_clear(tmp_path):
     broken = tmp_path / 'broken.yaml'
     broken.write_text('arm_sim: [unclosed')
