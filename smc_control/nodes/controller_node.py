@@ -11,6 +11,7 @@ Run alone with ``controller --ros-args -p system:=arm -p type:=rbf_smc``
 """
 
 import sys
+import time
 
 import numpy as np
 from rclpy.node import Node
@@ -27,6 +28,10 @@ from ..bag import contract
 from ..parameters import Param
 from ..systems import get_system, SYSTEMS
 from ..trajectories import ReferencePoint, Trajectory
+
+
+#: seconds a controller waits for the plant to announce the active controller
+ANNOUNCE_WAIT = 1.0
 
 
 def _ns(stamp) -> int:
@@ -53,8 +58,12 @@ class ControllerNode(Node):
         gains = self.declared.declare(cls.PARAMS, on_change=self._on_gain)
         self.controller = system.build_controller(controller, plant, 1.0 / rate, gains,
                                                   Trajectory(reference))
-        # out of the loop until the plant's latched active_controller names this node
+        # Whether this controller is in the loop decides whether it adapts, so it computes
+        # nothing until the plant's latched active_controller says; a plant that never
+        # announces one (not ours) is assumed to use this controller after ANNOUNCE_WAIT.
         self.controller.in_loop = False
+        self.announced = False
+        self.first_state_at = None
         self.names = list(system.joint_names)
         self.states = {}
         self.references = {}
@@ -64,13 +73,15 @@ class ControllerNode(Node):
         name = self.get_name()
         self.commands_pub = publisher(self, Float64MultiArray, contract.commands_topic(name))
         self.state_pub = publisher(self, Float64MultiArray, contract.state_topic(name))
-        subscription(self, JointState, contract.JOINT_STATES, self._on_state)
         subscription(self, String, contract.active_controller_topic(system.node_name),
-                     self._on_active, LATCHED_QOS)
+                     self._on_active, LATCHED_QOS)  # first: served first when both are ready
+        subscription(self, JointState, contract.JOINT_STATES, self._on_state)
         subscription(self, JointTrajectory, contract.REFERENCE, self._on_reference)
 
     def _on_active(self, msg):
         self.controller.in_loop = msg.data == self.get_name()
+        self.announced = True
+        self._compute()
 
     def _on_gain(self, name, value):
         self.controller.set_param(name, value)
@@ -111,6 +122,13 @@ class ControllerNode(Node):
         self._compute()
 
     def _compute(self):
+        if not self.announced:
+            now = time.monotonic()
+            self.first_state_at = self.first_state_at or (now if self.states else None)
+            if self.first_state_at is None or now - self.first_state_at < ANNOUNCE_WAIT:
+                return
+            self.get_logger().info('no active controller announced; assuming this one')
+            self.announced, self.controller.in_loop = True, True
         for t_ns in sorted(set(self.states) & set(self.references)):
             if t_ns > self.last_done:
                 x = self.states[t_ns]
