@@ -43,6 +43,6 @@ class ArmBackstepping(SlidingModeController):
         de = dq - reference.velocity
         s = de + c1 * e
         acc = (reference.acceleration - c1 * de - e - c2 * s
-               - self.switch(s, self.gains('eta'), self.params, self.in_loop))
+               - self.switching_term(s, self.gains('eta')))
         tau = self.model.inverse_dynamics(q, dq, acc)
         return tau, {'s1': s[..., 0], 's2': s[..., 1]}

@@ -120,8 +120,7 @@ class ArmRBFSMC(SlidingModeController):
         s = de + self.gains('lambda') * e
         h = self.network.features(z)
         f_hat = self.network.output(h)
-        robust = self.switch(s, self.gains('eps_n') + self.gains('b_d'), self.params,
-                             self.in_loop)
+        robust = self.switching_term(s, self.gains('eps_n') + self.gains('b_d'))
         tau = f_hat + self.gains('kv') * s + robust
         if self.params['adapt'] and self.in_loop:
             rate = self.gains('gamma')[..., None] * h[..., :, None] * s[..., None, :]

@@ -39,7 +39,7 @@ class ArmSMC(SlidingModeController):
         e = reference.position - q
         de = reference.velocity - dq
         sigma = lam * e + de
-        switch = self.switch(sigma, self.gains('k'), self.params, self.in_loop)
+        switch = self.switching_term(sigma, self.gains('k'))
         acc = reference.acceleration + lam * de + switch
         tau = self.model.inverse_dynamics(q, dq, acc)
         return tau, {'s1': sigma[..., 0], 's2': sigma[..., 1]}

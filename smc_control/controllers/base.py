@@ -76,6 +76,10 @@ class SlidingModeController(Controller):
         """Clear the switching term's integrator (super-twisting)."""
         self.switch = SwitchingTerm(self.dt)
 
+    def switching_term(self, s: np.ndarray, gain) -> np.ndarray:
+        """Return the selected switching term for s (its integrator holds out of the loop)."""
+        return self.switch(s, gain, self.params, self.in_loop)
+
 
 class Passive(Controller):
     """Zero effort: the passive plant (controller ``none``)."""

@@ -98,7 +98,7 @@ class CartPoleSMC(SlidingModeController):
         floor = self.gains('min_input_gain')
         input_gain = np.where(np.abs(input_gain) < floor,
                               np.where(input_gain < 0, -floor, floor), input_gain)
-        switch = self.switch(s, self.gains('eta'), self.params, self.in_loop)
+        switch = self.switching_term(s, self.gains('eta'))
         delta_hat = self.compensation(z, s)
         u = -(ds_drift + delta_hat + self.gains('k') * s + switch) / input_gain
         return u, self.internals(s[..., 0], delta_hat)

@@ -36,7 +36,7 @@ class PendulumSMC(SlidingModeController):
         e1 = x[..., :1] - reference.position
         de1 = x[..., 1:] - reference.velocity
         s = c1 * e1 + de1
-        switch = self.switch(s, self.gains('eta'), self.params, self.in_loop)
+        switch = self.switching_term(s, self.gains('eta'))
         u = (-self.model.drift(x)[..., None] - c2 * s - e1 - c1 * de1 + reference.acceleration
              - switch) / self.model.input_gain(x)[..., None]
         return u, {'s': s[..., 0]}
