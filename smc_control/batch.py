@@ -23,7 +23,7 @@ from typing import Callable, Optional, Sequence
 import numpy as np
 
 from .config import RunConfig
-from .simulation import rk4_step
+from .simulation import rk4_step, saturate
 
 
 @dataclass
@@ -122,7 +122,7 @@ def simulate_batch(config: RunConfig, plants: Optional[Sequence[dict]] = None,
             t = k * dt
             reference = trajectory(t)
             raw, _ = controller.update(t, x, reference)
-            effort = np.clip(raw, -limit, limit)
+            effort = saturate(raw, limit)
             effort[diverged] = 0.0
             error = reference.position - x[:, :n_joints]
             if record:

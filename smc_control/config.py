@@ -132,9 +132,9 @@ def default_document(system: System) -> dict:
     their node names.  The files in ``config/`` hold this document.
     """
     run = {p.name: p.default for p in run_params(system) if p.name not in SHARED_RUN_KEYS}
-    shared = {'rate': run_params(system)[1].default,
-              'plant': {p.name: p.default for p in system.model_params},
-              'reference': {p.name: p.default for p in system.reference_params}}
+    shared = {p.name: p.default for p in run_params(system) if p.name in SHARED_RUN_KEYS}
+    shared.update(plant={p.name: p.default for p in system.model_params},
+                  reference={p.name: p.default for p in system.reference_params})
     document = {'/**': {'ros__parameters': shared},
                 system.node_name: {'ros__parameters': run}}
     for name, cls in system.controllers.items():

@@ -43,6 +43,11 @@ def rk4_step(derivative: Callable, t: float, x: np.ndarray, u: np.ndarray,
     return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
+def saturate(effort: np.ndarray, limit: float) -> np.ndarray:
+    """Clip every effort to +-limit (cheaper than np.clip on small arrays)."""
+    return np.minimum(np.maximum(effort, -limit), limit)
+
+
 class PlantIntegrator:
     """The plant's state and clock, advanced one control period at a time."""
 
@@ -64,7 +69,7 @@ class PlantIntegrator:
 
     def saturate(self, effort: np.ndarray) -> np.ndarray:
         """Clip the effort to +-effort_limit."""
-        return np.minimum(np.maximum(effort, -self.effort_limit), self.effort_limit)
+        return saturate(effort, self.effort_limit)
 
     def step(self, effort: np.ndarray) -> np.ndarray:
         """Hold the (already validated) effort over one period; return the new state."""
@@ -86,10 +91,9 @@ class PlantIntegrator:
             return
         if not np.all(np.isfinite(x)):
             raise SimulationDiverged(f'plant state became non-finite at t = {self.time:.4f} s')
-        if largest > self.state_limit:
-            raise SimulationDiverged(
-                f'plant state left |x| <= {self.state_limit:g} at t = {self.time:.4f} s: '
-                f'{np.array2string(x, precision=3)}')
+        raise SimulationDiverged(
+            f'plant state left |x| <= {self.state_limit:g} at t = {self.time:.4f} s: '
+            f'{np.array2string(x, precision=3)}')
 
 
 @dataclass

@@ -240,15 +240,9 @@ class PlantNode(Node):
     def _barrier_done(self, peers, wait_reference):
         if wait_reference and self.reference_seen < self.step:
             return False
-        for name in peers:
-            got = self.replies.get(name, set())
-            if self.active == name and 'commands' not in got:
-                return False
-            if name != self.active and self.bag is not None and got != {'commands', 'state'}:
-                return False
-            if name == self.active and self.bag is not None and 'state' not in got:
-                return False
-        return True
+        # peers other than the active controller are waited for only when recording
+        needed = {'commands', 'state'} if self.bag is not None else {'commands'}
+        return all(needed <= self.replies.get(name, set()) for name in peers)
 
     def _wait_lockstep(self, executor, state_msg):
         # without a recording only the active controller's answer matters

@@ -18,6 +18,7 @@ from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from .endpoints import publisher, subscription
+from .plant_node import stamp_of
 from .ros_params import DeclaredParams
 from .. import config as run_config
 from ..bag import contract
@@ -65,7 +66,7 @@ class ReferenceNode(Node):
     def _publish(self, t_ns):
         point = self.trajectory(t_ns / 1e9)
         out = JointTrajectory()
-        out.header.stamp.sec, out.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
+        out.header.stamp = stamp_of(t_ns)
         out.joint_names = self.names
         out.points = [JointTrajectoryPoint(positions=point.position.tolist(),
                                            velocities=point.velocity.tolist(),
