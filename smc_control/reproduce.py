@@ -12,12 +12,13 @@ the full metric set and the comparisons the thesis draws.
 
 from concurrent.futures import as_completed, ProcessPoolExecutor
 from dataclasses import dataclass, field
-import math
 import os
 import sys
 from typing import Dict, List
 
 import numpy as np
+
+from .analysis.report import format_value as _fmt
 
 #: published values: {table: {(joint, 'actual'|'desired'): {figure: value}}}
 THESIS_TABLES = {
@@ -166,12 +167,6 @@ def reproduce(out: str, jobs: int = 2, duration: float = 10.0, progress=None) ->
         handle.write(render_report(ordered, duration, out))
     _chattering_plot(ordered, os.path.join(out, 'figures', 'chattering_study.png'))
     return ordered
-
-
-def _fmt(value, digits=4):
-    if value is None or (isinstance(value, float) and not math.isfinite(value)):
-        return '-'
-    return f'{value:.{digits}g}'
 
 
 def render_report(results: List[dict], duration: float, out: str) -> str:

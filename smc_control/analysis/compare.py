@@ -51,5 +51,5 @@ def render(table: dict, fmt: str) -> str:
     lines = ['| metric | ' + ' | '.join(table['runs']) + ' |',
              '|---|' + '---|' * len(table['runs'])]
     for metric, values in table['rows']:
-        lines.append(f'| {metric} | ' + ' | '.join(report._fmt(v) for v in values) + ' |')
+        lines.append(f'| {metric} | ' + ' | '.join(report.format_value(v) for v in values) + ' |')
     return '\n'.join(lines)

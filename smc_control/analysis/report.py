@@ -184,8 +184,9 @@ def analyze(run: RunData, cutoff_hz: float = 50.0) -> dict:
                    'segments': segments})
 
 
-def _fmt(value) -> str:
-    if value is None:
+def format_value(value) -> str:
+    """Format a table cell: 4 significant digits, '-' for a missing or non-finite number."""
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
         return '-'
     if isinstance(value, float):
         return f'{value:.4g}'
@@ -214,31 +215,31 @@ def format_text(report: dict) -> str:
         lines.append('')
         lines.append(f'segment {seg["controller"]}: t = {seg["t_start"]:.3f} .. '
                      f'{seg["t_end"]:.3f} s')
-        rows = [[joint] + [_fmt(v['tracking'][c]) for c in TRACKING_COLUMNS]
+        rows = [[joint] + [format_value(v['tracking'][c]) for c in TRACKING_COLUMNS]
                 for joint, v in seg['joints'].items()]
         lines += _table(['tracking'] + list(TRACKING_COLUMNS), rows)
         rows = []
         for joint, v in seg['joints'].items():
             for which in ('actual', 'desired'):
-                rows.append([f'{joint} {which}'] + [_fmt(v['response'][which][c])
+                rows.append([f'{joint} {which}'] + [format_value(v['response'][which][c])
                                                     for c in RESPONSE_COLUMNS])
         lines += [''] + _table(['response'] + list(RESPONSE_COLUMNS), rows)
-        rows = [[name] + [_fmt(values[c]) for c in EFFORT_COLUMNS]
+        rows = [[name] + [format_value(values[c]) for c in EFFORT_COLUMNS]
                 for name, values in seg['effort'].items()]
         lines += [''] + _table(['effort'] + list(EFFORT_COLUMNS), rows)
         if seg['approximation']:
             lines.append('')
             for name, values in seg['approximation'].items():
-                lines.append(f'approximation of {name}: RMS error {_fmt(values["rmse"])} '
-                             f'(RMS of {name}: {_fmt(values["reference_rms"])})')
+                lines.append(f'approximation of {name}: RMS error {format_value(values["rmse"])} '
+                             f'(RMS of {name}: {format_value(values["reference_rms"])})')
         if seg['loop']:
             loop = seg['loop']
             lat = loop['latency_ms']
             lines.append('')
             lines.append(f'commands: fresh {100 * loop["fresh_fraction"]:.2f} %, late '
                          f'{loop["late"]}, missing {loop["missing"]}, rejected '
-                         f'{loop["rejected"]}; latency ms p50 {_fmt(lat["p50"])} p90 '
-                         f'{_fmt(lat["p90"])} p99 {_fmt(lat["p99"])} max {_fmt(lat["max"])}')
+                         f'{loop["rejected"]}; latency ms ' + ' '.join(
+                             f'{k} {format_value(lat[k])}' for k in ('p50', 'p90', 'p99', 'max')))
     return '\n'.join(lines)
 
 
