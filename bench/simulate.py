@@ -6,7 +6,8 @@ baseline is the straightforward scipy version of the same loop: one
 ``solve_ivp`` call (RK45) per control period with the effort held, its
 tolerance tightened until its final-state error against a fine reference is
 no worse than the fixed-step RK4 loop's.  Prints control steps per second of
-both and their ratio (goal: at least 5x).
+both and their ratio (goal: at least 5x), from alternating rounds of the two
+loops so that load changes on a shared machine hit both alike.
 """
 
 import time
@@ -17,11 +18,12 @@ from scipy.integrate import solve_ivp
 from smc_control import config, simulation
 
 DURATION = 5.0
+ROUNDS = 7
 
 
-def ours(cfg):
+def ours(cfg, duration=DURATION):
     start = time.perf_counter()
-    result = simulation.simulate(cfg, duration=DURATION)
+    result = simulation.simulate(cfg, duration=duration)
     elapsed = time.perf_counter() - start
     final = simulation.PlantIntegrator(cfg.system.build_model(cfg.plant), cfg.dt, 1,
                                        result.state[-1], np.inf)
@@ -50,20 +52,29 @@ def main():
     fine = config.build('arm', 'smc',
                         overrides={'smc.switching': 'saturation', 'substeps': 50})
     reference, _ = ours(fine)
-    state, our_rate = ours(cfg)
+    state, _ = ours(cfg)
     our_error = np.abs(state - reference).max()
-    print(f'RK4 loop: {our_rate:,.0f} control steps/s, final-state error {our_error:.2e}')
+    print(f'RK4 loop: final-state error {our_error:.2e} after {DURATION:g} s')
+    short, _ = ours(fine, duration=1.0)
     for rtol in (1e-6, 1e-8, 1e-10):
-        x, rate = scipy_loop(cfg, rtol, duration=1.0)
-        error = np.abs(x - simulation.simulate(fine, duration=1.0).state[-1]).max()
-        print(f'  solve_ivp rtol {rtol:g}: {rate:,.0f} steps/s (1 s run)')
+        x, _ = scipy_loop(cfg, rtol, duration=1.0)
+        error = np.abs(x - short).max()
+        print(f'  solve_ivp rtol {rtol:g}: error {error:.2e} after 1 s')
         if error <= our_error or rtol == 1e-10:
             break
-    x, scipy_rate = scipy_loop(cfg, rtol)
-    scipy_error = np.abs(x - reference).max()
-    print(f'solve_ivp loop (rtol {rtol:g}): {scipy_rate:,.0f} control steps/s, '
-          f'final-state error {scipy_error:.2e}')
-    print(f'ratio: {our_rate / scipy_rate:.1f}x (goal >= 5x)')
+    x, _ = scipy_loop(cfg, rtol)
+    print(f'solve_ivp loop at rtol {rtol:g}: final-state error '
+          f'{np.abs(x - reference).max():.2e} after {DURATION:g} s')
+    # the machine is shared: alternate the two loops and pair each round's rates
+    our_rates, scipy_rates = [], []
+    for _ in range(ROUNDS):
+        our_rates.append(ours(cfg, duration=1.0)[1])
+        scipy_rates.append(scipy_loop(cfg, rtol, duration=1.0)[1])
+    ratios = np.array(our_rates) / np.array(scipy_rates)
+    print(f'RK4 loop: {np.median(our_rates):,.0f} control steps/s (median of {ROUNDS} rounds)')
+    print(f'solve_ivp loop: {np.median(scipy_rates):,.0f} control steps/s')
+    print(f'ratio: {np.median(ratios):.1f}x median of paired rounds, range '
+          f'{ratios.min():.1f} to {ratios.max():.1f} (goal >= 5x)')
 
 
 if __name__ == '__main__':

@@ -11,11 +11,13 @@ bit-identical results, and the ROS plant node steps the same
 """
 
 from dataclasses import dataclass
+import math
 from typing import Callable, Optional, Tuple
 
 import numpy as np
 
 from .config import RunConfig
+from .trajectories import ReferencePoint
 
 
 class SimulationDiverged(RuntimeError):
@@ -24,23 +26,35 @@ class SimulationDiverged(RuntimeError):
 
 def rk4_step(derivative: Callable, t: float, x: np.ndarray, u: np.ndarray,
              h: float) -> np.ndarray:
-    """Advance x by one classical Runge-Kutta step of size h with u held."""
-    if x.ndim == 1:  # one small system: the stage sums are cheaper in Python floats
-        xs = x.tolist()
-        k1 = derivative(t, x, u).tolist()
-        k2 = derivative(t + 0.5 * h, np.array([a + 0.5 * h * b for a, b in zip(xs, k1)]),
-                        u).tolist()
-        k3 = derivative(t + 0.5 * h, np.array([a + 0.5 * h * b for a, b in zip(xs, k2)]),
-                        u).tolist()
-        k4 = derivative(t + h, np.array([a + h * b for a, b in zip(xs, k3)]), u).tolist()
-        sixth = h / 6.0
-        return np.array([a + sixth * (b + 2.0 * c + 2.0 * d + e)
-                         for a, b, c, d, e in zip(xs, k1, k2, k3, k4)])
+    """Advance x (any leading batch shape) by one classical Runge-Kutta step with u held."""
     k1 = derivative(t, x, u)
     k2 = derivative(t + 0.5 * h, x + 0.5 * h * k1, u)
     k3 = derivative(t + 0.5 * h, x + 0.5 * h * k2, u)
     k4 = derivative(t + h, x + h * k3, u)
     return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def rk4_step_floats(derivative: Callable, t: float, x: list, u: list, h: float) -> list:
+    """
+    Do what :func:`rk4_step` does for one small system held in lists of floats.
+
+    ``derivative(t, x, u)`` takes and returns sequences of floats; on a handful
+    of numbers the stage sums cost less in Python floats than in numpy.
+    """
+    half = 0.5 * h
+    k1 = derivative(t, x, u)
+    k2 = derivative(t + half, [a + half * b for a, b in zip(x, k1)], u)
+    k3 = derivative(t + half, [a + half * b for a, b in zip(x, k2)], u)
+    k4 = derivative(t + h, [a + h * b for a, b in zip(x, k3)], u)
+    sixth = h / 6.0
+    return [a + sixth * (b + 2.0 * c + 2.0 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4)]
+
+
+def float_derivative(model) -> Callable:
+    """Return ``model.derivative_floats`` if the model has one, else a wrapper of derivative."""
+    if hasattr(model, 'derivative_floats'):
+        return model.derivative_floats
+    return lambda t, x, u: model.derivative(t, np.array(x), np.array(u)).tolist()
 
 
 def saturate(effort: np.ndarray, limit: float) -> np.ndarray:
@@ -61,6 +75,7 @@ class PlantIntegrator:
         self.state_limit = state_limit
         self.step_index = 0
         self.state = np.array(initial_state, dtype=float)
+        self._derivative = float_derivative(model) if self.state.ndim == 1 else None
 
     @property
     def time(self) -> float:
@@ -75,19 +90,27 @@ class PlantIntegrator:
         """Hold the (already validated) effort over one period; return the new state."""
         h = self.dt / self.substeps
         t0 = self.time
-        x = self.state
-        for i in range(self.substeps):
-            x = rk4_step(self.model.derivative, t0 + i * h, x, effort, h)
+        if self._derivative is None:
+            x = self.state
+            for i in range(self.substeps):
+                x = rk4_step(self.model.derivative, t0 + i * h, x, effort, h)
+            within = np.max(np.abs(x)) <= self.state_limit
+        else:
+            xs, us = self.state.tolist(), effort.tolist()
+            for i in range(self.substeps):
+                xs = rk4_step_floats(self._derivative, t0 + i * h, xs, us, h)
+            x = np.array(xs)
+            within = all(abs(v) <= self.state_limit for v in xs)
         self.step_index += 1
         self.state = x
-        self.check()
+        if not within:  # also taken for NaN, which fails every comparison
+            self.check()
         return x
 
     def check(self) -> None:
         """Raise SimulationDiverged when the state is non-finite or out of bounds."""
         x = self.state
-        largest = np.max(np.abs(x))
-        if largest <= self.state_limit:  # also False for NaN: the common case costs one test
+        if np.max(np.abs(x)) <= self.state_limit:
             return
         if not np.all(np.isfinite(x)):
             raise SimulationDiverged(f'plant state became non-finite at t = {self.time:.4f} s')
@@ -138,29 +161,26 @@ def simulate(config: RunConfig, duration: Optional[float] = None,
     trajectory = config.trajectory()
     steps = int(round(duration * config.run['rate']))
     n_states, n_inputs = plant.state.size, system.n_inputs
-    n_joints = n_states // 2
     labels = tuple(controller.labels)
     time = np.arange(steps) * config.dt
     state = np.empty((steps, n_states))
     command = np.empty((steps, n_inputs))
     effort = np.empty((steps, n_inputs))
-    refs = np.empty((3, steps, n_joints))
+    refs = trajectory.sample(time)  # the reference depends on time alone
     internals = np.empty((steps, len(labels)))
     report_every = max(1, steps // 100)
     for k in range(steps):
         t = plant.time
-        reference = trajectory(t)
+        reference = ReferencePoint(refs.position[k], refs.velocity[k], refs.acceleration[k])
         raw, values = controller.update(t, plant.state, reference)
         state[k] = plant.state
         command[k] = raw
-        refs[:, k] = reference.position, reference.velocity, reference.acceleration
         internals[k] = [values[label] for label in labels]
-        if not np.isfinite(np.sum(raw)):
+        if not math.isfinite(raw.sum()):
             raise SimulationDiverged(f'controller {config.controller} returned a non-finite '
                                      f'effort at t = {t:.4f} s')
         effort[k] = plant.saturate(raw)
         plant.step(effort[k])
         if progress and (k + 1) % report_every == 0:
             progress((k + 1) / steps)
-    return SimulationResult(config, time, state, command, effort, refs[0], refs[1], refs[2],
-                            internals, labels)
+    return SimulationResult(config, time, state, command, effort, *refs, internals, labels)

@@ -7,8 +7,8 @@ joint follows ``offset + amplitude sin(omega t + phase)`` (kind ``sine``) or
 ``offset + amplitude [t >= step_time]`` (kind ``step``, zero derivatives).
 """
 
-from dataclasses import dataclass
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -33,9 +33,8 @@ def params_for(n_joints: int, amplitude, omega, phase, offset, kind: str = 'sine
 ARM_PARAMS = params_for(2, (1.0, 1.0), (math.pi, math.pi), (0.0, math.pi / 2), (0.0, 0.0))
 
 
-@dataclass(frozen=True)
-class ReferencePoint:
-    """Desired position, velocity and acceleration per joint at one time."""
+class ReferencePoint(NamedTuple):
+    """Desired position, velocity and acceleration per joint (at one time or sampled)."""
 
     position: np.ndarray
     velocity: np.ndarray
@@ -53,19 +52,24 @@ class Trajectory:
         self.phase = np.array(params['phase'], dtype=float)
         self.offset = np.array(params['offset'], dtype=float)
         self.step_time = float(params['step_time'])
+        self._velocity_amplitude = self.amplitude * self.omega
+        self._acceleration_amplitude = -self.amplitude * self.omega ** 2
 
-    def __call__(self, t: float) -> ReferencePoint:
-        """Evaluate the reference and its first two derivatives at time t."""
+    def __call__(self, t) -> ReferencePoint:
+        """Evaluate the reference and its first two derivatives at time t (float or (..., 1))."""
         if self.kind == 'step':
-            position = self.offset + (self.amplitude if t >= self.step_time else 0.0)
-            zero = np.zeros_like(self.offset)
+            position = self.offset + self.amplitude * (np.asarray(t) >= self.step_time)
+            zero = np.zeros_like(position)
             return ReferencePoint(position, zero, zero.copy())
         angle = self.omega * t + self.phase
-        sine, cosine = np.sin(angle), np.cos(angle)
-        return ReferencePoint(
-            self.offset + self.amplitude * sine,
-            self.amplitude * self.omega * cosine,
-            -self.amplitude * self.omega ** 2 * sine)
+        sine = np.sin(angle)
+        return ReferencePoint(self.offset + self.amplitude * sine,
+                              self._velocity_amplitude * np.cos(angle),
+                              self._acceleration_amplitude * sine)
+
+    def sample(self, times: np.ndarray) -> ReferencePoint:
+        """Evaluate at every time of a 1-D array: fields of shape (len(times), n_joints)."""
+        return self(np.asarray(times, dtype=float)[:, None])
 
     def bounds(self) -> tuple:
         """Return the per-joint peaks of |position|, |velocity| and |acceleration|."""

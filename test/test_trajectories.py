@@ -35,3 +35,18 @@ def test_step():
     assert np.allclose(trajectory(0.5).position, [0.1, 0.0])
     assert np.allclose(trajectory(1.0).position, [0.6, -1.0])
     assert np.allclose(trajectory(2.0).velocity, 0.0)
+
+
+def test_sampling_a_run_matches_evaluating_each_step():
+    sine = dict(defaults(ARM_PARAMS), offset=(0.1, -0.2))
+    step = dict(defaults(ARM_PARAMS), kind='step', step_time=0.5)
+    times = np.arange(1000) * 1e-3
+    for params in (sine, step):
+        trajectory = Trajectory(params)
+        sampled = trajectory.sample(times)
+        for k in (0, 499, 500, 999):
+            point = trajectory(times[k])
+            for field in range(3):
+                assert sampled[field].shape == (1000, 2)
+                assert np.allclose(sampled[field][k], point[field], rtol=0, atol=1e-15)
+    assert np.all(Trajectory(step).sample(times).position[:500] == 0.0)

@@ -43,11 +43,19 @@ class Controller:
         self.trajectory = trajectory
         self.params = resolve(self.PARAMS, params or {}, self.name)
         self._declared = {p.name: p for p in self.PARAMS}
+        self._gain_arrays = {}
         self.reset()
 
     def gains(self, name: str) -> np.ndarray:
-        """Return a parameter as a float array (per-joint gains broadcast over batches)."""
-        return np.asarray(self.params[name], dtype=float)
+        """Return a parameter as a read-only float array (per-joint gains broadcast on batches)."""
+        value = self.params[name]
+        cached = self._gain_arrays.get(name)
+        if cached is not None and cached[0] is value:  # converted once per value, not per step
+            return cached[1]
+        array = np.array(value, dtype=float)
+        array.flags.writeable = False
+        self._gain_arrays[name] = (value, array)
+        return array
 
     def set_param(self, name: str, value) -> None:
         """Change a parameter at runtime; read-only or invalid values raise ValueError."""

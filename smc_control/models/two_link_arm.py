@@ -134,20 +134,32 @@ class TwoLinkArm:
 
     def derivative(self, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Return dx/dt for x = [q1, q2, dq1, dq2] under joint torques u (thesis 3.81)."""
-        single = x.ndim == 1 and np.ndim(u) == 1
-        if single:  # one arm: Python floats and math are several times faster than numpy
-            q1, q2, dq1, dq2 = x.tolist()
-            u1, u2 = u.tolist()
-            cos, sin, sign = math.cos, math.sin, _sign
-            p1, p2, p3, p4, p5 = self._p_floats
-        else:
-            q1, q2, dq1, dq2 = x[..., 0], x[..., 1], x[..., 2], x[..., 3]
-            u1, u2 = u[..., 0], u[..., 1]
-            cos, sin, sign = np.cos, np.sin, np.sign
-            p1, p2, p3, p4, p5 = self.p
+        if x.ndim == 1 and np.ndim(u) == 1:
+            return np.array(self.derivative_floats(t, x.tolist(), u.tolist()))
+        dq1, dq2 = x[..., 2], x[..., 3]
+        ddq1, ddq2 = self._accelerations(t, x[..., 0], x[..., 1], dq1, dq2, u[..., 0],
+                                         u[..., 1], np.cos, np.sin, np.sign, self.p)
+        out = np.empty(np.shape(ddq1) + (4,))
+        out[..., 0], out[..., 1], out[..., 2], out[..., 3] = dq1, dq2, ddq1, ddq2
+        return out
+
+    def derivative_floats(self, t: float, x, u) -> tuple:
+        """
+        Return dx/dt of one arm as a tuple, for x and u given as sequences of floats.
+
+        The fixed-step integrator's hot path: Python floats and ``math`` are
+        several times faster than numpy on four numbers.
+        """
+        q1, q2, dq1, dq2 = x
+        ddq1, ddq2 = self._accelerations(t, q1, q2, dq1, dq2, u[0], u[1], math.cos, math.sin,
+                                         _sign, self._p_floats)
+        return dq1, dq2, ddq1, ddq2
+
+    def _accelerations(self, t, q1, q2, dq1, dq2, u1, u2, cos, sin, sign, p) -> tuple:
+        """Solve H ddq = tau - C dq - G - F - tau_d, written out per joint (3.81)."""
+        p1, p2, p3, p4, p5 = p
         c2, s2 = cos(q2), sin(q2)
         g12 = self.g * p5 * cos(q1 + q2)
-        # tau - C dq - G - F - tau_d, written out per joint (the hot path of every run)
         rhs1 = u1 + p3 * s2 * (2.0 * dq1 + dq2) * dq2 - p4 * self.g * cos(q1) - g12
         rhs2 = u2 - p3 * s2 * dq1 * dq1 - g12
         if self._friction:
@@ -159,13 +171,7 @@ class TwoLinkArm:
         h11 = p1 + p2 + 2.0 * p3 * c2
         h12 = p2 + p3 * c2
         det = h11 * p2 - h12 * h12
-        ddq1 = (p2 * rhs1 - h12 * rhs2) / det
-        ddq2 = (h11 * rhs2 - h12 * rhs1) / det
-        if single:
-            return np.array((dq1, dq2, ddq1, ddq2))
-        out = np.empty(np.shape(rhs1) + (4,))
-        out[..., 0], out[..., 1], out[..., 2], out[..., 3] = dq1, dq2, ddq1, ddq2
-        return out
+        return (p2 * rhs1 - h12 * rhs2) / det, (h11 * rhs2 - h12 * rhs1) / det
 
     def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """Return H(q) ddq + C(q, dq) dq + G(q), the torque that gives ddq (no F, tau_d)."""
