@@ -14,6 +14,7 @@ Prints, in one run:
 
 import os
 import re
+import statistics
 import subprocess
 import sys
 import time
@@ -21,7 +22,8 @@ import time
 BIN = os.path.dirname(sys.executable)
 ENV = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
            ROS_DOMAIN_ID=str(60 + os.getpid() % 30))
-ROUND_TRIPS = 5000
+ROUND_TRIPS = 3000
+ROUNDS = 5
 
 ECHO = """
 import rclpy
@@ -105,13 +107,19 @@ def loop(mode: str, duration: float) -> str:
 
 
 def main():
-    lockstep = loop('lockstep', 5.0)
-    steps_per_s = float(re.search(r'\((\d+) steps/s\)', lockstep).group(1))
-    rate = ping_pong()
-    print(f'lockstep, plant | controller | reference in 3 processes: {steps_per_s:,.0f} '
-          'steps/s')
-    print(f'bare rclpy ping-pong between 2 processes: {rate:,.0f} round trips/s')
-    print(f'ratio: {steps_per_s / rate:.2f} (goal >= 0.8)')
+    # the machine is shared: alternate the two measurements and pair each round's rates
+    loop_rates, pong_rates = [], []
+    for _ in range(ROUNDS):
+        lockstep = loop('lockstep', 3.0)
+        loop_rates.append(float(re.search(r'\((\d+) steps/s\)', lockstep).group(1)))
+        pong_rates.append(ping_pong())
+    ratios = [a / b for a, b in zip(loop_rates, pong_rates)]
+    print(f'lockstep, plant | controller | reference in 3 processes: '
+          f'{statistics.median(loop_rates):,.0f} steps/s (median of {ROUNDS} rounds)')
+    print(f'bare rclpy ping-pong between 2 processes: {statistics.median(pong_rates):,.0f} '
+          'round trips/s')
+    print(f'ratio: {statistics.median(ratios):.2f} median of paired rounds, range '
+          f'{min(ratios):.2f} to {max(ratios):.2f} (goal >= 0.8)')
     realtime = loop('realtime', 10.0)
     steps = int(re.search(r'(\d+) steps in', realtime).group(1))
     fresh = int(re.search(r'(\d+) fresh commands', realtime).group(1))

@@ -5,6 +5,7 @@
 /**:
   ros__parameters:
     rate: 1000.0
+    clock_rate: 100.0
     plant:
       model: point_mass
       m1: 1.0

@@ -5,6 +5,7 @@
 /**:
   ros__parameters:
     rate: 1000.0
+    clock_rate: 100.0
     plant: {linear: false, M: 1.0, m: 0.1, l: 0.5, I: 0.008333333333333333, b: 0.1, g: 9.8, disturbance: false,
       disturbance_amplitude: 1.0, disturbance_omega: 2.0}
     reference:

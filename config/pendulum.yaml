@@ -5,6 +5,7 @@
 /**:
   ros__parameters:
     rate: 1000.0
+    clock_rate: 100.0
     plant: {g: 9.8, mc: 1.0, m: 0.1, l: 0.5, disturbance: false, disturbance_amplitude: 0.1, disturbance_omega: 1.0}
     reference:
       kind: sine

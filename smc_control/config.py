@@ -35,7 +35,7 @@ from .trajectories import Trajectory
 
 
 #: run parameters every node reads (from the ``/**`` section of a params file)
-SHARED_RUN_KEYS = ('rate',)
+SHARED_RUN_KEYS = ('rate', 'clock_rate')
 
 
 class ConfigError(ValueError):
@@ -50,6 +50,9 @@ def run_params(system: System) -> tuple:
               'active controller: ' + ', '.join(system.controllers),
               choices=tuple(system.controllers)),
         Param('rate', 1000.0, 'control rate [Hz]', low=1.0, high=100000.0, read_only=True),
+        Param('clock_rate', 100.0, '/clock publications per simulated second, at most one per '
+              'control step (the reference node publishes this far ahead)', low=1e-3,
+              high=100000.0, read_only=True),
         Param('substeps', 1, 'RK4 integration substeps per control period', low=1,
               high=1000, read_only=True),
         Param('duration', 10.0, 'simulated time to run [s] (0: until stopped)', low=0.0),
@@ -68,6 +71,17 @@ def run_params(system: System) -> tuple:
         Param('plant_only', False, 'arm_sim and the like: start the plant node alone, leaving '
               'reference and controllers to other processes', read_only=True),
     )
+
+
+def clock_interval(run: dict) -> int:
+    """
+    Return the control steps between two /clock publications.
+
+    Every node reads time from message stamps, so /clock only has to keep
+    use_sim_time clocks current; at 1 kHz a tick per step cost more than the
+    control law (as Gazebo, the plant throttles it, here to ``clock_rate``).
+    """
+    return max(1, int(round(run['rate'] / run['clock_rate'])))
 
 
 @dataclass

@@ -82,3 +82,49 @@ def wait_until(predicate, timeout=60.0, interval=0.05, what='condition'):
             return
         time.sleep(interval)
     pytest.fail(f'timed out waiting for {what}')
+
+
+class Watcher:
+    """A node of the test's own on the processes' domain, collecting what it subscribes to."""
+
+    def __init__(self, domain):
+        """Start a private rclpy context and node."""
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = Node('watcher', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def watch(self, msg_type, topic, qos=1000) -> list:
+        """Subscribe ``topic``; return the list its messages are appended to."""
+        received = []
+        self.node.create_subscription(msg_type, topic, received.append, qos)
+        return received
+
+    def spin_until(self, predicate, proc=None, timeout=120.0, what='condition'):
+        """Spin until ``predicate()``; fail on timeout or if ``proc`` exits first."""
+        deadline = time.monotonic() + timeout
+        while not predicate():
+            if proc is not None and proc.poll() is not None:
+                pytest.fail(f'process exited before {what}')
+            if time.monotonic() > deadline:
+                pytest.fail(f'timed out waiting for {what}')
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def close(self):
+        """Destroy the node and shut its context down."""
+        import rclpy
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+    def __enter__(self):
+        """Use as a context manager."""
+        return self
+
+    def __exit__(self, *exc):
+        """Close on the way out."""
+        self.close()

@@ -3,7 +3,6 @@
 import math
 import signal
 import subprocess
-import threading
 import time
 
 from mcap.reader import make_reader
@@ -13,12 +12,13 @@ import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from ros_helpers import BIN, ros_env, wait_until
+from ros_helpers import BIN, ros_env, wait_until, Watcher
 from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
 from smc_control import config, simulation
 from smc_control.bag.reader import read_run
-from std_msgs.msg import Float64MultiArray
+from smc_control.nodes.endpoints import LATCHED_QOS
+from std_msgs.msg import Float64MultiArray, String
 
 pytestmark = pytest.mark.ros
 
@@ -41,8 +41,9 @@ def test_lockstep_ros_run_equals_offline_simulation(procs, tmp_path):
     assert np.abs(ros.effort - offline.effort).max() < 1e-6
     # lockstep: every message of every running controller and the reference is in the bag
     topic_counts = counts(bag)
-    for topic in ('/joint_states', '/clock', '/reference', '/arm_sim/loop_stats'):
+    for topic in ('/joint_states', '/reference', '/arm_sim/loop_stats'):
         assert topic_counts[topic] == 5000
+    assert topic_counts['/clock'] == 500  # a tick every 10 steps (clock_rate 100 Hz)
     for name in ('smc', 'rbf_smc', 'computed_torque', 'backstepping'):
         assert topic_counts[f'/{name}/commands'] == topic_counts[f'/{name}/state'] == 5000
     assert 'fresh commands, 0 late, 0 missing, 0 rejected' in procs.output(sim)
@@ -69,22 +70,30 @@ def test_plant_and_controller_in_separate_processes_track(procs, tmp_path):
 
 def test_runtime_swap_is_applied_recorded_and_validated(procs, tmp_path):
     bag = tmp_path / 'swap'
-    sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=4.0',
+    sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=0.0',
                       '-p', 'real_time_factor:=0.0', '-p', f'bag:={bag}')
     switch = [f'{BIN}/switch_controller', '--node', '/arm_sim']
-    refused = subprocess.run(switch + ['bogus'], capture_output=True, text=True,
-                             env=procs_env(procs), timeout=60)
-    assert refused.returncode == 1
-    assert 'controller must be one of smc, rbf_smc, computed_torque, backstepping, none' \
-        in refused.stderr
-    done = subprocess.run(switch + ['rbf_smc'], capture_output=True, text=True,
-                          env=procs_env(procs), timeout=60)
-    assert done.returncode == 0, done.stderr
-    assert procs.wait(sim, timeout=300) == 0, procs.output(sim)
+    with Watcher(procs.domain) as watcher:
+        states = watcher.watch(JointState, '/joint_states')
+        active = watcher.watch(String, '/arm_sim/active_controller', LATCHED_QOS)
+        refused = subprocess.run(switch + ['bogus'], capture_output=True, text=True,
+                                 env=procs_env(procs), timeout=60)
+        assert refused.returncode == 1
+        assert 'controller must be one of smc, rbf_smc, computed_torque, backstepping, none' \
+            in refused.stderr
+        done = subprocess.run(switch + ['rbf_smc'], capture_output=True, text=True,
+                              env=procs_env(procs), timeout=60)
+        assert done.returncode == 0, done.stderr
+        # run on for 500 more steps under rbf_smc, then stop
+        watcher.spin_until(lambda: active and active[-1].data == 'rbf_smc', sim, what='switch')
+        switched_at = len(states)
+        watcher.spin_until(lambda: len(states) > switched_at + 500, sim, what='500 states')
+    sim.send_signal(signal.SIGINT)
+    assert procs.wait(sim, timeout=60) == 0, procs.output(sim)
     run = read_run(str(bag))
     assert [name for _, name in run.switches] == ['smc', 'rbf_smc']
     switch_time = run.switches[1][0]
-    assert 0.0 < switch_time < 4.0
+    assert 0.0 < switch_time < run.time[-1] - 0.1
     # after the switch the applied effort is rbf_smc's command, before it smc's
     after = run.time >= switch_time + 0.01
     rbf = run.commands['rbf_smc'].sample_at(run.time[after])
@@ -195,30 +204,14 @@ def test_killed_controller_trips_the_watchdog(procs, tmp_path):
                       '-p', 'duration:=0.0', '-p', f'bag:={bag}', '-p', 'plant.g:=0.0')
     procs.start('reference', '--ros-args', '-p', 'system:=arm')
     controller = procs.start('controller', '--ros-args', '-p', 'type:=smc')
-    sender_context = rclpy.Context()
-    rclpy.init(context=sender_context, domain_id=procs.domain)
-    node = Node('watcher', context=sender_context)
-    seen = []
-    node.create_subscription(Float64MultiArray, '/smc/commands', lambda m: seen.append(1), 100)
-    stats = []
-    node.create_subscription(Float64MultiArray, '/arm_sim/loop_stats',
-                             lambda m: stats.append(list(m.data)), 1000)
-    executor = SingleThreadedExecutor(context=sender_context)
-    executor.add_node(node)
-    stop = threading.Event()
-    spinner = threading.Thread(target=lambda: [executor.spin_once(timeout_sec=0.05)
-                                               for _ in iter(stop.is_set, True)])
-    spinner.start()
-    try:
-        wait_until(lambda: len(seen) > 200, what='controller commands')
+    with Watcher(procs.domain) as watcher:
+        seen = watcher.watch(Float64MultiArray, '/smc/commands')
+        stats = watcher.watch(Float64MultiArray, '/arm_sim/loop_stats')
+        watcher.spin_until(lambda: len(seen) > 200, sim, what='controller commands')
         controller.kill()
         controller.wait()
-        wait_until(lambda: stats and stats[-1][5] == 1.0, timeout=30, what='watchdog')
-    finally:
-        stop.set()
-        spinner.join()
-        node.destroy_node()
-        rclpy.shutdown(context=sender_context)
+        watcher.spin_until(lambda: stats and stats[-1].data[5] == 1.0, sim, timeout=30,
+                           what='watchdog')
     sim.send_signal(signal.SIGTERM)
     assert procs.wait(sim, timeout=60) == 0
     assert 'watchdog: no command from smc' in procs.output(sim)
@@ -231,24 +224,14 @@ def test_sigint_leaves_a_readable_bag(procs, tmp_path):
     sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=0.0',
                       '-p', 'real_time_factor:=0.0', '-p', f'bag:={bag}')
     # interrupt a recording that is well under way: after 300 published states
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=procs.domain)
-    node = Node('watcher', context=context)
-    seen = []
-    node.create_subscription(JointState, '/joint_states', lambda m: seen.append(1), 100)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    try:
-        while len(seen) < 300 and sim.poll() is None:
-            executor.spin_once(timeout_sec=0.1)
-    finally:
-        node.destroy_node()
-        rclpy.shutdown(context=context)
+    with Watcher(procs.domain) as watcher:
+        seen = watcher.watch(JointState, '/joint_states')
+        watcher.spin_until(lambda: len(seen) >= 300, sim, what='300 states')
     sim.send_signal(signal.SIGINT)
     assert procs.wait(sim, timeout=60) == 0, procs.output(sim)
     topic_counts = counts(bag)
     assert topic_counts['/joint_states'] > 50
-    assert topic_counts['/joint_states'] == topic_counts['/clock']
+    assert topic_counts['/clock'] == -(-topic_counts['/joint_states'] // 10)  # ticks
     mcap_file = next(bag.glob('*.mcap'))
     with open(mcap_file, 'rb') as stream:
         reader = make_reader(stream, decoder_factories=[DecoderFactory()])

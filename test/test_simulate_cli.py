@@ -39,7 +39,8 @@ def test_bag_follows_the_contract(tmp_path):
         assert topics['/smc/state'] == 'std_msgs/msg/Float64MultiArray'
         assert topics['/clock'] == 'rosgraph_msgs/msg/Clock'
         counts = {c.topic: c.msgcount for c in reader.connections}
-        assert counts['/joint_states'] == counts['/clock'] == counts['/smc/commands'] == 500
+        assert counts['/joint_states'] == counts['/smc/commands'] == 500
+        assert counts['/clock'] == 50  # ticked at clock_rate, 100 Hz of sim time
         first = {}
         for connection, timestamp, data in reader.messages():
             first.setdefault(connection.topic, (timestamp,

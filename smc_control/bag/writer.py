@@ -7,6 +7,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 import yaml
 
 from . import contract
+from ..config import clock_interval
 from ..simulation import SimulationResult
 
 
@@ -79,11 +80,13 @@ def write_result(result: SimulationResult, path: str,
         bag.write(contract.active_controller_topic(system.node_name), 0,
                   contract.string(controller))
         steps = len(result.time)
+        clock_every = clock_interval(config.run)
         report_every = max(1, steps // 100)
         for k in range(steps):
             t_ns = int(round(result.time[k] * 1e9))
             effort = _joint_effort(result.effort[k], n_joints)
-            bag.write(contract.CLOCK, t_ns, contract.clock(t_ns))
+            if k % clock_every == 0:  # as the plant node ticks it
+                bag.write(contract.CLOCK, t_ns, contract.clock(t_ns))
             bag.write(contract.JOINT_STATES, t_ns, contract.joint_state(
                 t_ns, names, result.state[k, :n_joints], result.state[k, n_joints:], effort))
             bag.write(contract.REFERENCE, t_ns, contract.trajectory(

@@ -16,13 +16,14 @@ import time
 import numpy as np
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from trajectory_msgs.msg import JointTrajectory
 
 from .endpoints import LATCHED_QOS, publisher, subscription
-from .plant_node import labelled_array
 from .ros_params import DeclaredParams
+from .wire import FixedMessage
 from .. import config as run_config
 from ..bag import contract
 from ..parameters import Param
@@ -68,15 +69,23 @@ class ControllerNode(Node):
         self.states = {}
         self.references = {}
         self.last_done = -1
-        self.command_msg = labelled_array([])
-        self.state_msg = labelled_array([], self.controller.labels)
+        zeros = [0.0] * len(self.names)
+        self.state_wire = FixedMessage(contract.joint_state(0, self.names, zeros, zeros, zeros),
+                                       ('position', 'velocity'))
+        self.reference_wire = FixedMessage(
+            contract.trajectory(0, self.names, zeros, zeros, zeros),
+            ('points.0.positions', 'points.0.velocities', 'points.0.accelerations'))
+        self.command_wire = FixedMessage(contract.float_array([0.0] * system.n_inputs), ('data',))
+        labels = self.controller.labels
+        self.internals_wire = FixedMessage(contract.float_array([0.0] * len(labels), labels),
+                                           ('data',))
         name = self.get_name()
         self.commands_pub = publisher(self, Float64MultiArray, contract.commands_topic(name))
         self.state_pub = publisher(self, Float64MultiArray, contract.state_topic(name))
         subscription(self, String, contract.active_controller_topic(system.node_name),
                      self._on_active, LATCHED_QOS)  # first: served first when both are ready
-        subscription(self, JointState, contract.JOINT_STATES, self._on_state)
-        subscription(self, JointTrajectory, contract.REFERENCE, self._on_reference)
+        subscription(self, JointState, contract.JOINT_STATES, self._on_state, raw=True)
+        subscription(self, JointTrajectory, contract.REFERENCE, self._on_reference, raw=True)
 
     def _on_active(self, msg):
         self.controller.in_loop = msg.data == self.get_name()
@@ -93,33 +102,47 @@ class ControllerNode(Node):
             raise ValueError(f'joints {list(names)} are not {self.names}')
         return [list(names).index(n) for n in self.names]
 
-    def _on_state(self, msg):
-        try:
-            order = self._order(msg.name)
-        except ValueError as error:
-            self.get_logger().warn(str(error), throttle_duration_sec=1.0)
-            return
-        position, velocity = np.array(msg.position), np.array(msg.velocity)
-        if order is not None:
-            position, velocity = position[order], velocity[order]
-        self.states[_ns(msg.header.stamp)] = np.concatenate((position, velocity))
+    def _on_state(self, data):
+        fast = self.state_wire.decode(data)  # our plant's layout; anything else the slow way
+        if fast is not None:
+            t_ns, (position, velocity) = fast
+            self.states[t_ns] = np.array(position + velocity)
+        else:
+            msg = deserialize_message(data, JointState)
+            order = self._order_or_warn(msg.name)
+            if order is False:
+                return
+            position, velocity = np.array(msg.position), np.array(msg.velocity)
+            if order is not None:
+                position, velocity = position[order], velocity[order]
+            self.states[_ns(msg.header.stamp)] = np.concatenate((position, velocity))
         self._compute()
 
-    def _on_reference(self, msg):
-        if not msg.points:
-            return
+    def _on_reference(self, data):
+        fast = self.reference_wire.decode(data)
+        if fast is not None:
+            t_ns, arrays = fast
+            self.references[t_ns] = ReferencePoint(*(np.array(a) for a in arrays))
+        else:
+            msg = deserialize_message(data, JointTrajectory)
+            order = self._order_or_warn(msg.joint_names)
+            if order is False or not msg.points:
+                return
+            point = msg.points[0]
+            arrays = [np.array(a) for a in (point.positions, point.velocities,
+                                            point.accelerations)]
+            if order is not None:
+                arrays = [a[order] for a in arrays]
+            self.references[_ns(msg.header.stamp)] = ReferencePoint(*arrays)
+        self._compute()
+
+    def _order_or_warn(self, names):
+        """Return the index order of ``names`` (None: as ours), or False after a warning."""
         try:
-            order = self._order(msg.joint_names)
+            return self._order(names)
         except ValueError as error:
             self.get_logger().warn(str(error), throttle_duration_sec=1.0)
-            return
-        point = msg.points[0]
-        arrays = [np.array(a) for a in (point.positions, point.velocities,
-                                        point.accelerations)]
-        if order is not None:
-            arrays = [a[order] for a in arrays]
-        self.references[_ns(msg.header.stamp)] = ReferencePoint(*arrays)
-        self._compute()
+            return False
 
     def _compute(self):
         if not self.announced:
@@ -133,13 +156,10 @@ class ControllerNode(Node):
             if t_ns > self.last_done:
                 x = self.states[t_ns]
                 effort, internals = self.controller.update(t_ns / 1e9, x, self.references[t_ns])
-                # messages are reused: publish() serializes at once, and building the
-                # labelled layout anew each step costs as much as the control law
-                self.command_msg.data = effort.tolist()
-                self.commands_pub.publish(self.command_msg)
-                self.state_msg.data = [float(internals[label]) for label in
-                                       self.controller.labels]
-                self.state_pub.publish(self.state_msg)
+                self.commands_pub.publish(self.command_wire.encode(None, effort.tolist()))
+                if self.state_pub.get_subscription_count() > 0:  # a publish costs a step's worth
+                    self.state_pub.publish(self.internals_wire.encode(
+                        None, [float(internals[label]) for label in self.controller.labels]))
                 self.last_done = t_ns
         for table in (self.states, self.references):
             for t_ns in [t for t in table if t <= self.last_done]:

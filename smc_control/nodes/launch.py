@@ -14,9 +14,9 @@ import sys
 
 import rclpy
 from rclpy.exceptions import InvalidParameterValueException, ParameterException
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
+from .executor import LoopExecutor
 from ..bag.writer import BagExistsError
 
 SETUP_ERRORS = (ValueError, InvalidParameterValueException, ParameterException,
@@ -52,7 +52,7 @@ def run_system(system_name, argv) -> int:
     from .plant_node import PlantNode
     from .reference_node import ReferenceNode
     _init(argv)
-    executor = SingleThreadedExecutor()
+    executor = LoopExecutor()
     nodes = []
     try:
         plant = PlantNode(system_name)
@@ -80,7 +80,7 @@ def run_system(system_name, argv) -> int:
 def spin_nodes(argv, build) -> int:
     """Build nodes with ``build(argv)`` and spin them until SIGINT or SIGTERM."""
     _init(argv)
-    executor = SingleThreadedExecutor()
+    executor = LoopExecutor()
     try:
         nodes = build(argv)
     except SETUP_ERRORS as error:

@@ -1,11 +1,12 @@
 """
 Plant-simulator node: integrates a system, owns time, applies effort commands.
 
-Publishes ``/clock`` and ``/joint_states`` (sensor_msgs/JointState) each
-control step and applies the std_msgs/Float64MultiArray commands on
-``/<controller>/commands`` of the controller named by its ``controller``
-parameter, which ``ros2 param set`` changes at the next step (the switch is
-latched on ``/<node>/active_controller``).
+Publishes ``/joint_states`` (sensor_msgs/JointState) each control step and
+``/clock`` at ``clock_rate`` (``config.clock_interval``), and applies the
+std_msgs/Float64MultiArray commands on ``/<controller>/commands`` of the
+controller named by its ``controller`` parameter, which ``ros2 param set``
+changes at the next step (the switch is latched on
+``/<node>/active_controller``).
 
 Time.  In ``lockstep`` mode each step waits until the active controller has
 answered the published state (and, when recording, every other live
@@ -27,7 +28,7 @@ import time
 
 import numpy as np
 from rclpy.node import Node
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
@@ -35,6 +36,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from .endpoints import LATCHED_QOS, publisher, subscription
 from .ros_params import DeclaredParams
+from .wire import FixedMessage
 from .. import config as run_config
 from ..bag import contract
 from ..bag.writer import BagWriter, run_config_text
@@ -82,6 +84,11 @@ class PlantNode(Node):
         self.supervisor = EffortSupervisor(system.n_inputs, run['watchdog_periods'])
         self.names = list(system.joint_names)
         self.n_joints = len(self.names)
+        zeros = [0.0] * self.n_joints
+        self.state_wire = FixedMessage(contract.joint_state(0, self.names, zeros, zeros, zeros),
+                                       ('position', 'velocity', 'effort'))
+        self.command_wire = FixedMessage(contract.float_array([0.0] * system.n_inputs),
+                                         ('data',))
         self.step = -1
         self.published_at = 0.0
         self.previous_effort = np.zeros(self.n_joints)
@@ -89,6 +96,8 @@ class PlantNode(Node):
         self.replies = {}
         self.silent_since = {}
         self.reference_seen = -1
+        self.clock_every = run_config.clock_interval(run)
+        self.tick_step = 0
         self.callbacks_served = 0
         self._graph_checked = -1.0
         self._live, self._reference_live = set(), False
@@ -104,7 +113,7 @@ class PlantNode(Node):
         self.controller_names = [c for c in system.controllers if c != 'none']
         for name in self.controller_names:
             subscription(self, Float64MultiArray, contract.commands_topic(name),
-                         lambda msg, name=name: self._on_command(name, msg))
+                         lambda data, name=name: self._on_command(name, data), raw=True)
         if self.bag is not None:  # only a recording needs the internals and the reference
             for name in self.controller_names:
                 subscription(self, Float64MultiArray, contract.state_topic(name),
@@ -143,15 +152,19 @@ class PlantNode(Node):
         self._record(topic, msg, max(self.step, 0))
 
     # incoming -----------------------------------------------------------------------------
-    def _on_command(self, name, msg):
+    def _on_command(self, name, data):
         self.callbacks_served += 1
-        reason = self.supervisor.offer(name, msg.data, self.step, time.monotonic())
+        arrival = time.monotonic()
+        fast = self.command_wire.decode(data)  # our controllers' layout; others the slow way
+        values = fast[1][0] if fast is not None else \
+            deserialize_message(data, Float64MultiArray).data
+        reason = self.supervisor.offer(name, values, self.step, arrival)
         if reason:
             self.get_logger().warn(f'rejected: {reason} ({self.supervisor.rejected} so far)',
                                    throttle_duration_sec=1.0)
         self.replies.setdefault(name, set()).add('commands')
         self.silent_since.pop(name, None)
-        self._record(contract.commands_topic(name), msg, self.step)
+        self._record_raw(contract.commands_topic(name), contract.ARRAY_TYPE, data, self.step)
 
     def _on_controller_state(self, name, data):
         self.callbacks_served += 1
@@ -163,7 +176,8 @@ class PlantNode(Node):
         # the reference node publishes a step ahead: its stamp, not our step, places it
         sec, nanosec = struct.unpack_from('<iI', data, 4)
         step = int(round((sec * 1_000_000_000 + nanosec) / (self.config.dt * 1e9)))
-        if step > self.reference_seen:  # a nudged step may bring a second copy
+        # a nudged step may bring a second copy; points past the run's end are not part of it
+        if self.reference_seen < step < self._total_steps():
             self._record_raw(contract.REFERENCE, contract.TRAJECTORY_TYPE, data, step)
             self.reference_seen = step
 
@@ -192,25 +206,26 @@ class PlantNode(Node):
         peers.add(self.active)
         return peers
 
-    def _publish_state(self):
+    def _state_bytes(self, effort) -> bytes:
         t_ns = self._t_ns(self.step)
-        stamp = stamp_of(t_ns)
-        msg = JointState()
-        msg.header.stamp = stamp
-        msg.name = self.names
-        x = self.integrator.state
-        msg.position = x[:self.n_joints].tolist()
-        msg.velocity = x[self.n_joints:].tolist()
-        msg.effort = self.previous_effort.tolist()
+        x = self.integrator.state.tolist()
+        return self.state_wire.encode(t_ns, x[:self.n_joints], x[self.n_joints:], effort)
+
+    def _publish_state(self) -> bytes:
+        data = self._state_bytes(self.previous_effort.tolist())
         self.replies = {}
         self.published_at = time.monotonic()
-        self._republish(msg)
-        return msg
+        self.state_pub.publish(data)  # first: it is on the loop's critical path, /clock is not
+        if self.step % self.clock_every == 0:
+            self.tick_step = self.step
+            self.clock_pub.publish(Clock(clock=stamp_of(self._t_ns(self.step))))
+        return data
 
-    def _republish(self, msg):
-        """Publish /joint_states and /clock of the current step (again, when nudging)."""
-        self.state_pub.publish(msg)  # first: it is on the loop's critical path, /clock is not
-        self.clock_pub.publish(Clock(clock=msg.header.stamp))
+    def _nudge(self, state_data):
+        """Publish /joint_states again, and the last /clock tick, for a peer that missed them."""
+        self.state_pub.publish(state_data)
+        # a repeated tick makes the reference node send its points from that tick on again
+        self.clock_pub.publish(Clock(clock=stamp_of(self._t_ns(self.tick_step))))
 
     def wait_for_peers(self, executor):
         """
@@ -244,7 +259,7 @@ class PlantNode(Node):
         needed = {'commands', 'state'} if self.bag is not None else {'commands'}
         return all(needed <= self.replies.get(name, set()) for name in peers)
 
-    def _wait_lockstep(self, executor, state_msg):
+    def _wait_lockstep(self, executor, state_data):
         # without a recording only the active controller's answer matters
         peers = self._expected_peers() if self.bag is not None else {self.active}
         peers.discard('none')
@@ -259,7 +274,7 @@ class PlantNode(Node):
             if now - nudged > 0.5 and self.active not in self.replies:
                 # a peer that matched just after the publication missed it: send it again
                 # (controllers answer each stamp once, so this cannot double a command)
-                self._republish(state_msg)
+                self._nudge(state_data)
                 nudged = now
             if waited > PEER_TIMEOUT:
                 for name in list(peers):
@@ -303,8 +318,7 @@ class PlantNode(Node):
         next_tick = self.started_at = time.monotonic()
         try:
             while not self.stop_requested:
-                duration = run['duration']
-                if duration > 0 and self.integrator.step_index >= round(duration / self.config.dt):
+                if self.integrator.step_index >= self._total_steps():
                     break
                 if self.pending_switch and self.pending_switch != self.active:
                     self.active = self.pending_switch
@@ -312,14 +326,14 @@ class PlantNode(Node):
                     self._announce_controller()
                 self.pending_switch = None
                 self.step = self.integrator.step_index
-                state_msg = self._publish_state()
+                state_data = self._publish_state()
                 next_tick += period
                 if not lockstep and time.monotonic() > next_tick + 10 * period:
                     self.get_logger().warn('falling behind real time; skipping ahead',
                                            throttle_duration_sec=5.0)
                     next_tick = time.monotonic() + period
                 if lockstep:
-                    self._wait_lockstep(executor, state_msg)
+                    self._wait_lockstep(executor, state_data)
                     if period:
                         self._spin_until(executor, next_tick)
                 else:
@@ -336,10 +350,13 @@ class PlantNode(Node):
                 applied = self.integrator.saturate(effort)
                 joint_effort = np.zeros(self.n_joints)
                 joint_effort[:applied.size] = applied
-                state_msg.effort = joint_effort.tolist()
                 # a step is recorded when complete, so an interrupted one leaves no half
-                self._record(contract.CLOCK, Clock(clock=state_msg.header.stamp), self.step)
-                self._record(contract.JOINT_STATES, state_msg, self.step)
+                if self.bag is not None:
+                    if self.tick_step == self.step:
+                        self._record(contract.CLOCK, Clock(clock=stamp_of(self._t_ns(self.step))),
+                                     self.step)
+                    self._record_raw(contract.JOINT_STATES, contract.JOINT_STATE_TYPE,
+                                     self._state_bytes(joint_effort.tolist()), self.step)
                 if self.bag is not None or self.stats_pub.get_subscription_count() > 0:
                     stats_msg = labelled_array(stats, STAT_LABELS)
                     self.stats_pub.publish(stats_msg)
@@ -353,6 +370,11 @@ class PlantNode(Node):
             self.close()
         self.get_logger().info(self.report())
         return code
+
+    def _total_steps(self):
+        """Return the run's length in steps (infinite for duration 0: until stopped)."""
+        duration = self.config.run['duration']
+        return round(duration / self.config.dt) if duration > 0 else float('inf')
 
     def report(self) -> str:
         """Summarize the run's commands: fresh, late, missing, rejected, watchdog."""

@@ -1,13 +1,14 @@
 """
-Reference node: publishes the desired trajectory, one control period ahead of /clock.
+Reference node: publishes the desired trajectory ahead of /clock.
 
 ``/reference`` (trajectory_msgs/JointTrajectory, one point with positions,
 velocities and accelerations) comes from the ``reference.*`` parameters: by
-default sin(pi t) and cos(pi t) for the arm (thesis 3.55).  On the /clock tick
-of time t it publishes the point stamped t + 1/rate (and, at the first tick,
-the one stamped t), so the reference of a step is already at the controllers
-when the plant publishes that step's state: the loop's critical path is one
-round trip, plant to controller and back, instead of two.
+default sin(pi t) and cos(pi t) for the arm (thesis 3.55).  The plant ticks
+/clock every n control periods (``rate / clock_rate``); on the tick of time t
+this node publishes one message per period for every stamp up to t + n/rate
+not yet sent (at the first tick from t itself), so the reference of a step is
+already at the controllers when the plant publishes that step's state: the
+loop's critical path is one round trip, plant to controller and back.
 """
 
 import sys
@@ -15,11 +16,11 @@ import sys
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from trajectory_msgs.msg import JointTrajectory
 
 from .endpoints import publisher, subscription
-from .plant_node import stamp_of
 from .ros_params import DeclaredParams
+from .wire import FixedMessage
 from .. import config as run_config
 from ..bag import contract
 from ..parameters import Param
@@ -39,13 +40,19 @@ class ReferenceNode(Node):
         self.names = list(system.joint_names)
         self.declared = DeclaredParams(self)
         shared = [p for p in run_config.run_params(system) if p.name in run_config.SHARED_RUN_KEYS]
-        self.period_ns = int(round(1e9 / self.declared.declare(shared)['rate']))
+        shared = self.declared.declare(shared)
+        self.period_ns = int(round(1e9 / shared['rate']))
+        self.lead_ns = run_config.clock_interval(shared) * self.period_ns
         self.published_ns = -1
         self.clock_ns = -1
         values = self.declared.declare(system.reference_params, prefix='reference.',
                                        on_change=self._on_change)
         self.values = dict(values)
         self.trajectory = Trajectory(self.values)
+        zeros = [0.0] * len(self.names)
+        self.wire = FixedMessage(contract.trajectory(0, self.names, zeros, zeros, zeros),
+                                 ('points.0.positions', 'points.0.velocities',
+                                  'points.0.accelerations'))
         self.publisher = publisher(self, JointTrajectory, contract.REFERENCE)
         subscription(self, Clock, contract.CLOCK, self._on_clock)
 
@@ -58,20 +65,17 @@ class ReferenceNode(Node):
         # a repeated tick is the plant nudging a stalled step: send that step's points again
         repeat = now_ns <= self.clock_ns
         self.clock_ns = now_ns
-        for t_ns in (now_ns, now_ns + self.period_ns):
-            if repeat or t_ns > self.published_ns:
-                self._publish(t_ns)
-                self.published_ns = max(self.published_ns, t_ns)
+        sent = not repeat and self.published_ns >= now_ns
+        first = self.published_ns + self.period_ns if sent else now_ns
+        for t_ns in range(first, now_ns + self.lead_ns + 1, self.period_ns):
+            self._publish(t_ns)
+        self.published_ns = max(self.published_ns, now_ns + self.lead_ns)
 
     def _publish(self, t_ns):
         point = self.trajectory(t_ns / 1e9)
-        out = JointTrajectory()
-        out.header.stamp = stamp_of(t_ns)
-        out.joint_names = self.names
-        out.points = [JointTrajectoryPoint(positions=point.position.tolist(),
-                                           velocities=point.velocity.tolist(),
-                                           accelerations=point.acceleration.tolist())]
-        self.publisher.publish(out)
+        self.publisher.publish(self.wire.encode(t_ns, point.position.tolist(),
+                                                point.velocity.tolist(),
+                                                point.acceleration.tolist()))
 
 
 def main(args=None) -> int:

@@ -1,0 +1,71 @@
+"""LoopExecutor over real DDS: subscriptions fast, services and late entities still served."""
+
+import time
+
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from ros_helpers import new_domain
+from smc_control.nodes.endpoints import publisher, subscription
+from smc_control.nodes.executor import LoopExecutor
+from std_msgs.msg import Float64MultiArray
+
+pytestmark = pytest.mark.ros
+
+
+def spin_until(executor, predicate, timeout=30.0):
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        assert time.monotonic() < deadline, 'timed out'
+        executor.spin_once(timeout_sec=0.05)
+
+
+def test_loop_executor_serves_subscriptions_services_and_new_entities():
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=new_domain())
+    served = Node('served', context=context)
+    served.declare_parameter('gain', 1.0)
+    client = Node('client', context=context)
+    loop = LoopExecutor(context=context)
+    loop.add_node(served)
+    stock = SingleThreadedExecutor(context=context)
+    stock.add_node(client)
+    try:
+        got = []
+        subscription(served, Float64MultiArray, '/first', lambda m: got.append(list(m.data)))
+        pub = publisher(client, Float64MultiArray, '/first')
+        spin_until(loop, lambda: pub.get_subscription_count() > 0)
+        for k in range(50):
+            pub.publish(Float64MultiArray(data=[float(k)]))
+        spin_until(loop, lambda: len(got) == 50)
+        assert got == [[float(k)] for k in range(50)]  # all of them, in order
+
+        # a subscription created after the loop started spinning is picked up
+        later = []
+        subscription(served, Float64MultiArray, '/later', lambda m: later.append(m.data[0]))
+        pub_later = publisher(client, Float64MultiArray, '/later')
+        spin_until(loop, lambda: pub_later.get_subscription_count() > 0)
+        pub_later.publish(Float64MultiArray(data=[7.0]))
+        spin_until(loop, lambda: later == [7.0])
+
+        # the parameter services are served while the loop spins
+        from rcl_interfaces.srv import SetParameters
+        set_client = client.create_client(SetParameters, '/served/set_parameters')
+        spin_until(loop, lambda: set_client.service_is_ready())
+        future = set_client.call_async(SetParameters.Request(
+            parameters=[Parameter('gain', value=2.5).to_parameter_msg()]))
+        deadline = time.monotonic() + 30.0
+        while not future.done():
+            assert time.monotonic() < deadline, 'service not served'
+            loop.spin_once(timeout_sec=0.01)
+            stock.spin_once(timeout_sec=0.01)
+        assert future.result().results[0].successful
+        assert served.get_parameter('gain').value == 2.5
+    finally:
+        loop.shutdown()
+        stock.shutdown()
+        served.destroy_node()
+        client.destroy_node()
+        rclpy.shutdown(context=context)
