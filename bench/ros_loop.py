@@ -6,10 +6,17 @@ Prints, in one run:
 * lockstep steps per second of ``arm_sim -p plant_only:=true`` with the
   ``smc`` controller and the reference node in separate processes;
 * the round-trip rate of a bare rclpy ping-pong between two processes,
-  measured the same way (Float64MultiArray, the loop's QoS, one
-  SingleThreadedExecutor per process), and the ratio of the two (goal: 0.8);
+  measured the same way (Float64MultiArray, the loop's QoS, rclpy's
+  SingleThreadedExecutor in each process), and the ratio of the two (goal:
+  0.8), from alternating rounds so that load changes on a shared machine hit
+  both alike; for comparison also the ping-pong with the loop's own
+  ``LoopExecutor`` and timer slack ("tuned"), the transport floor our nodes
+  run on;
 * for realtime mode at 1 kHz, the fraction of steps that got a fresh command
-  and the command latency percentiles.
+  (goal: 99 %), counted from the controller's first command (the steps
+  before are discovery, reported as missing), with the command latency
+  percentiles; and, as the ceiling, the fraction of bare ping-pong round
+  trips paced at 1 kHz that return within the period.
 """
 
 import os
@@ -17,81 +24,94 @@ import re
 import statistics
 import subprocess
 import sys
-import time
 
 BIN = os.path.dirname(sys.executable)
 ENV = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
            ROS_DOMAIN_ID=str(60 + os.getpid() % 30))
 ROUND_TRIPS = 3000
+PACED_ROUND_TRIPS = 5000
 ROUNDS = 5
 
-ECHO = """
+PROCESS = """
+import sys
+import time
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 from smc_control.nodes.endpoints import publisher, subscription
+from smc_control.nodes.executor import LoopExecutor
+from smc_control.nodes.launch import _tighten_timer_slack
+
+role, tuned, count, period = sys.argv[1], sys.argv[2] == 'tuned', int(sys.argv[3]), \\
+    float(sys.argv[4])
+if tuned:
+    _tighten_timer_slack()
 rclpy.init()
-node = Node('echo')
-pub = publisher(node, Float64MultiArray, '/pong')
-subscription(node, Float64MultiArray, '/ping', pub.publish)
-executor = SingleThreadedExecutor()
+node = Node(role)
+executor = LoopExecutor() if tuned else SingleThreadedExecutor()
 executor.add_node(node)
-try:
-    while rclpy.ok():
-        executor.spin_once(timeout_sec=0.1)
-except Exception:  # terminated by the benchmark
-    pass
+if role == 'echo':
+    pub = publisher(node, Float64MultiArray, '/pong')
+    subscription(node, Float64MultiArray, '/ping', pub.publish)
+    try:
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except Exception:  # terminated by the benchmark
+        pass
+    sys.exit(0)
+got = []
+pub = publisher(node, Float64MultiArray, '/ping')
+subscription(node, Float64MultiArray, '/pong', lambda m: got.append(time.monotonic()))
+while pub.get_subscription_count() == 0 or node.count_publishers('/pong') == 0:
+    executor.spin_once(timeout_sec=0.05)
+message = Float64MultiArray(data=[0.0, 0.0])
+for _ in range(100):  # warm up and make sure the path is matched
+    got.clear()
+    pub.publish(message)
+    while not got:
+        executor.spin_once(timeout_sec=0.5)
+within = 0
+start = tick = time.monotonic()
+for _ in range(count):
+    got.clear()
+    sent = time.monotonic()
+    pub.publish(message)
+    if period:  # paced: wait out the period, count round trips that came back within it
+        tick += period
+        while time.monotonic() < tick:
+            executor.spin_once(timeout_sec=max(0.0, tick - time.monotonic()))
+        within += bool(got) and got[0] - sent < period
+    else:
+        while not got:
+            executor.spin_once(timeout_sec=0.5)
+print(count / (time.monotonic() - start) if not period else within / count)
 """
 
 
-def ping_pong() -> float:
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.node import Node
-    from std_msgs.msg import Float64MultiArray
-    from smc_control.nodes.endpoints import publisher, subscription
-    echo = subprocess.Popen([sys.executable, '-c', ECHO], env=ENV)
-    os.environ.update(ENV)
-    rclpy.init()
-    node = Node('pinger')
-    got = []
-    pub = publisher(node, Float64MultiArray, '/ping')
-    subscription(node, Float64MultiArray, '/pong', lambda m: got.append(1))
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
+def ping_pong(tuned: bool = False, count: int = ROUND_TRIPS, period: float = 0.0) -> float:
+    """Return round trips per second, or for ``period`` > 0 the fraction back in time."""
+    args = ['tuned' if tuned else 'stock', str(count), str(period)]
+    echo = subprocess.Popen([sys.executable, '-c', PROCESS, 'echo'] + args, env=ENV)
     try:
-        while pub.get_subscription_count() == 0 or node.count_publishers('/pong') == 0:
-            executor.spin_once(timeout_sec=0.05)
-        message = Float64MultiArray(data=[0.0, 0.0])
-        for _ in range(100):  # warm up and make sure the path is matched
-            got.clear()
-            pub.publish(message)
-            while not got:
-                executor.spin_once(timeout_sec=0.5)
-        start = time.perf_counter()
-        for _ in range(ROUND_TRIPS):
-            got.clear()
-            pub.publish(message)
-            while not got:
-                executor.spin_once(timeout_sec=0.5)
-        return ROUND_TRIPS / (time.perf_counter() - start)
+        pinger = subprocess.run([sys.executable, '-c', PROCESS, 'pinger'] + args, env=ENV,
+                                capture_output=True, text=True, timeout=600)
     finally:
-        node.destroy_node()
-        rclpy.shutdown()
         echo.terminate()
         echo.wait()
+    if pinger.returncode != 0:
+        raise RuntimeError(pinger.stderr)
+    return float(pinger.stdout.split()[-1])
 
 
 def loop(mode: str, duration: float) -> str:
+    """Run plant, controller and reference in three processes; return the plant's report."""
     others = [subprocess.Popen([os.path.join(BIN, 'reference'), '--ros-args', '-p',
                                 'system:=arm'], env=ENV, stderr=subprocess.DEVNULL),
               subprocess.Popen([os.path.join(BIN, 'controller'), '--ros-args', '-p',
                                 'type:=smc'], env=ENV, stderr=subprocess.DEVNULL)]
     rtf = '0.0' if mode == 'lockstep' else '1.0'
     try:
-        if mode == 'realtime':  # let discovery settle so the first steps are not all late
-            time.sleep(3.0)
         done = subprocess.run([os.path.join(BIN, 'arm_sim'), '--ros-args', '-p',
                                'plant_only:=true', '-p', f'mode:={mode}', '-p',
                                f'real_time_factor:={rtf}', '-p', f'duration:={duration}'],
@@ -106,26 +126,42 @@ def loop(mode: str, duration: float) -> str:
     return line[-1]
 
 
+def count(name: str, report: str) -> int:
+    """Read the number before ``name`` (e.g. ``fresh commands``) off a plant report."""
+    return int(re.search(rf'(\d+) {name}', report).group(1))
+
+
 def main():
-    # the machine is shared: alternate the two measurements and pair each round's rates
-    loop_rates, pong_rates = [], []
-    for _ in range(ROUNDS):
+    loop_rates, stock_rates, tuned_rates = [], [], []
+    for index in range(ROUNDS):
         lockstep = loop('lockstep', 3.0)
         loop_rates.append(float(re.search(r'\((\d+) steps/s\)', lockstep).group(1)))
-        pong_rates.append(ping_pong())
-    ratios = [a / b for a, b in zip(loop_rates, pong_rates)]
+        stock_rates.append(ping_pong())
+        tuned_rates.append(ping_pong(tuned=True))
+        print(f'round {index + 1}/{ROUNDS}: {loop_rates[-1]:,.0f} steps/s, ping-pong '
+              f'{stock_rates[-1]:,.0f} / tuned {tuned_rates[-1]:,.0f} round trips/s',
+              file=sys.stderr)
+    ratios = [a / b for a, b in zip(loop_rates, stock_rates)]
+    tuned_ratios = [a / b for a, b in zip(loop_rates, tuned_rates)]
     print(f'lockstep, plant | controller | reference in 3 processes: '
           f'{statistics.median(loop_rates):,.0f} steps/s (median of {ROUNDS} rounds)')
-    print(f'bare rclpy ping-pong between 2 processes: {statistics.median(pong_rates):,.0f} '
+    print(f'bare rclpy ping-pong between 2 processes: {statistics.median(stock_rates):,.0f} '
           'round trips/s')
     print(f'ratio: {statistics.median(ratios):.2f} median of paired rounds, range '
           f'{min(ratios):.2f} to {max(ratios):.2f} (goal >= 0.8)')
+    print(f'  against the tuned ping-pong ({statistics.median(tuned_rates):,.0f} round '
+          f'trips/s): {statistics.median(tuned_ratios):.2f}')
     realtime = loop('realtime', 10.0)
-    steps = int(re.search(r'(\d+) steps in', realtime).group(1))
-    fresh = int(re.search(r'(\d+) fresh commands', realtime).group(1))
+    steps, fresh, missing = (count(name, realtime)
+                             for name in ('steps in', 'fresh commands', 'missing'))
     latency = re.search(r'command latency (.*)$', realtime).group(1)
-    print(f'realtime at 1 kHz: {fresh}/{steps} steps with a fresh command '
-          f'({100 * fresh / steps:.2f} %, goal >= 99 %); latency {latency}')
+    print(f'realtime at 1 kHz: {fresh}/{steps - missing} steps with a fresh command '
+          f"({100 * fresh / (steps - missing):.2f} %, goal >= 99 %) from the controller's "
+          f'first command on ({missing} steps before it); latency {latency}')
+    stock = ping_pong(count=PACED_ROUND_TRIPS, period=1e-3)
+    tuned = ping_pong(tuned=True, count=PACED_ROUND_TRIPS, period=1e-3)
+    print(f'  ceiling: bare ping-pong paced at 1 kHz, round trips back within 1 ms: '
+          f'{100 * stock:.2f} % (tuned {100 * tuned:.2f} %)')
 
 
 if __name__ == '__main__':

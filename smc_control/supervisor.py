@@ -44,15 +44,15 @@ class EffortSupervisor:
 
     def offer(self, controller: str, data, step: int, arrival: float) -> Optional[str]:
         """Store a command received during ``step``; return the reason if it is rejected."""
-        values = np.asarray(data, dtype=float)
-        if values.shape != (self.n_inputs,):
+        values = [float(v) for v in data]  # a handful of numbers: cheaper than numpy
+        if len(values) != self.n_inputs:
             self.rejected += 1
-            return (f'command from {controller} has {values.size} values, '
+            return (f'command from {controller} has {len(values)} values, '
                     f'expected {self.n_inputs}')
-        if not np.all(np.isfinite(values)):
+        if not all(map(math.isfinite, values)):
             self.rejected += 1
-            return f'command from {controller} is not finite: {values.tolist()}'
-        self.latest[controller] = _Latest(values, step, arrival)
+            return f'command from {controller} is not finite: {values}'
+        self.latest[controller] = _Latest(np.array(values), step, arrival)
         return None
 
     def decide(self, controller: Optional[str], step: int,

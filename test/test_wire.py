@@ -5,51 +5,44 @@ import math
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 from smc_control.bag import contract
-from smc_control.nodes.wire import FixedMessage
+from smc_control.nodes import wire
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 NAMES = ['joint1', 'joint2']
 
 
-def joint_state_wire():
-    return FixedMessage(contract.joint_state(0, NAMES, [0.0] * 2, [0.0] * 2, [0.0] * 2),
-                        ('position', 'velocity', 'effort'))
-
-
 def test_encoded_messages_are_what_rclpy_reads():
-    wire = joint_state_wire()
-    data = wire.encode(3_000_000_007, (0.1, -0.2), (math.pi, 4.0), (5.0, -6.0))
+    states = wire.joint_states(NAMES)
+    data = states.encode(3_000_000_007, (0.1, -0.2), (math.pi, 4.0), (5.0, -6.0))
     msg = deserialize_message(data, JointState)
     assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (3, 7)
     assert list(msg.name) == NAMES
     assert list(msg.position) == [0.1, -0.2] and list(msg.velocity) == [math.pi, 4.0]
     assert list(msg.effort) == [5.0, -6.0]
-    assert wire.decode(data) == (3_000_000_007, [(0.1, -0.2), (math.pi, 4.0), (5.0, -6.0)])
+    assert states.decode(data) == (3_000_000_007, [(0.1, -0.2), (math.pi, 4.0), (5.0, -6.0)])
 
-    reference = FixedMessage(contract.trajectory(0, ['pole'], [0.0], [0.0], [0.0]),
-                             ('points.0.positions', 'points.0.velocities',
-                              'points.0.accelerations'))
+    reference = wire.reference(['pole'])
     msg = deserialize_message(reference.encode(10, (1.0,), (2.0,), (3.0,)), JointTrajectory)
     point = msg.points[0]
     assert msg.header.stamp.nanosec == 10 and list(msg.joint_names) == ['pole']
     assert (list(point.positions), list(point.velocities), list(point.accelerations)) == \
         ([1.0], [2.0], [3.0])
 
-    internals = FixedMessage(contract.float_array([0.0, 0.0], ('s1', 's2')), ('data',))
+    internals = wire.float_array(2, ('s1', 's2'))
     msg = deserialize_message(internals.encode(None, (7.0, 8.0)), Float64MultiArray)
     assert [d.label for d in msg.layout.dim] == ['s1', 's2'] and list(msg.data) == [7.0, 8.0]
 
 
 def test_other_layouts_are_left_to_the_full_deserializer():
-    wire = joint_state_wire()
+    states = wire.joint_states(NAMES)
     swapped = contract.serialize(contract.joint_state(0, NAMES[::-1], [1, 2], [3, 4], [5, 6]))
-    assert wire.decode(bytes(swapped)) is None  # same size, other names
+    assert states.decode(bytes(swapped)) is None  # same size, other names
     longer = contract.serialize(contract.joint_state(0, NAMES + ['joint3'], [1, 2, 3],
                                                      [3, 4, 5], [5, 6, 7]))
-    assert wire.decode(bytes(longer)) is None
-    assert wire.decode(wire.encode(0, (1, 2), (3, 4), (5, 6))[:-8]) is None  # truncated
-    command = FixedMessage(contract.float_array([0.0, 0.0]), ('data',))
+    assert states.decode(bytes(longer)) is None
+    assert states.decode(states.encode(0, (1, 2), (3, 4), (5, 6))[:-8]) is None  # truncated
+    command = wire.float_array(2)
     three = bytes(contract.serialize(contract.float_array([1.0, 2.0, 3.0])))
     assert command.decode(three) is None
     # whatever rclpy's serializer puts in the padding, a decoded message is read right

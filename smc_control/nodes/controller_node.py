@@ -21,9 +21,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from trajectory_msgs.msg import JointTrajectory
 
+from . import wire
 from .endpoints import LATCHED_QOS, publisher, subscription
 from .ros_params import DeclaredParams
-from .wire import FixedMessage
 from .. import config as run_config
 from ..bag import contract
 from ..parameters import Param
@@ -69,16 +69,11 @@ class ControllerNode(Node):
         self.states = {}
         self.references = {}
         self.last_done = -1
-        zeros = [0.0] * len(self.names)
-        self.state_wire = FixedMessage(contract.joint_state(0, self.names, zeros, zeros, zeros),
-                                       ('position', 'velocity'))
-        self.reference_wire = FixedMessage(
-            contract.trajectory(0, self.names, zeros, zeros, zeros),
-            ('points.0.positions', 'points.0.velocities', 'points.0.accelerations'))
-        self.command_wire = FixedMessage(contract.float_array([0.0] * system.n_inputs), ('data',))
+        self.state_wire = wire.joint_states(self.names)
+        self.reference_wire = wire.reference(self.names)
+        self.command_wire = wire.float_array(system.n_inputs)
         labels = self.controller.labels
-        self.internals_wire = FixedMessage(contract.float_array([0.0] * len(labels), labels),
-                                           ('data',))
+        self.internals_wire = wire.float_array(len(labels), labels)
         name = self.get_name()
         self.commands_pub = publisher(self, Float64MultiArray, contract.commands_topic(name))
         self.state_pub = publisher(self, Float64MultiArray, contract.state_topic(name))
@@ -105,7 +100,7 @@ class ControllerNode(Node):
     def _on_state(self, data):
         fast = self.state_wire.decode(data)  # our plant's layout; anything else the slow way
         if fast is not None:
-            t_ns, (position, velocity) = fast
+            t_ns, (position, velocity, _) = fast
             self.states[t_ns] = np.array(position + velocity)
         else:
             msg = deserialize_message(data, JointState)
@@ -152,7 +147,10 @@ class ControllerNode(Node):
                 return
             self.get_logger().info('no active controller announced; assuming this one')
             self.announced, self.controller.in_loop = True, True
-        for t_ns in sorted(set(self.states) & set(self.references)):
+        ready = sorted(self.states.keys() & self.references.keys())
+        if not ready:
+            return
+        for t_ns in ready:
             if t_ns > self.last_done:
                 x = self.states[t_ns]
                 effort, internals = self.controller.update(t_ns / 1e9, x, self.references[t_ns])

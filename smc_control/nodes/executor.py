@@ -20,8 +20,9 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.subscription import Subscription
 
-#: wall seconds between stock spins that serve waitables (QoS event handlers)
-WAITABLE_PERIOD = 0.1
+#: wall seconds between stock spins that serve waitables (QoS event handlers, which only
+#: log); each costs about 0.2 ms, which a 1 kHz realtime loop feels as a late step
+WAITABLE_PERIOD = 1.0
 
 _MESSAGE_ONLY = Subscription.CallbackType.MessageOnly
 

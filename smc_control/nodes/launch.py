@@ -9,6 +9,7 @@ SIGTERM stop the run cleanly (the bag is closed).  Exit codes: 0 done,
 1 the run failed (the plant diverged), 2 bad parameters.
 """
 
+import ctypes
 import signal
 import sys
 
@@ -19,11 +20,30 @@ from rclpy.signals import SignalHandlerOptions
 from .executor import LoopExecutor
 from ..bag.writer import BagExistsError
 
+#: prctl(2) option: the calling thread's timer slack in nanoseconds
+PR_SET_TIMERSLACK = 29
+
 SETUP_ERRORS = (ValueError, InvalidParameterValueException, ParameterException,
                 BagExistsError)
 
 
+def _tighten_timer_slack():
+    """
+    Let timed waits of this process (and of the DDS threads it starts) wake on time.
+
+    Linux lets a timed wait overrun by the thread's timer slack, 50 us by
+    default: a realtime step's pacing wait woke that late, and every
+    zero-timeout wait of rmw_fastrtps cost about 90 us instead of 20 us.
+    """
+    if sys.platform.startswith('linux'):
+        try:
+            ctypes.CDLL(None).prctl(PR_SET_TIMERSLACK, 1, 0, 0, 0)
+        except (OSError, AttributeError):
+            pass
+
+
 def _init(argv):
+    _tighten_timer_slack()
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
 
 

@@ -34,9 +34,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 from trajectory_msgs.msg import JointTrajectory
 
+from . import wire
 from .endpoints import LATCHED_QOS, publisher, subscription
 from .ros_params import DeclaredParams
-from .wire import FixedMessage
 from .. import config as run_config
 from ..bag import contract
 from ..bag.writer import BagWriter, run_config_text
@@ -84,11 +84,8 @@ class PlantNode(Node):
         self.supervisor = EffortSupervisor(system.n_inputs, run['watchdog_periods'])
         self.names = list(system.joint_names)
         self.n_joints = len(self.names)
-        zeros = [0.0] * self.n_joints
-        self.state_wire = FixedMessage(contract.joint_state(0, self.names, zeros, zeros, zeros),
-                                       ('position', 'velocity', 'effort'))
-        self.command_wire = FixedMessage(contract.float_array([0.0] * system.n_inputs),
-                                         ('data',))
+        self.state_wire = wire.joint_states(self.names)
+        self.command_wire = wire.float_array(system.n_inputs)
         self.step = -1
         self.published_at = 0.0
         self.previous_effort = np.zeros(self.n_joints)
@@ -292,13 +289,16 @@ class PlantNode(Node):
 
     def _spin_until(self, executor, deadline):
         """Serve callbacks until ``deadline``, and at least everything already waiting."""
+        waited = False
         while not self.stop_requested:
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 break
             executor.spin_once(timeout_sec=remaining)
-        # behind schedule the loop above does nothing: still take what has arrived
-        while not self.stop_requested:
+            waited = True
+        # behind schedule the loop above does nothing: still take what has arrived (a
+        # zero-timeout wait costs a step's worth, so not when the loop above has waited)
+        while not self.stop_requested and not waited:
             before = self.callbacks_served
             executor.spin_once(timeout_sec=0.0)
             if self.callbacks_served == before:

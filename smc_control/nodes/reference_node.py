@@ -18,9 +18,9 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory
 
+from . import wire
 from .endpoints import publisher, subscription
 from .ros_params import DeclaredParams
-from .wire import FixedMessage
 from .. import config as run_config
 from ..bag import contract
 from ..parameters import Param
@@ -49,10 +49,7 @@ class ReferenceNode(Node):
                                        on_change=self._on_change)
         self.values = dict(values)
         self.trajectory = Trajectory(self.values)
-        zeros = [0.0] * len(self.names)
-        self.wire = FixedMessage(contract.trajectory(0, self.names, zeros, zeros, zeros),
-                                 ('points.0.positions', 'points.0.velocities',
-                                  'points.0.accelerations'))
+        self.wire = wire.reference(self.names)
         self.publisher = publisher(self, JointTrajectory, contract.REFERENCE)
         subscription(self, Clock, contract.CLOCK, self._on_clock)
 

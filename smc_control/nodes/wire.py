@@ -70,3 +70,22 @@ class FixedMessage:
             sec, nanosec = _STAMP.unpack_from(data, self.stamp_at)
             stamp = sec * 1_000_000_000 + nanosec
         return stamp, [layout.unpack_from(data, offset) for offset, layout in self.arrays]
+
+
+def joint_states(names: Sequence[str]) -> FixedMessage:
+    """Return the /joint_states layout of these joints (position, velocity, effort)."""
+    zeros = [0.0] * len(names)
+    return FixedMessage(contract.joint_state(0, names, zeros, zeros, zeros),
+                        ('position', 'velocity', 'effort'))
+
+
+def reference(names: Sequence[str]) -> FixedMessage:
+    """Return the /reference layout of these joints (one point, no effort)."""
+    zeros = [0.0] * len(names)
+    return FixedMessage(contract.trajectory(0, names, zeros, zeros, zeros),
+                        ('points.0.positions', 'points.0.velocities', 'points.0.accelerations'))
+
+
+def float_array(n: int, labels: Sequence[str] = ()) -> FixedMessage:
+    """Return a Float64MultiArray layout of n values: commands, or labelled internals."""
+    return FixedMessage(contract.float_array([0.0] * n, labels), ('data',))
