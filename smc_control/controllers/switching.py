@@ -52,7 +52,7 @@ class SwitchingTerm:
         kind = params['switching']
         if kind == 'sign':
             return gain * np.sign(s)
-        layer = np.asarray(params['boundary_layer'])
+        layer = params['boundary_layer']
         if kind == 'saturation':
             return gain * np.minimum(np.maximum(s / layer, -1.0), 1.0)
         if kind == 'tanh':
