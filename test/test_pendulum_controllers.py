@@ -75,6 +75,21 @@ def test_pendulum_rbf_guard_keeps_g_hat_positive_and_learns_f_plus_g_u():
     assert np.sqrt(np.mean((f - f_hat)[last] ** 2)) < 0.4 * np.sqrt(np.mean(f[last] ** 2))
 
 
+def test_pendulum_rbf_run_cannot_tell_f_from_g():
+    # what near-constant features can represent: the best constant pair (f_hat, g_hat)
+    # explains f + g u almost exactly with a g_hat far from g (docs/REPRODUCTION.md)
+    result = run('pendulum', 'rbf_smc')
+    model = result.config.system.build_model(result.config.plant)
+    last = result.time >= 5.0
+    x, u = result.state[last], result.effort[last, 0]
+    needed = model.drift(x) + model.input_gain(x) * u
+    basis = np.column_stack((np.ones_like(u), u))
+    (f_const, g_const), *_ = np.linalg.lstsq(basis, needed, rcond=None)
+    residual = needed - basis @ (f_const, g_const)
+    assert np.sqrt(np.mean(residual ** 2)) < 0.02 * np.sqrt(np.mean(needed ** 2))
+    assert g_const < 0.2 * model.input_gain(x).mean()
+
+
 @pytest.mark.parametrize('linear', [False, True])
 @pytest.mark.parametrize('controller', ['smc', 'rbf_smc'])
 def test_cartpole_reaches_the_cart_reference_with_the_pole_upright(controller, linear):
