@@ -176,10 +176,12 @@ def simulate(config: RunConfig, duration: Optional[float] = None,
         state[k] = plant.state
         command[k] = raw
         internals[k] = [values[label] for label in labels]
-        if not math.isfinite(raw.sum()):
+        efforts = raw.tolist()  # checks on a few floats cost less than numpy reductions
+        if not math.isfinite(sum(efforts)):
             raise SimulationDiverged(f'controller {config.controller} returned a non-finite '
                                      f'effort at t = {t:.4f} s')
-        effort[k] = plant.saturate(raw)
+        within = max(map(abs, efforts)) <= plant.effort_limit
+        effort[k] = raw if within else plant.saturate(raw)
         plant.step(effort[k])
         if progress and (k + 1) % report_every == 0:
             progress((k + 1) / steps)

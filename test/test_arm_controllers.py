@@ -149,3 +149,12 @@ def test_out_of_the_loop_super_twisting_integrator_holds():
     shadow.in_loop = True
     shadow.update(0.0, x, reference)
     assert np.all(shadow.switch.integral != 0.0)
+
+
+def test_efforts_beyond_the_limit_are_saturated_and_only_those():
+    limited = run('smc', ('effort_limit', 60.0))
+    command, effort = limited.command, limited.effort
+    over = np.abs(command) > 60.0
+    assert over.any() and (~over).any()
+    assert np.array_equal(effort[over], np.sign(command[over]) * 60.0)
+    assert np.array_equal(effort[~over], command[~over])
