@@ -12,11 +12,13 @@ Prints, in one run:
   both alike; for comparison also the ping-pong with the loop's own
   ``LoopExecutor`` and timer slack ("tuned"), the transport floor our nodes
   run on;
-* for realtime mode at 1 kHz, the fraction of steps that got a fresh command
-  (goal: 99 %), counted from the controller's first command (the steps
-  before are discovery, reported as missing), with the command latency
-  percentiles; and, as the ceiling, the fraction of bare ping-pong round
-  trips paced at 1 kHz that return within the period.
+* for realtime mode at 1 kHz, with the default scheduler and with
+  ``thread_priority:=50`` (SCHED_FIFO) on plant and controller, the fraction
+  of steps that got a fresh command (goal: 99 %), counted from the
+  controller's first command (the steps before are discovery, reported as
+  missing), with the command latency percentiles; and, as the ceiling, the
+  fraction of bare ping-pong round trips paced at 1 kHz that return within
+  the period.
 """
 
 import os
@@ -104,18 +106,20 @@ def ping_pong(tuned: bool = False, count: int = ROUND_TRIPS, period: float = 0.0
     return float(pinger.stdout.split()[-1])
 
 
-def loop(mode: str, duration: float) -> str:
+def loop(mode: str, duration: float, priority: int = 0) -> str:
     """Run plant, controller and reference in three processes; return the plant's report."""
+    scheduling = ['-p', f'thread_priority:={priority}']
     others = [subprocess.Popen([os.path.join(BIN, 'reference'), '--ros-args', '-p',
                                 'system:=arm'], env=ENV, stderr=subprocess.DEVNULL),
               subprocess.Popen([os.path.join(BIN, 'controller'), '--ros-args', '-p',
-                                'type:=smc'], env=ENV, stderr=subprocess.DEVNULL)]
+                                'type:=smc'] + scheduling, env=ENV, stderr=subprocess.DEVNULL)]
     rtf = '0.0' if mode == 'lockstep' else '1.0'
     try:
         done = subprocess.run([os.path.join(BIN, 'arm_sim'), '--ros-args', '-p',
                                'plant_only:=true', '-p', f'mode:={mode}', '-p',
-                               f'real_time_factor:={rtf}', '-p', f'duration:={duration}'],
-                              env=ENV, capture_output=True, text=True, timeout=600)
+                               f'real_time_factor:={rtf}', '-p', f'duration:={duration}']
+                              + scheduling, env=ENV, capture_output=True, text=True,
+                              timeout=600)
     finally:
         for proc in others:
             proc.terminate()
@@ -151,13 +155,16 @@ def main():
           f'{min(ratios):.2f} to {max(ratios):.2f} (goal >= 0.8)')
     print(f'  against the tuned ping-pong ({statistics.median(tuned_rates):,.0f} round '
           f'trips/s): {statistics.median(tuned_ratios):.2f}')
-    realtime = loop('realtime', 10.0)
-    steps, fresh, missing = (count(name, realtime)
-                             for name in ('steps in', 'fresh commands', 'missing'))
-    latency = re.search(r'command latency (.*)$', realtime).group(1)
-    print(f'realtime at 1 kHz: {fresh}/{steps - missing} steps with a fresh command '
-          f"({100 * fresh / (steps - missing):.2f} %, goal >= 99 %) from the controller's "
-          f'first command on ({missing} steps before it); latency {latency}')
+    for priority in (0, 50):
+        realtime = loop('realtime', 10.0, priority)
+        steps, fresh, missing = (count(name, realtime)
+                                 for name in ('steps in', 'fresh commands', 'missing'))
+        latency = re.search(r'command latency (.*)$', realtime).group(1)
+        scheduling = f'thread_priority {priority}' if priority else 'default scheduler'
+        print(f'realtime at 1 kHz, {scheduling}: {fresh}/{steps - missing} steps with a '
+              f'fresh command ({100 * fresh / (steps - missing):.2f} %, goal >= 99 %) from '
+              f"the controller's first command on ({missing} steps before it); "
+              f'latency {latency}')
     stock = ping_pong(count=PACED_ROUND_TRIPS, period=1e-3)
     tuned = ping_pong(tuned=True, count=PACED_ROUND_TRIPS, period=1e-3)
     print(f'  ceiling: bare ping-pong paced at 1 kHz, round trips back within 1 ms: '

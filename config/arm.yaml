@@ -38,6 +38,7 @@ arm_sim:
     bag: ''
     watchdog_periods: 20
     plant_only: false
+    thread_priority: 0
 smc:
   ros__parameters:
     lambda: [10.0, 10.0]

@@ -28,6 +28,7 @@ cartpole_sim:
     bag: ''
     watchdog_periods: 20
     plant_only: false
+    thread_priority: 0
 smc:
   ros__parameters:
     poles: [-2.0, -3.0, -4.0]

@@ -27,6 +27,7 @@ pendulum_sim:
     bag: ''
     watchdog_periods: 20
     plant_only: false
+    thread_priority: 0
 smc:
   ros__parameters:
     c1: 35.0

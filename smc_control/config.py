@@ -42,6 +42,14 @@ class ConfigError(ValueError):
     """A configuration value or key is invalid; the message says which and why."""
 
 
+#: the process's scheduling, a parameter of the plant and of every controller node
+THREAD_PRIORITY = Param(
+    'thread_priority', 0, 'SCHED_FIFO priority (1 to 99) for every thread of the process, as '
+    "ros2_control's controller manager sets; 0 leaves the scheduler alone. Realtime runs at "
+    '1 kHz want it; it needs CAP_SYS_NICE or an rtprio limit', low=0, high=99,
+    read_only=True)
+
+
 def run_params(system: System) -> tuple:
     """Declare the plant node's run parameters for ``system``."""
     n_states = len(system.initial_state)
@@ -70,6 +78,7 @@ def run_params(system: System) -> tuple:
               'a command', low=1, high=1000000),
         Param('plant_only', False, 'arm_sim and the like: start the plant node alone, leaving '
               'reference and controllers to other processes', read_only=True),
+        THREAD_PRIORITY,
     )
 
 

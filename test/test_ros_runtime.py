@@ -1,6 +1,7 @@
 """The ROS 2 runtime over real DDS: separate processes, lockstep, swaps, faults, recording."""
 
 import math
+import os
 import signal
 import subprocess
 import time
@@ -271,3 +272,19 @@ def test_existing_bag_and_bad_parameters_are_refused(procs, tmp_path):
     bad = procs.start('arm_sim', '--ros-args', '-p', 'plant.m1:=-1.0')
     assert procs.wait(bad, timeout=60) == 2
     assert 'plant.m1' in procs.output(bad) or 'm1 must be >=' in procs.output(bad)
+
+
+def test_thread_priority_puts_every_thread_under_sched_fifo(procs):
+    controller = procs.start('controller', '--ros-args', '-p', 'type:=smc',
+                             '-p', 'thread_priority:=20')
+    wait_until(lambda: 'SCHED_FIFO' in procs.output(controller), what='the priority log')
+    threads = [int(t) for t in os.listdir(f'/proc/{controller.pid}/task')]
+    assert len(threads) > 1  # the DDS threads as well as the main one
+    if 'could not set' in procs.output(controller):  # not permitted here: said, and unchanged
+        assert all(os.sched_getscheduler(t) == os.SCHED_OTHER for t in threads)
+    else:
+        assert all(os.sched_getscheduler(t) == os.SCHED_FIFO for t in threads)
+        assert all(os.sched_getparam(t).sched_priority == 20 for t in threads)
+    plain = procs.start('reference', '--ros-args', '-p', 'system:=arm')
+    wait_until(lambda: len(os.listdir(f'/proc/{plain.pid}/task')) > 1, what='DDS threads')
+    assert os.sched_getscheduler(plain.pid) == os.SCHED_OTHER

@@ -54,6 +54,8 @@ class ControllerNode(Node):
         self.declared = DeclaredParams(self)
         shared = [p for p in run_config.run_params(system) if p.name in run_config.SHARED_RUN_KEYS]
         rate = self.declared.declare(shared)['rate']
+        self.thread_priority = self.declared.declare(
+            [run_config.THREAD_PRIORITY])['thread_priority']
         plant = self.declared.declare(system.model_params, prefix='plant.')
         reference = self.declared.declare(system.reference_params, prefix='reference.')
         gains = self.declared.declare(cls.PARAMS, on_change=self._on_gain)

@@ -10,6 +10,7 @@ SIGTERM stop the run cleanly (the bag is closed).  Exit codes: 0 done,
 """
 
 import ctypes
+import os
 import signal
 import sys
 
@@ -40,6 +41,26 @@ def _tighten_timer_slack():
             ctypes.CDLL(None).prctl(PR_SET_TIMERSLACK, 1, 0, 0, 0)
         except (OSError, AttributeError):
             pass
+
+
+def apply_thread_priority(priority: int, logger) -> None:
+    """
+    Put every thread of this process (the DDS ones too) under SCHED_FIFO at ``priority``.
+
+    Without the permission the process runs on with the default scheduler and
+    a warning, as ros2_control's controller manager does.
+    """
+    if priority <= 0:
+        return
+    try:
+        for thread in os.listdir('/proc/self/task'):
+            os.sched_setscheduler(int(thread), os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, AttributeError) as error:
+        logger.warn(f'could not set SCHED_FIFO priority {priority} ({error}); running with '
+                    'the default scheduler (grant CAP_SYS_NICE or an rtprio limit in '
+                    '/etc/security/limits.conf)')
+    else:
+        logger.info(f'threads under SCHED_FIFO priority {priority}')
 
 
 def _init(argv):
@@ -87,6 +108,7 @@ def run_system(system_name, argv) -> int:
         return _fail(f'{system_name}_sim', error)
     for node in nodes:
         executor.add_node(node)
+    apply_thread_priority(plant.config.run['thread_priority'], plant.get_logger())
 
     def stop():
         plant.stop_requested = True
@@ -108,6 +130,8 @@ def spin_nodes(argv, build) -> int:
         return _fail(argv[0] if argv else 'smc_control', error)
     for node in nodes:
         executor.add_node(node)
+    for node in nodes:
+        apply_thread_priority(getattr(node, 'thread_priority', 0), node.get_logger())
     stopping = []
     _on_signals(lambda: stopping.append(True))
     try:
