@@ -43,7 +43,14 @@ class EffortSupervisor:
     _watchdog_on: bool = False
 
     def offer(self, controller: str, data, step: int, arrival: float) -> Optional[str]:
-        """Store a command received during ``step``; return the reason if it is rejected."""
+        """
+        Store a command received during ``step``; return the reason if it is rejected.
+
+        ``data`` is the command's values, or None for bytes that decode to no command.
+        """
+        if data is None:
+            self.rejected += 1
+            return f'command from {controller} could not be decoded'
         values = [float(v) for v in data]  # a handful of numbers: cheaper than numpy
         if len(values) != self.n_inputs:
             self.rejected += 1

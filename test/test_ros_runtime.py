@@ -175,19 +175,21 @@ def test_bad_commands_are_rejected_and_the_watchdog_zeroes_effort(procs, tmp_pat
         sender.send([math.nan, 0.0], 3)
         sender.send([1.0, 0.5, 2.0], 2)
         sender.send([math.inf, 0.0], 2)
+        for _ in range(2):  # bytes that are no Float64MultiArray at all
+            sender.pub.publish(b'\x00\x01\x00\x00\x05\x00\x00\x00')
         time.sleep(0.5)  # silence: the watchdog trips after 50 periods
         sender.send([1.0, 0.5], 300)
     finally:
         sender.close()
     assert procs.wait(sim, timeout=60) == 0, procs.output(sim)
     output = procs.output(sim)
-    assert '7 rejected' in output and 'watchdog' in output
+    assert '9 rejected' in output and 'watchdog' in output
     run = read_run(str(bag), require_reference=False)
     assert np.all(np.isfinite(run.position)) and np.all(np.isfinite(run.effort))
     assert set(np.unique(run.effort[:, 0])) <= {0.0, 1.0}
     stats = run.loop_stats
     rejected = stats.column('rejected')
-    assert rejected[-1] == 7
+    assert rejected[-1] == 9
     watchdog = stats.column('watchdog')
     tripped = np.flatnonzero(watchdog == 1.0)
     assert tripped.size > 0

@@ -48,3 +48,5 @@ def test_other_layouts_are_left_to_the_full_deserializer():
     # whatever rclpy's serializer puts in the padding, a decoded message is read right
     rclpy_bytes = serialize_message(Float64MultiArray(data=[1.5, -2.5]))
     assert command.decode(rclpy_bytes) in (None, (None, [(1.5, -2.5)]))
+    assert list(wire.deserialize(rclpy_bytes, Float64MultiArray).data) == [1.5, -2.5]
+    assert wire.deserialize(b'\x00\x01\x00\x00\x05\x00\x00\x00', Float64MultiArray) is None

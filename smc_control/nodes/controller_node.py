@@ -16,7 +16,6 @@ import time
 import numpy as np
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from trajectory_msgs.msg import JointTrajectory
@@ -105,8 +104,8 @@ class ControllerNode(Node):
             t_ns, (position, velocity, _) = fast
             self.states[t_ns] = np.array(position + velocity)
         else:
-            msg = deserialize_message(data, JointState)
-            order = self._order_or_warn(msg.name)
+            msg = wire.deserialize(data, JointState)
+            order = False if msg is None else self._order_or_warn(msg.name)
             if order is False:
                 return
             position, velocity = np.array(msg.position), np.array(msg.velocity)
@@ -121,8 +120,8 @@ class ControllerNode(Node):
             t_ns, arrays = fast
             self.references[t_ns] = ReferencePoint(*(np.array(a) for a in arrays))
         else:
-            msg = deserialize_message(data, JointTrajectory)
-            order = self._order_or_warn(msg.joint_names)
+            msg = wire.deserialize(data, JointTrajectory)
+            order = False if msg is None else self._order_or_warn(msg.joint_names)
             if order is False or not msg.points:
                 return
             point = msg.points[0]

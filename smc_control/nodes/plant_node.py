@@ -28,7 +28,7 @@ import time
 
 import numpy as np
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
@@ -152,16 +152,21 @@ class PlantNode(Node):
     def _on_command(self, name, data):
         self.callbacks_served += 1
         arrival = time.monotonic()
-        fast = self.command_wire.decode(data)  # our controllers' layout; others the slow way
-        values = fast[1][0] if fast is not None else \
-            deserialize_message(data, Float64MultiArray).data
+        fast = self.command_wire.decode(data)  # our controllers' layout
+        if fast is not None:
+            values = fast[1][0]
+        else:  # another publisher's: the full deserializer, None for malformed bytes
+            msg = wire.deserialize(data, Float64MultiArray)
+            values = None if msg is None else msg.data
         reason = self.supervisor.offer(name, values, self.step, arrival)
         if reason:
             self.get_logger().warn(f'rejected: {reason} ({self.supervisor.rejected} so far)',
                                    throttle_duration_sec=1.0)
         self.replies.setdefault(name, set()).add('commands')
         self.silent_since.pop(name, None)
-        self._record_raw(contract.commands_topic(name), contract.ARRAY_TYPE, data, self.step)
+        if values is not None:  # bytes that are no message would make the bag unreadable
+            self._record_raw(contract.commands_topic(name), contract.ARRAY_TYPE, data,
+                             self.step)
 
     def _on_controller_state(self, name, data):
         self.callbacks_served += 1

@@ -13,11 +13,14 @@ them from a received message whose every other byte (the "skeleton": names,
 lengths, padding) equals the template's, and returns None for any other
 message, so that the caller falls back to rclpy's deserializer: the fast path
 never changes what is read.  (rclpy's own serializer leaves its alignment
-padding unset, so messages from other publishers usually take the fallback.)
+padding unset, so messages from other publishers usually take the fallback,
+:func:`deserialize`, which returns None for bytes that are no message.)
 """
 
 import struct
 from typing import Optional, Sequence, Tuple
+
+from rclpy.serialization import deserialize_message
 
 from ..bag import cdr, contract
 
@@ -89,3 +92,11 @@ def reference(names: Sequence[str]) -> FixedMessage:
 def float_array(n: int, labels: Sequence[str] = ()) -> FixedMessage:
     """Return a Float64MultiArray layout of n values: commands, or labelled internals."""
     return FixedMessage(contract.float_array([0.0] * n, labels), ('data',))
+
+
+def deserialize(data: bytes, msg_type):
+    """Return the rclpy message ``data`` holds, or None if it is no ``msg_type``."""
+    try:
+        return deserialize_message(data, msg_type)
+    except Exception:  # rclpy raises bare RuntimeErrors, among others, for malformed bytes
+        return None
