@@ -43,12 +43,12 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 from smc_control.nodes.endpoints import publisher, subscription
 from smc_control.nodes.executor import LoopExecutor
-from smc_control.nodes.launch import _tighten_timer_slack
+from smc_control.nodes.launch import tighten_timer_slack
 
 role, tuned, count, period = sys.argv[1], sys.argv[2] == 'tuned', int(sys.argv[3]), \\
     float(sys.argv[4])
 if tuned:
-    _tighten_timer_slack()
+    tighten_timer_slack()
 rclpy.init()
 node = Node(role)
 executor = LoopExecutor() if tuned else SingleThreadedExecutor()

@@ -28,7 +28,7 @@ SETUP_ERRORS = (ValueError, InvalidParameterValueException, ParameterException,
                 BagExistsError)
 
 
-def _tighten_timer_slack():
+def tighten_timer_slack():
     """
     Let timed waits of this process (and of the DDS threads it starts) wake on time.
 
@@ -64,7 +64,7 @@ def apply_thread_priority(priority: int, logger) -> None:
 
 
 def _init(argv):
-    _tighten_timer_slack()
+    tighten_timer_slack()
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
 
 

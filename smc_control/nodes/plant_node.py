@@ -187,6 +187,9 @@ class PlantNode(Node):
     def _t_ns(self, step):
         return int(round(step * self.config.dt * 1e9))
 
+    def _clock_message(self, step) -> Clock:
+        return Clock(clock=stamp_of(self._t_ns(step)))
+
     def _record(self, topic, msg, step):
         if self.bag is not None:
             self._record_raw(topic, _msgtype(msg), serialize_message(msg), step)
@@ -220,14 +223,14 @@ class PlantNode(Node):
         self.state_pub.publish(data)  # first: it is on the loop's critical path, /clock is not
         if self.step % self.clock_every == 0:
             self.tick_step = self.step
-            self.clock_pub.publish(Clock(clock=stamp_of(self._t_ns(self.step))))
+            self.clock_pub.publish(self._clock_message(self.step))
         return data
 
     def _nudge(self, state_data):
         """Publish /joint_states again, and the last /clock tick, for a peer that missed them."""
         self.state_pub.publish(state_data)
         # a repeated tick makes the reference node send its points from that tick on again
-        self.clock_pub.publish(Clock(clock=stamp_of(self._t_ns(self.tick_step))))
+        self.clock_pub.publish(self._clock_message(self.tick_step))
 
     def wait_for_peers(self, executor):
         """
@@ -358,8 +361,7 @@ class PlantNode(Node):
                 # a step is recorded when complete, so an interrupted one leaves no half
                 if self.bag is not None:
                     if self.tick_step == self.step:
-                        self._record(contract.CLOCK, Clock(clock=stamp_of(self._t_ns(self.step))),
-                                     self.step)
+                        self._record(contract.CLOCK, self._clock_message(self.step), self.step)
                     self._record_raw(contract.JOINT_STATES, contract.JOINT_STATE_TYPE,
                                      self._state_bytes(joint_effort.tolist()), self.step)
                 if self.bag is not None or self.stats_pub.get_subscription_count() > 0:
