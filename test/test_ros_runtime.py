@@ -164,13 +164,16 @@ class CommandSender:
 
 
 def test_bad_commands_are_rejected_and_the_watchdog_zeroes_effort(procs, tmp_path):
-    bag = tmp_path / 'faults'
-    sim = procs.start('arm_sim', '--ros-args', '-p', 'plant_only:=true', '-p', 'mode:=realtime',
-                      '-p', 'duration:=4.0', '-p', 'watchdog_periods:=50', '-p', f'bag:={bag}',
-                      '-p', 'plant.g:=0.0')
+    bag, recorded = tmp_path / 'faults', tmp_path / 'recorded'
+    recorder = procs.start('recorder', '--ros-args', '-p', f'bag:={recorded}')
     sender = CommandSender(procs.domain)
     try:
-        wait_until(lambda: sender.pub.get_subscription_count() > 0, what='plant subscription')
+        wait_until(lambda: sender.pub.get_subscription_count() >= 1, what='the recorder')
+        sim = procs.start('arm_sim', '--ros-args', '-p', 'plant_only:=true',
+                          '-p', 'mode:=realtime', '-p', 'duration:=4.0',
+                          '-p', 'watchdog_periods:=50', '-p', f'bag:={bag}',
+                          '-p', 'plant.g:=0.0')
+        wait_until(lambda: sender.pub.get_subscription_count() >= 2, what='plant subscription')
         sender.send([1.0, 0.5], 200)
         sender.send([math.nan, 0.0], 3)
         sender.send([1.0, 0.5, 2.0], 2)
@@ -182,6 +185,12 @@ def test_bad_commands_are_rejected_and_the_watchdog_zeroes_effort(procs, tmp_pat
     finally:
         sender.close()
     assert procs.wait(sim, timeout=60) == 0, procs.output(sim)
+    recorder.send_signal(signal.SIGINT)
+    assert procs.wait(recorder, timeout=60) == 0, procs.output(recorder)
+    # neither bag holds the undecodable bytes: both read back
+    recorded_run = read_run(str(recorded), require_reference=False)
+    assert 0 < len(recorded_run.commands['smc'].time) <= 507
+    assert 'skipped an undecodable message on /smc/commands' in procs.output(recorder)
     output = procs.output(sim)
     assert '9 rejected' in output and 'watchdog' in output
     run = read_run(str(bag), require_reference=False)

@@ -91,12 +91,15 @@ class ControllerNode(Node):
     def _on_gain(self, name, value):
         self.controller.set_param(name, value)
 
-    def _order(self, names):
-        if list(names) == self.names:
-            return None
+    def _in_our_order(self, names, *arrays):
+        """Return ``arrays`` (one value per joint in ``names``) in our joint order, or None."""
+        names = list(names)
         if sorted(names) != sorted(self.names):
-            raise ValueError(f'joints {list(names)} are not {self.names}')
-        return [list(names).index(n) for n in self.names]
+            self.get_logger().warn(f'joints {names} are not {self.names}',
+                                   throttle_duration_sec=1.0)
+            return None
+        order = [names.index(n) for n in self.names]
+        return [np.asarray(a, dtype=float)[order] for a in arrays]
 
     def _on_state(self, data):
         fast = self.state_wire.decode(data)  # our plant's layout; anything else the slow way
@@ -105,13 +108,11 @@ class ControllerNode(Node):
             self.states[t_ns] = np.array(position + velocity)
         else:
             msg = wire.deserialize(data, JointState)
-            order = False if msg is None else self._order_or_warn(msg.name)
-            if order is False:
+            arrays = None if msg is None else self._in_our_order(msg.name, msg.position,
+                                                                 msg.velocity)
+            if arrays is None:
                 return
-            position, velocity = np.array(msg.position), np.array(msg.velocity)
-            if order is not None:
-                position, velocity = position[order], velocity[order]
-            self.states[_ns(msg.header.stamp)] = np.concatenate((position, velocity))
+            self.states[_ns(msg.header.stamp)] = np.concatenate(arrays)
         self._compute()
 
     def _on_reference(self, data):
@@ -121,24 +122,15 @@ class ControllerNode(Node):
             self.references[t_ns] = ReferencePoint(*(np.array(a) for a in arrays))
         else:
             msg = wire.deserialize(data, JointTrajectory)
-            order = False if msg is None else self._order_or_warn(msg.joint_names)
-            if order is False or not msg.points:
+            if msg is None or not msg.points:
                 return
             point = msg.points[0]
-            arrays = [np.array(a) for a in (point.positions, point.velocities,
-                                            point.accelerations)]
-            if order is not None:
-                arrays = [a[order] for a in arrays]
+            arrays = self._in_our_order(msg.joint_names, point.positions, point.velocities,
+                                        point.accelerations)
+            if arrays is None:
+                return
             self.references[_ns(msg.header.stamp)] = ReferencePoint(*arrays)
         self._compute()
-
-    def _order_or_warn(self, names):
-        """Return the index order of ``names`` (None: as ours), or False after a warning."""
-        try:
-            return self._order(names)
-        except ValueError as error:
-            self.get_logger().warn(str(error), throttle_duration_sec=1.0)
-            return False
 
     def _compute(self):
         if not self.announced:

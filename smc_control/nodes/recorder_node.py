@@ -15,12 +15,13 @@ contract: the effort applied over the step starting at the stamp.
 import sys
 
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from trajectory_msgs.msg import JointTrajectory
 
+from . import wire
 from .endpoints import LATCHED_QOS, STEP_QOS, subscription
 from .ros_params import DeclaredParams
 from ..bag import contract
@@ -67,18 +68,20 @@ class RecorderNode(Node):
     def _on(self, topic, msgtype, data):
         if self.bag is None:
             return
+        msg = wire.deserialize(data, TYPES[msgtype])
+        if msg is None:  # bytes that are no message would make the bag unreadable
+            self.get_logger().warn(f'skipped an undecodable message on {topic}',
+                                   throttle_duration_sec=1.0)
+            return
         if msgtype == contract.CLOCK_TYPE:
-            msg = deserialize_message(data, Clock)
             self.clock_ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
             self.bag.write_raw(topic, msgtype, self.clock_ns, data)
         elif msgtype == contract.JOINT_STATE_TYPE:
-            msg = deserialize_message(data, JointState)
             if self.held is not None:
                 self.held.effort = msg.effort
                 self._write_state(self.held)
             self.held = msg
         elif msgtype == contract.TRAJECTORY_TYPE:
-            msg = deserialize_message(data, JointTrajectory)
             t_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
             self.bag.write_raw(topic, msgtype, t_ns, data)
         else:

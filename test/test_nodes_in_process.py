@@ -1,4 +1,4 @@
-"""LoopExecutor over real DDS: subscriptions fast, services and late entities still served."""
+"""In-process nodes over real DDS: the loop executor, and the controller node's decoding."""
 
 import time
 
@@ -68,4 +68,36 @@ def test_loop_executor_serves_subscriptions_services_and_new_entities():
         stock.shutdown()
         served.destroy_node()
         client.destroy_node()
+        rclpy.shutdown(context=context)
+
+
+def test_controller_node_reads_other_layouts_and_joint_orders():
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+    from smc_control.nodes.controller_node import ControllerNode
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=new_domain())
+    node = ControllerNode('arm', 'smc', context=context)
+    try:
+        state = JointState(name=['joint2', 'joint1'], position=[0.2, 0.1],
+                           velocity=[0.4, 0.3], effort=[0.0, 0.0])
+        state.header.stamp.nanosec = 1_000_000
+        node._on_state(serialize_message(state))  # rclpy's bytes: the full deserializer
+        assert node.states[1_000_000].tolist() == [0.1, 0.2, 0.3, 0.4]
+        reference = JointTrajectory(joint_names=['joint2', 'joint1'], points=[
+            JointTrajectoryPoint(positions=[2.0, 1.0], velocities=[4.0, 3.0],
+                                 accelerations=[6.0, 5.0])])
+        reference.header.stamp.nanosec = 2_000_000
+        node._on_reference(serialize_message(reference))
+        point = node.references[2_000_000]
+        assert [point.position.tolist(), point.velocity.tolist(),
+                point.acceleration.tolist()] == [[1.0, 2.0], [3.0, 4.0], [5.0, 6.0]]
+        # other joints, and bytes that are no message, are skipped
+        node._on_state(serialize_message(JointState(name=['a', 'b'], position=[0.0, 0.0],
+                                                    velocity=[0.0, 0.0])))
+        node._on_state(b'\x00\x01\x00\x00\x05\x00\x00\x00')
+        assert list(node.states) == [1_000_000]
+    finally:
+        node.destroy_node()
         rclpy.shutdown(context=context)
