@@ -13,12 +13,13 @@ Prints, in one run:
   ``LoopExecutor`` and timer slack ("tuned"), the transport floor our nodes
   run on;
 * for realtime mode at 1 kHz, with the default scheduler and with
-  ``thread_priority:=50`` (SCHED_FIFO) on plant and controller, the fraction
-  of steps that got a fresh command (goal: 99 %), counted from the
-  controller's first command (the steps before are discovery, reported as
-  missing), with the command latency percentiles; and, as the ceiling, the
-  fraction of bare ping-pong round trips paced at 1 kHz that return within
-  the period.
+  ``thread_priority:=50`` (SCHED_FIFO) on plant, controller and reference,
+  in alternating rounds, the fraction of steps that got a fresh command
+  (goal: 99 %), counted from the controller's first command (the steps
+  before are discovery, reported as missing), with the command latency
+  percentiles; and, as the ceiling, the fraction of bare ping-pong round
+  trips paced at 1 kHz that return within the period, and how often a lone
+  thread's 1 ms wake-ups are half a period late (the host's own noise).
 """
 
 import os
@@ -33,6 +34,7 @@ ENV = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
 ROUND_TRIPS = 3000
 PACED_ROUND_TRIPS = 5000
 ROUNDS = 5
+REALTIME_ROUNDS = 3
 
 PROCESS = """
 import sys
@@ -106,11 +108,37 @@ def ping_pong(tuned: bool = False, count: int = ROUND_TRIPS, period: float = 0.0
     return float(pinger.stdout.split()[-1])
 
 
+WAKE_UPS = """
+import os
+import sys
+import time
+from smc_control.nodes.launch import tighten_timer_slack
+
+tighten_timer_slack()
+if int(sys.argv[1]):
+    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(sys.argv[1])))
+late, tick = 0, time.monotonic()
+for _ in range(5000):
+    tick += 1e-3
+    time.sleep(max(0.0, tick - time.monotonic()))
+    late += time.monotonic() - tick > 0.5e-3
+print(late / 5000)
+"""
+
+
+def late_wake_ups(priority: int) -> float:
+    """Return the fraction of a lone thread's 1 ms wake-ups that came over 0.5 ms late."""
+    done = subprocess.run([sys.executable, '-c', WAKE_UPS, str(priority)], check=True,
+                          capture_output=True, text=True)
+    return float(done.stdout)
+
+
 def loop(mode: str, duration: float, priority: int = 0) -> str:
     """Run plant, controller and reference in three processes; return the plant's report."""
     scheduling = ['-p', f'thread_priority:={priority}']
     others = [subprocess.Popen([os.path.join(BIN, 'reference'), '--ros-args', '-p',
-                                'system:=arm'], env=ENV, stderr=subprocess.DEVNULL),
+                                'system:=arm'] + scheduling, env=ENV,
+                               stderr=subprocess.DEVNULL),
               subprocess.Popen([os.path.join(BIN, 'controller'), '--ros-args', '-p',
                                 'type:=smc'] + scheduling, env=ENV, stderr=subprocess.DEVNULL)]
     rtf = '0.0' if mode == 'lockstep' else '1.0'
@@ -155,20 +183,31 @@ def main():
           f'{min(ratios):.2f} to {max(ratios):.2f} (goal >= 0.8)')
     print(f'  against the tuned ping-pong ({statistics.median(tuned_rates):,.0f} round '
           f'trips/s): {statistics.median(tuned_ratios):.2f}')
-    for priority in (0, 50):
-        realtime = loop('realtime', 10.0, priority)
-        steps, fresh, missing = (count(name, realtime)
-                                 for name in ('steps in', 'fresh commands', 'missing'))
-        latency = re.search(r'command latency (.*)$', realtime).group(1)
+    reports = {0: [], 50: []}
+    for index in range(REALTIME_ROUNDS):
+        for priority, runs in reports.items():
+            runs.append(loop('realtime', 10.0, priority))
+            print(f'realtime round {index + 1}/{REALTIME_ROUNDS}, thread_priority {priority}: '
+                  f'{runs[-1]}', file=sys.stderr)
+    for priority, runs in reports.items():
+        shares = []
+        for report in runs:
+            steps, fresh, missing = (count(name, report)
+                                     for name in ('steps in', 'fresh commands', 'missing'))
+            shares.append(100 * fresh / (steps - missing))
+        median = runs[shares.index(statistics.median(shares))]
+        latency = re.search(r'command latency (.*)$', median).group(1)
         scheduling = f'thread_priority {priority}' if priority else 'default scheduler'
-        print(f'realtime at 1 kHz, {scheduling}: {fresh}/{steps - missing} steps with a '
-              f'fresh command ({100 * fresh / (steps - missing):.2f} %, goal >= 99 %) from '
-              f"the controller's first command on ({missing} steps before it); "
-              f'latency {latency}')
+        print(f'realtime at 1 kHz, {scheduling}: {statistics.median(shares):.2f} % of steps '
+              f'with a fresh command (median of {REALTIME_ROUNDS} runs, range '
+              f'{min(shares):.2f} to {max(shares):.2f} %; goal >= 99 %), counted from the '
+              f"controller's first command; median run's latency {latency}")
     stock = ping_pong(count=PACED_ROUND_TRIPS, period=1e-3)
     tuned = ping_pong(tuned=True, count=PACED_ROUND_TRIPS, period=1e-3)
     print(f'  ceiling: bare ping-pong paced at 1 kHz, round trips back within 1 ms: '
           f'{100 * stock:.2f} % (tuned {100 * tuned:.2f} %)')
+    print(f"  host noise: a lone thread's 1 ms wake-ups over 0.5 ms late: "
+          f'{100 * late_wake_ups(0):.2f} % (SCHED_FIFO {100 * late_wake_ups(50):.2f} %)')
 
 
 if __name__ == '__main__':

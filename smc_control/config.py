@@ -42,7 +42,7 @@ class ConfigError(ValueError):
     """A configuration value or key is invalid; the message says which and why."""
 
 
-#: the process's scheduling, a parameter of the plant and of every controller node
+#: the process's scheduling, a parameter of the plant, reference and controller nodes
 THREAD_PRIORITY = Param(
     'thread_priority', 0, 'SCHED_FIFO priority (1 to 99) for every thread of the process, as '
     "ros2_control's controller manager sets; 0 leaves the scheduler alone. Realtime runs at "
@@ -58,8 +58,9 @@ def run_params(system: System) -> tuple:
               'active controller: ' + ', '.join(system.controllers),
               choices=tuple(system.controllers)),
         Param('rate', 1000.0, 'control rate [Hz]', low=1.0, high=100000.0, read_only=True),
-        Param('clock_rate', 100.0, '/clock publications per simulated second, at most one per '
-              'control step (the reference node publishes this far ahead)', low=1e-3,
+        Param('clock_rate', 100.0, 'lockstep: /clock publications per simulated second, at '
+              'most one per control step (realtime ticks every step, in the idle rest of '
+              'the period); the reference node publishes this far ahead', low=1e-3,
               high=100000.0, read_only=True),
         Param('substeps', 1, 'RK4 integration substeps per control period', low=1,
               high=1000, read_only=True),
@@ -84,7 +85,7 @@ def run_params(system: System) -> tuple:
 
 def clock_interval(run: dict) -> int:
     """
-    Return the control steps between two /clock publications.
+    Return the control steps between two /clock publications in lockstep mode.
 
     Every node reads time from message stamps, so /clock only has to keep
     use_sim_time clocks current; at 1 kHz a tick per step cost more than the

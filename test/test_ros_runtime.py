@@ -195,6 +195,8 @@ def test_bad_commands_are_rejected_and_the_watchdog_zeroes_effort(procs, tmp_pat
     assert '9 rejected' in output and 'watchdog' in output
     run = read_run(str(bag), require_reference=False)
     assert np.all(np.isfinite(run.position)) and np.all(np.isfinite(run.effort))
+    topic_counts = counts(bag)
+    assert topic_counts['/clock'] == topic_counts['/joint_states'] == 4000  # realtime: every step
     assert set(np.unique(run.effort[:, 0])) <= {0.0, 1.0}
     stats = run.loop_stats
     rejected = stats.column('rejected')
@@ -285,13 +287,13 @@ def test_existing_bag_and_bad_parameters_are_refused(procs, tmp_path):
     assert 'plant.m1' in procs.output(bad) or 'm1 must be >=' in procs.output(bad)
 
 
-def test_thread_priority_puts_every_thread_under_sched_fifo(procs):
-    controller = procs.start('controller', '--ros-args', '-p', 'type:=smc',
-                             '-p', 'thread_priority:=20')
-    wait_until(lambda: 'SCHED_FIFO' in procs.output(controller), what='the priority log')
-    threads = [int(t) for t in os.listdir(f'/proc/{controller.pid}/task')]
+@pytest.mark.parametrize('executable', ['controller', 'reference'])
+def test_thread_priority_puts_every_thread_under_sched_fifo(procs, executable):
+    node = procs.start(executable, '--ros-args', '-p', 'thread_priority:=20')
+    wait_until(lambda: 'SCHED_FIFO' in procs.output(node), what='the priority log')
+    threads = [int(t) for t in os.listdir(f'/proc/{node.pid}/task')]
     assert len(threads) > 1  # the DDS threads as well as the main one
-    if 'could not set' in procs.output(controller):  # not permitted here: said, and unchanged
+    if 'could not set' in procs.output(node):  # not permitted here: said, and unchanged
         assert all(os.sched_getscheduler(t) == os.SCHED_OTHER for t in threads)
     else:
         assert all(os.sched_getscheduler(t) == os.SCHED_FIFO for t in threads)

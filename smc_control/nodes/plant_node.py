@@ -2,7 +2,8 @@
 Plant-simulator node: integrates a system, owns time, applies effort commands.
 
 Publishes ``/joint_states`` (sensor_msgs/JointState) each control step and
-``/clock`` at ``clock_rate`` (``config.clock_interval``), and applies the
+``/clock`` (in lockstep at ``clock_rate``, see ``config.clock_interval``; in
+realtime every step, after the step's command), and applies the
 std_msgs/Float64MultiArray commands on ``/<controller>/commands`` of the
 controller named by its ``controller`` parameter, which ``ros2 param set``
 changes at the next step (the switch is latched on
@@ -95,6 +96,7 @@ class PlantNode(Node):
         self.reference_seen = -1
         self.clock_every = run_config.clock_interval(run)
         self.tick_step = 0
+        self.tick_due = False
         self.callbacks_served = 0
         self._graph_checked = -1.0
         self._live, self._reference_live = set(), False
@@ -164,6 +166,8 @@ class PlantNode(Node):
                                    throttle_duration_sec=1.0)
         self.replies.setdefault(name, set()).add('commands')
         self.silent_since.pop(name, None)
+        if self.tick_due and name == self.active:
+            self._tick()  # the step's answer is in: the loop is idle until the next step
         if values is not None:  # bytes that are no message would make the bag unreadable
             self._record_raw(contract.commands_topic(name), contract.ARRAY_TYPE, data,
                              self.step)
@@ -221,10 +225,26 @@ class PlantNode(Node):
         self.replies = {}
         self.published_at = time.monotonic()
         self.state_pub.publish(data)  # first: it is on the loop's critical path, /clock is not
-        if self.step % self.clock_every == 0:
-            self.tick_step = self.step
-            self.clock_pub.publish(self._clock_message(self.step))
+        if self.config.run['mode'] == 'lockstep':
+            if self.step % self.clock_every == 0:
+                self._tick()
+        else:
+            self.tick_due = True
         return data
+
+    def _tick(self):
+        """
+        Publish the /clock tick of this step.
+
+        Lockstep ticks at ``clock_rate``, right after the state.  Realtime
+        ticks every step, once the step's command is in (or at the step's
+        end), in the idle rest of the period: a tick makes the reference node
+        publish, and a burst of points sent while the controller computed
+        made the tick's steps the late ones.
+        """
+        self.tick_due = False
+        self.tick_step = self.step
+        self.clock_pub.publish(self._clock_message(self.step))
 
     def _nudge(self, state_data):
         """Publish /joint_states again, and the last /clock tick, for a peer that missed them."""
@@ -346,6 +366,8 @@ class PlantNode(Node):
                         self._spin_until(executor, next_tick)
                 else:
                     self._spin_until(executor, next_tick)
+                if self.tick_due:
+                    self._tick()
                 if self.stop_requested:
                     break
                 controller = None if self.active == 'none' else self.active

@@ -3,12 +3,13 @@ Reference node: publishes the desired trajectory ahead of /clock.
 
 ``/reference`` (trajectory_msgs/JointTrajectory, one point with positions,
 velocities and accelerations) comes from the ``reference.*`` parameters: by
-default sin(pi t) and cos(pi t) for the arm (thesis 3.55).  The plant ticks
-/clock every n control periods (``rate / clock_rate``); on the tick of time t
-this node publishes one message per period for every stamp up to t + n/rate
-not yet sent (at the first tick from t itself), so the reference of a step is
-already at the controllers when the plant publishes that step's state: the
-loop's critical path is one round trip, plant to controller and back.
+default sin(pi t) and cos(pi t) for the arm (thesis 3.55).  In lockstep the
+plant ticks /clock every n control periods (``rate / clock_rate``), in
+realtime every period; on the tick of time t this node publishes one message
+per period for every stamp up to t + n/rate not yet sent (at the first tick
+from t itself), so the reference of a step is already at the controllers
+when the plant publishes that step's state: the loop's critical path is one
+round trip, plant to controller and back.
 """
 
 import sys
@@ -41,6 +42,8 @@ class ReferenceNode(Node):
         self.declared = DeclaredParams(self)
         shared = [p for p in run_config.run_params(system) if p.name in run_config.SHARED_RUN_KEYS]
         shared = self.declared.declare(shared)
+        self.thread_priority = self.declared.declare(
+            [run_config.THREAD_PRIORITY])['thread_priority']
         self.period_ns = int(round(1e9 / shared['rate']))
         self.lead_ns = run_config.clock_interval(shared) * self.period_ns
         self.published_ns = -1
