@@ -17,9 +17,10 @@ Prints, in one run:
   in alternating rounds, the fraction of steps that got a fresh command
   (goal: 99 %), counted from the controller's first command (the steps
   before are discovery, reported as missing), with the command latency
-  percentiles; and, as the ceiling, the fraction of bare ping-pong round
-  trips paced at 1 kHz that return within the period, and how often a lone
-  thread's 1 ms wake-ups are half a period late (the host's own noise).
+  percentiles; and in the same rounds, as the ceiling, the fraction of
+  ping-pong round trips (tuned, same scheduling) paced at 1 kHz that return
+  within the period, and how often a lone thread's 1 ms wake-ups are half a
+  period late (the host's own noise).
 """
 
 import os
@@ -32,7 +33,7 @@ BIN = os.path.dirname(sys.executable)
 ENV = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
            ROS_DOMAIN_ID=str(60 + os.getpid() % 30))
 ROUND_TRIPS = 3000
-PACED_ROUND_TRIPS = 5000
+PACED_ROUND_TRIPS = 10000
 ROUNDS = 5
 REALTIME_ROUNDS = 3
 
@@ -45,16 +46,17 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 from smc_control.nodes.endpoints import publisher, subscription
 from smc_control.nodes.executor import LoopExecutor
-from smc_control.nodes.launch import tighten_timer_slack
+from smc_control.nodes.launch import apply_thread_priority, tighten_timer_slack
 
-role, tuned, count, period = sys.argv[1], sys.argv[2] == 'tuned', int(sys.argv[3]), \\
-    float(sys.argv[4])
+role, tuned, count, period, priority = sys.argv[1], sys.argv[2] == 'tuned', \\
+    int(sys.argv[3]), float(sys.argv[4]), int(sys.argv[5])
 if tuned:
     tighten_timer_slack()
 rclpy.init()
 node = Node(role)
 executor = LoopExecutor() if tuned else SingleThreadedExecutor()
 executor.add_node(node)
+apply_thread_priority(priority, node.get_logger())
 if role == 'echo':
     pub = publisher(node, Float64MultiArray, '/pong')
     subscription(node, Float64MultiArray, '/ping', pub.publish)
@@ -93,10 +95,12 @@ print(count / (time.monotonic() - start) if not period else within / count)
 """
 
 
-def ping_pong(tuned: bool = False, count: int = ROUND_TRIPS, period: float = 0.0) -> float:
+def ping_pong(tuned: bool = False, count: int = ROUND_TRIPS, period: float = 0.0,
+              priority: int = 0) -> float:
     """Return round trips per second, or for ``period`` > 0 the fraction back in time."""
-    args = ['tuned' if tuned else 'stock', str(count), str(period)]
-    echo = subprocess.Popen([sys.executable, '-c', PROCESS, 'echo'] + args, env=ENV)
+    args = ['tuned' if tuned else 'stock', str(count), str(period), str(priority)]
+    echo = subprocess.Popen([sys.executable, '-c', PROCESS, 'echo'] + args, env=ENV,
+                            stderr=subprocess.DEVNULL)
     try:
         pinger = subprocess.run([sys.executable, '-c', PROCESS, 'pinger'] + args, env=ENV,
                                 capture_output=True, text=True, timeout=600)
@@ -164,6 +168,7 @@ def count(name: str, report: str) -> int:
 
 
 def main():
+    """Run the lockstep rounds, then the realtime rounds, and print the figures."""
     loop_rates, stock_rates, tuned_rates = [], [], []
     for index in range(ROUNDS):
         lockstep = loop('lockstep', 3.0)
@@ -183,31 +188,33 @@ def main():
           f'{min(ratios):.2f} to {max(ratios):.2f} (goal >= 0.8)')
     print(f'  against the tuned ping-pong ({statistics.median(tuned_rates):,.0f} round '
           f'trips/s): {statistics.median(tuned_ratios):.2f}')
-    reports = {0: [], 50: []}
+    shares, latencies, ceilings, noise = ({0: [], 50: []} for _ in range(4))
     for index in range(REALTIME_ROUNDS):
-        for priority, runs in reports.items():
-            runs.append(loop('realtime', 10.0, priority))
-            print(f'realtime round {index + 1}/{REALTIME_ROUNDS}, thread_priority {priority}: '
-                  f'{runs[-1]}', file=sys.stderr)
-    for priority, runs in reports.items():
-        shares = []
-        for report in runs:
+        for priority in (0, 50):
+            report = loop('realtime', 10.0, priority)
             steps, fresh, missing = (count(name, report)
                                      for name in ('steps in', 'fresh commands', 'missing'))
-            shares.append(100 * fresh / (steps - missing))
-        median = runs[shares.index(statistics.median(shares))]
-        latency = re.search(r'command latency (.*)$', median).group(1)
+            shares[priority].append(100 * fresh / (steps - missing))
+            latencies[priority].append(re.search(r'command latency (.*)$', report).group(1))
+            ceilings[priority].append(100 * ping_pong(tuned=True, count=PACED_ROUND_TRIPS,
+                                                      period=1e-3, priority=priority))
+            noise[priority].append(100 * late_wake_ups(priority))
+        print(f'realtime round {index + 1}/{REALTIME_ROUNDS}: fresh '
+              f'{shares[0][-1]:.2f} % (SCHED_FIFO {shares[50][-1]:.2f} %); paced ping-pong '
+              f'{ceilings[0][-1]:.2f} % ({ceilings[50][-1]:.2f} %); late wake-ups '
+              f'{noise[0][-1]:.2f} % ({noise[50][-1]:.2f} %)')
+    for priority in (0, 50):
+        median = statistics.median(shares[priority])
         scheduling = f'thread_priority {priority}' if priority else 'default scheduler'
-        print(f'realtime at 1 kHz, {scheduling}: {statistics.median(shares):.2f} % of steps '
-              f'with a fresh command (median of {REALTIME_ROUNDS} runs, range '
-              f'{min(shares):.2f} to {max(shares):.2f} %; goal >= 99 %), counted from the '
-              f"controller's first command; median run's latency {latency}")
-    stock = ping_pong(count=PACED_ROUND_TRIPS, period=1e-3)
-    tuned = ping_pong(tuned=True, count=PACED_ROUND_TRIPS, period=1e-3)
-    print(f'  ceiling: bare ping-pong paced at 1 kHz, round trips back within 1 ms: '
-          f'{100 * stock:.2f} % (tuned {100 * tuned:.2f} %)')
-    print(f"  host noise: a lone thread's 1 ms wake-ups over 0.5 ms late: "
-          f'{100 * late_wake_ups(0):.2f} % (SCHED_FIFO {100 * late_wake_ups(50):.2f} %)')
+        print(f'realtime at 1 kHz, {scheduling}: {median:.2f} % of steps with a fresh '
+              f'command (median of {REALTIME_ROUNDS} runs, range {min(shares[priority]):.2f} '
+              f'to {max(shares[priority]):.2f} %; goal >= 99 %), counted from the '
+              "controller's first command; median run's latency "
+              f'{latencies[priority][shares[priority].index(median)]}')
+        print(f'  ceiling: ping-pong (LoopExecutor, timer slack, same scheduling) paced at '
+              f'1 kHz, round trips back within 1 ms: {statistics.median(ceilings[priority]):.2f}'
+              f" %; host noise: a lone thread's 1 ms wake-ups over 0.5 ms late: "
+              f'{statistics.median(noise[priority]):.2f} %')
 
 
 if __name__ == '__main__':
