@@ -75,11 +75,11 @@ class PlantNode(Node):
         run = self.declared.declare(run_config.run_params(system), on_change=self._on_change)
         plant = self.declared.declare(system.model_params, prefix='plant.')
         reference = self.declared.declare(system.reference_params, prefix='reference.')
-        system.build_model(plant)  # rejects a non-physical plant before anything runs
+        model = system.build_model(plant)  # rejects a non-physical plant before anything runs
         self.config = run_config.RunConfig(system, run['controller'], run, plant, reference)
         self.active = run['controller']
         self.pending_switch = None
-        self.integrator = PlantIntegrator(system.build_model(plant), self.config.dt,
+        self.integrator = PlantIntegrator(model, self.config.dt,
                                           run['substeps'], run['initial_state'],
                                           run['effort_limit'], run['state_limit'])
         self.supervisor = EffortSupervisor(system.n_inputs, run['watchdog_periods'])
