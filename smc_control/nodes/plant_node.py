@@ -78,6 +78,7 @@ class PlantNode(Node):
         model = system.build_model(plant)  # rejects a non-physical plant before anything runs
         self.config = run_config.RunConfig(system, run['controller'], run, plant, reference)
         self.active = run['controller']
+        self.lockstep = run['mode'] == 'lockstep'  # read-only: fixed for the run
         self.pending_switch = None
         self.integrator = PlantIntegrator(model, self.config.dt,
                                           run['substeps'], run['initial_state'],
@@ -225,7 +226,7 @@ class PlantNode(Node):
         self.replies = {}
         self.published_at = time.monotonic()
         self.state_pub.publish(data)  # first: it is on the loop's critical path, /clock is not
-        if self.config.run['mode'] == 'lockstep':
+        if self.lockstep:
             if self.step % self.clock_every == 0:
                 self._tick()
         else:
@@ -259,7 +260,7 @@ class PlantNode(Node):
         Also until every controller has matched the latched active-controller topic,
         so that each knows from the first step whether it is in the loop.
         """
-        if self.config.run['mode'] != 'lockstep' or self.active == 'none':
+        if not self.lockstep or self.active == 'none':
             return
         start = time.monotonic()
         while not self.stop_requested:
@@ -335,10 +336,9 @@ class PlantNode(Node):
     def run(self, executor) -> int:
         """Step until ``duration`` (0: until stopped); return the process exit code."""
         run = self.config.run
-        lockstep = run['mode'] == 'lockstep'
         rtf = run['real_time_factor']
         period = self.config.dt / rtf if rtf > 0 else 0.0
-        if not lockstep and period == 0.0:
+        if not self.lockstep and period == 0.0:
             self.get_logger().error('realtime mode needs real_time_factor > 0')
             return 2
         code = 0
@@ -356,11 +356,11 @@ class PlantNode(Node):
                 self.step = self.integrator.step_index
                 state_data = self._publish_state()
                 next_tick += period
-                if not lockstep and time.monotonic() > next_tick + 10 * period:
+                if not self.lockstep and time.monotonic() > next_tick + 10 * period:
                     self.get_logger().warn('falling behind real time; skipping ahead',
                                            throttle_duration_sec=5.0)
                     next_tick = time.monotonic() + period
-                if lockstep:
+                if self.lockstep:
                     self._wait_lockstep(executor, state_data)
                     if period:
                         self._spin_until(executor, next_tick)
