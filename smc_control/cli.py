@@ -38,9 +38,8 @@ def _simulate_parser(sub):
 
 def cmd_simulate(args) -> int:
     """Run ``simulate``."""
-    from .bag.writer import BagExistsError, write_result
-    from .simulation import SimulationDiverged, simulate
-    import os
+    from .bag.writer import BagWriter, write_result
+    from .simulation import check_affordable, SimulationDiverged, simulate
     if args.list_keys:
         system = _system(args.system)
         print('\n'.join(run_config.valid_keys(system)))
@@ -51,21 +50,24 @@ def cmd_simulate(args) -> int:
     if args.rate is not None:
         overrides['rate'] = args.rate
     config = run_config.build(args.system, args.controller, args.params, overrides)
-    if args.bag and os.path.exists(args.bag):
-        raise UsageError(f'bag {args.bag} exists already; choose a new directory '
-                         '(nothing was overwritten)')
+    try:
+        check_affordable(config, args.bag)
+    except ValueError as error:
+        raise UsageError(str(error)) from None
+    bag = BagWriter(args.bag) if args.bag else None  # a bad destination fails before the run
     try:
         result = simulate(config, progress=Progress('simulating', enabled=not args.quiet))
-    except SimulationDiverged as error:
+    except BaseException as error:
+        if bag is not None:
+            bag.abort()
+        if not isinstance(error, SimulationDiverged):
+            raise
         print(f'smc_control simulate: {error}', file=sys.stderr)
         return 1
     print(summary(result))
-    if args.bag:
-        try:
-            counts = write_result(result, args.bag,
-                                  progress=Progress('writing bag', enabled=not args.quiet))
-        except BagExistsError as error:
-            raise UsageError(str(error)) from None
+    if bag is not None:
+        counts = write_result(result, bag, progress=Progress('writing bag',
+                                                             enabled=not args.quiet))
         print(f'bag: {args.bag} ({sum(counts.values())} messages)')
     return 0
 
@@ -120,24 +122,50 @@ def _analyze_parser(sub):
     parser.add_argument('--plots', help='write PNG figures into this directory')
     parser.add_argument('--cutoff', type=float, default=50.0,
                         help='high-frequency share cutoff [Hz] (default 50)')
+    _add_force(parser)
     parser.set_defaults(func=cmd_analyze)
+
+
+def _add_force(parser):
+    parser.add_argument('--force', action='store_true',
+                        help='replace existing output files and directories')
+
+
+def _check_outputs(args, **kinds):
+    """Refuse every output destination given in ``args`` before any work is done."""
+    from .outputs import check_new
+    for name, kind in kinds.items():
+        path = getattr(args, name)
+        if path:
+            check_new(path, kind, args.force)
+
+
+def _write_plots(plot, directory, force, *args):
+    """Write figures with ``plot(*args, directory)`` into a new ``directory``; print a line."""
+    from .outputs import writing
+    with writing(directory, 'directory', force) as path:
+        written = plot(*args, path)
+    print(f'{len(written)} figures in {directory}', file=sys.stderr)
 
 
 def cmd_analyze(args) -> int:
     """Run ``analyze``."""
     from .analysis import report
     from .bag.reader import read_run
+    from .outputs import write_text
+    if args.t_from is not None and args.t_to is not None and args.t_from > args.t_to:
+        raise UsageError(f'--from {args.t_from:g} is after --to {args.t_to:g}')
+    _check_outputs(args, json='file', csv='file', plots='directory')
     run = read_run(args.bag, args.t_from, args.t_to)
     result = report.analyze(run, cutoff_hz=args.cutoff)
     print(report.format_text(result))
     if args.json:
-        report.write_json(result, args.json)
+        write_text(args.json, report.json_text(result), args.force)
     if args.csv:
-        report.write_csv(result, args.csv)
+        write_text(args.csv, report.csv_text(result), args.force)
     if args.plots:
         from .analysis.plots import plot_run
-        written = plot_run(run, args.plots)
-        print(f'{len(written)} figures in {args.plots}')
+        _write_plots(plot_run, args.plots, args.force, run)
     return 0
 
 
@@ -146,6 +174,7 @@ def _compare_parser(sub):
     parser.add_argument('bags', nargs='+')
     parser.add_argument('--format', choices=('markdown', 'csv', 'json'), default='markdown')
     parser.add_argument('--plots', help='write overlay PNG figures into this directory')
+    _add_force(parser)
     parser.set_defaults(func=cmd_compare)
 
 
@@ -153,13 +182,13 @@ def cmd_compare(args) -> int:
     """Run ``compare``."""
     from .analysis import compare
     from .bag.reader import read_run
+    _check_outputs(args, plots='directory')
     runs = [read_run(path) for path in args.bags]
     table = compare.key_metrics(runs)
     print(compare.render(table, args.format))
     if args.plots:
         from .analysis.plots import plot_compare
-        written = plot_compare(runs, table['runs'], args.plots)
-        print(f'{len(written)} figures in {args.plots}', file=sys.stderr)
+        _write_plots(plot_compare, args.plots, args.force, runs, table['runs'])
     return 0
 
 
@@ -169,19 +198,18 @@ def _reproduce_parser(sub):
     parser.add_argument('--out', default='runs/reproduce', help='output directory (new)')
     parser.add_argument('--jobs', type=int, default=2, help='parallel processes')
     parser.add_argument('--duration', type=float, default=10.0, help='seconds per scenario')
+    _add_force(parser)
     parser.set_defaults(func=cmd_reproduce)
 
 
 def cmd_reproduce(args) -> int:
     """Run ``reproduce``."""
-    from .bag.writer import BagExistsError
+    from .outputs import writing
     from .reproduce import main_progress, reproduce
-    if args.jobs < 1 or args.duration <= 0:
-        raise UsageError('--jobs must be >= 1 and --duration > 0')
-    try:
-        results = reproduce(args.out, args.jobs, args.duration, progress=main_progress)
-    except BagExistsError as error:
-        raise UsageError(str(error)) from None
+    if args.jobs < 1 or not 0 < args.duration <= 3600:
+        raise UsageError('--jobs must be >= 1 and --duration in (0, 3600] s')
+    with writing(args.out, 'directory', args.force) as path:
+        results = reproduce(path, args.jobs, args.duration, progress=main_progress)
     print(f'{len(results)} scenarios; report: {args.out}/REPORT.md')
     return 0
 
@@ -206,18 +234,21 @@ def _tune_parser(sub):
     parser.add_argument('--w-chattering', type=float, default=0.1)
     parser.add_argument('--w-peak', type=float, default=0.1)
     parser.add_argument('--out', help='write the tuned gains as a params YAML')
+    _add_force(parser)
     parser.set_defaults(func=cmd_tune)
 
 
 def cmd_tune(args) -> int:
     """Run ``tune``."""
     import yaml
+    from .outputs import write_text
     from .tune import params_document, tune
     config = run_config.build(args.system, args.controller, args.params,
                               run_config.parse_overrides(args.set))
     if args.budget < 1 or args.samples < 1 or not 0 <= args.spread < 1:
         raise UsageError('--budget and --samples must be >= 1, --spread in [0, 1)')
-    duration = args.duration or 3.0
+    _check_outputs(args, out='file')
+    duration = _study_duration(args, 3.0)
     try:
         result = tune(config, budget=args.budget, seed=args.seed, objective=args.objective,
                       duration=duration, samples=args.samples, spread=args.spread,
@@ -234,9 +265,8 @@ def cmd_tune(args) -> int:
         header = (f'# smc_control tune --system {args.system} --controller {args.controller}: '
                   f'objective ({args.objective}, {duration:g} s, {args.samples} plant(s)) '
                   f'{result["before"]:.4f} -> {result["after"]:.4f}\n')
-        with open(args.out, 'w') as handle:
-            handle.write(header)
-            yaml.safe_dump(params_document(config, result), handle, sort_keys=False)
+        write_text(args.out, header + yaml.safe_dump(params_document(config, result),
+                                                     sort_keys=False), args.force)
         print(f'params: {args.out}')
     return 0
 
@@ -250,43 +280,82 @@ def _robustness_parser(sub):
                         help='a run whose tracking error exceeds this has diverged')
     parser.add_argument('--plots', help='write histograms and the error envelope here')
     parser.add_argument('--json', help='write the summary as JSON')
+    _add_force(parser)
     parser.set_defaults(func=cmd_robustness)
+
+
+def _study_duration(args, default: float) -> float:
+    """Return the simulated seconds per run of ``tune`` and ``robustness``, checked."""
+    duration = default if args.duration is None else args.duration
+    if not 0 < duration <= 3600:
+        raise UsageError(f'--duration must be in (0, 3600] s, got {duration:g}')
+    return duration
 
 
 def cmd_robustness(args) -> int:
     """Run ``robustness``."""
     import json
+    from .outputs import write_text
     from .robustness import format_table, plot, study
     config = run_config.build(args.system, args.controller, args.params,
                               run_config.parse_overrides(args.set))
-    if args.samples < 1 or not 0 <= args.spread < 1:
-        raise UsageError('--samples must be >= 1 and --spread in [0, 1)')
-    summary = study(config, args.samples, args.spread, args.seed, args.duration or 5.0,
-                    args.divergence_error, progress=Progress('monte carlo'))
+    if not 1 <= args.samples <= 10_000_000 or not 0 <= args.spread < 1:
+        raise UsageError('--samples must be in [1, 10000000] and --spread in [0, 1)')
+    _check_outputs(args, json='file', plots='directory')
+    summary = study(config, args.samples, args.spread, args.seed,
+                    _study_duration(args, 5.0), args.divergence_error,
+                    progress=Progress('monte carlo'))
     print(format_table(summary))
     if args.json:
-        with open(args.json, 'w') as handle:
-            json.dump({k: v for k, v in summary.items() if k != 'result'}, handle, indent=2)
+        write_text(args.json, json.dumps({k: v for k, v in summary.items() if k != 'result'},
+                                         indent=2), args.force)
     if args.plots:
-        written = plot(summary, args.plots)
-        print(f'{len(written)} figures in {args.plots}')
+        _write_plots(plot, args.plots, args.force, summary)
+    return 0
+
+
+def _recover_parser(sub):
+    parser = sub.add_parser('recover', help='rebuild a readable bag from one cut short '
+                            '(a recording killed before it closed)')
+    parser.add_argument('bag', help='the partial bag (DIR.partial), or its .mcap file')
+    parser.add_argument('--out', help='the new bag (default: the name without .partial, '
+                        'or BAG-recovered)')
+    parser.set_defaults(func=cmd_recover)
+
+
+def cmd_recover(args) -> int:
+    """Run ``recover``."""
+    from .bag.recover import default_destination, recover
+    out = args.out or default_destination(args.bag)
+    report = recover(args.bag, out)
+    print(report.summary())
     return 0
 
 
 _EXTRA_COMMANDS = [_analyze_parser, _compare_parser, _reproduce_parser, _tune_parser,
-                   _robustness_parser]
+                   _robustness_parser, _recover_parser]
+
+
+def one_line(error: Exception, limit: int = 500) -> str:
+    """Return an error's message as one line of at most ``limit`` characters."""
+    text = ' '.join(str(error).split()) or type(error).__name__
+    return text if len(text) <= limit else text[:limit] + '...'
 
 
 def main(argv=None) -> int:
     """Entry point of the ``smc_control`` console script."""
     from .bag.reader import BagError
+    from .outputs import OutputError, WriteFailed
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except (UsageError, run_config.ConfigError, BagError) as error:
-        print(f'smc_control {args.command}: {error}', file=sys.stderr)
+    except (UsageError, run_config.ConfigError, BagError, OutputError) as error:
+        print(f'smc_control {args.command}: {one_line(error)}', file=sys.stderr)
         return 2
+    except WriteFailed as error:
+        print(f'smc_control {args.command}: {one_line(error)}', file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print(f'smc_control {args.command}: interrupted', file=sys.stderr)
         return 130

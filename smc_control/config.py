@@ -27,8 +27,7 @@ same keys with YAML values (``--set smc.k=[2,2] --set plant.friction=true``).
 from dataclasses import dataclass, field
 from typing import Dict, Iterable, Optional
 
-import yaml
-
+from . import safe_yaml
 from .parameters import Param, resolve
 from .systems import get_system, System
 from .trajectories import Trajectory
@@ -191,12 +190,13 @@ def flatten(mapping: dict, prefix: str = '') -> dict:
 def read_params_file(path: str, system: System) -> dict:
     """Return the flattened keys a params file sets for ``system``'s run."""
     try:
-        with open(path) as stream:
-            document = yaml.safe_load(stream) or {}
+        with open(path, 'rb') as stream:
+            text = stream.read(safe_yaml.MAX_BYTES + 1)
+        document = safe_yaml.load(text, f'params file {path}') or {}
     except OSError as error:
         raise ConfigError(f'cannot read params file {path}: {error.strerror}') from None
-    except yaml.YAMLError as error:
-        raise ConfigError(f'params file {path} is not valid YAML: {error}') from None
+    except safe_yaml.YamlError as error:
+        raise ConfigError(str(error)) from None
     return document_keys(document, system, f'params file {path}')
 
 
@@ -211,7 +211,11 @@ def document_keys(document, system: System, source: str = 'params document') -> 
         name = '/**' if name == '**' else name
         if name not in node_sections or not isinstance(section, dict):
             continue
-        values = flatten(section.get('ros__parameters') or {})
+        parameters = section.get('ros__parameters') or {}
+        if not isinstance(parameters, dict):
+            raise ConfigError(f'{source}: {safe_yaml.shown(str(node))}: ros__parameters must '
+                              'map names to values')
+        values = flatten(parameters)
         if name in ('/**', system.node_name):
             flat.update(values)
         elif name == 'reference':
@@ -228,11 +232,11 @@ def parse_overrides(pairs: Iterable[str]) -> dict:
     for pair in pairs:
         key, sep, text = pair.partition('=')
         if not sep or not key:
-            raise ConfigError(f'--set expects key=value, got {pair!r}')
+            raise ConfigError(f'--set expects key=value, got {safe_yaml.shown(pair)}')
         try:
-            flat[key.strip()] = yaml.safe_load(text)
-        except yaml.YAMLError:
-            raise ConfigError(f'--set {key}: cannot parse value {text!r}') from None
+            flat[key.strip()] = safe_yaml.load(text, f'--set {key.strip()[:safe_yaml.SHOWN]}')
+        except safe_yaml.YamlError as error:
+            raise ConfigError(str(error)) from None
     return flat
 
 
@@ -268,8 +272,9 @@ def build(system_name: str, controller: Optional[str] = None,
     if controller is None:
         controller = flat.get('controller', run_params(system)[0].default)
     flat['controller'] = controller
-    if controller not in system.controllers:
-        raise ConfigError(f'unknown controller {controller!r} for {system.name}; valid: '
+    if not isinstance(controller, str) or controller not in system.controllers:
+        raise ConfigError(f'unknown controller {safe_yaml.shown(controller)} for '
+                          f'{system.name}; valid: '
                           f'{", ".join(system.controllers)}')
     scenario = system.scenarios.get(controller, {})
     sections = {'run': {}, 'plant': dict(scenario.get('plant', {})),
@@ -286,7 +291,7 @@ def build(system_name: str, controller: Optional[str] = None,
         elif head in per_controller:
             per_controller[head][tail] = value
         else:
-            raise ConfigError(f'unknown key {key!r}; valid keys: '
+            raise ConfigError(f'unknown key {safe_yaml.shown(key)}; valid keys: '
                               f'{", ".join(valid_keys(system))}')
     try:
         run = resolve(run_params(system), sections['run'], 'run')

@@ -10,6 +10,8 @@ from dataclasses import dataclass
 import math
 from typing import Any, Optional, Sequence, Tuple
 
+from .safe_yaml import shown
+
 
 @dataclass(frozen=True)
 class Param:
@@ -44,19 +46,19 @@ class Param:
             if isinstance(value, str) and value.lower() in ('true', 'false'):
                 return value.lower() == 'true'
             if not isinstance(value, bool):
-                raise ValueError(f'{self.name} must be true or false, got {value!r}')
+                raise ValueError(f'{self.name} must be true or false, got {shown(value)}')
             return value
         if kind == 'str':
             if not isinstance(value, str):
-                raise ValueError(f'{self.name} must be a string, got {value!r}')
+                raise ValueError(f'{self.name} must be a string, got {shown(value)}')
             if self.choices and value not in self.choices:
                 raise ValueError(
-                    f'{self.name} must be one of {", ".join(self.choices)}; got {value!r}')
+                    f'{self.name} must be one of {", ".join(self.choices)}; got {shown(value)}')
             return value
         if kind == 'int':
             if isinstance(value, bool) or not isinstance(value, (int, float)) \
                     or float(value) != int(value):
-                raise ValueError(f'{self.name} must be an integer, got {value!r}')
+                raise ValueError(f'{self.name} must be an integer, got {shown(value)}')
             self._check_range(int(value))
             return int(value)
         if kind == 'float':
@@ -66,7 +68,7 @@ class Param:
         if isinstance(value, (int, float)) and not isinstance(value, bool):
             value = [value] * (self.length or len(self.default))
         if not isinstance(value, (list, tuple)):
-            raise ValueError(f'{self.name} must be a list of numbers, got {value!r}')
+            raise ValueError(f'{self.name} must be a list of numbers, got {shown(value)}')
         numbers = tuple(_as_float(self.name, v) for v in value)
         expected = self.length or len(self.default)
         if len(numbers) != expected:
@@ -84,10 +86,10 @@ class Param:
 
 def _as_float(name: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f'{name} must be a number, got {value!r}')
+        raise ValueError(f'{name} must be a number, got {shown(value)}')
     number = float(value)
     if not math.isfinite(number):
-        raise ValueError(f'{name} must be finite, got {value!r}')
+        raise ValueError(f'{name} must be finite, got {shown(value)}')
     return number
 
 
@@ -108,7 +110,7 @@ def resolve(params: Sequence[Param], values: dict, where: str) -> dict:
     unknown = sorted(set(values) - set(table))
     if unknown:
         raise ValueError(
-            f'unknown {where} parameter {unknown[0]!r}; valid: {", ".join(sorted(table))}')
+            f'unknown {where} parameter {shown(unknown[0])}; valid: {", ".join(sorted(table))}')
     merged = defaults(params)
     for name, value in values.items():
         merged[name] = table[name].validate(value)

@@ -147,12 +147,7 @@ def run_scenario(scenario: Scenario, out: str, duration: float) -> dict:
 
 def reproduce(out: str, jobs: int = 2, duration: float = 10.0, progress=None) -> List[dict]:
     """Run every scenario (in ``jobs`` processes); write REPORT.md; return the summaries."""
-    from .bag.writer import BagExistsError
-    bags = os.path.join(out, 'bags')
-    if os.path.exists(bags):
-        raise BagExistsError(f'{bags} exists already; choose a new --out directory '
-                             '(nothing was overwritten)')
-    os.makedirs(bags)
+    os.makedirs(os.path.join(out, 'bags'))
     scenarios = SCENARIOS + STUDY
     results = {}
     with ProcessPoolExecutor(max_workers=max(1, jobs)) as pool:

@@ -12,6 +12,8 @@ bit-identical results, and the ROS plant node steps the same
 
 from dataclasses import dataclass
 import math
+import os
+import shutil
 from typing import Callable, Optional, Tuple
 
 import numpy as np
@@ -148,10 +150,62 @@ class SimulationResult:
         return self.state[:, self.n_joints:]
 
 
+def _steps(config: RunConfig, duration: Optional[float]) -> int:
+    duration = config.run['duration'] if duration is None else duration
+    return int(round(duration * config.run['rate']))
+
+
+def _available_memory() -> int:
+    """Return the memory this process may still take [bytes] (MemAvailable, else free RAM)."""
+    try:
+        with open('/proc/meminfo') as meminfo:
+            for line in meminfo:
+                if line.startswith('MemAvailable:'):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return os.sysconf('SC_AVPHYS_PAGES') * os.sysconf('SC_PAGE_SIZE')
+
+
+def check_affordable(config: RunConfig, bag: Optional[str] = None,
+                     duration: Optional[float] = None) -> None:
+    """
+    Raise ValueError (one line) unless a run of ``config`` fits this machine.
+
+    A run needs at least one control period, its arrays (one row of
+    :class:`SimulationResult` per step) in memory, and, when recorded, room for
+    its bag on the destination's file system (sized from one step's messages).
+    """
+    steps = _steps(config, duration)
+    seconds = steps * config.dt
+    if steps < 1:
+        raise ValueError(f'a run needs at least one control period ({config.dt:g} s); '
+                         'duration 0 (until stopped) is for the ROS nodes')
+    n_states = len(config.run['initial_state'])
+    n_inputs = config.system.n_inputs
+    n_joints = len(config.system.joint_names)
+    labels = tuple(config.build_controller().labels)
+    # time, state, command, effort, three reference arrays, internals: float64 each
+    row = 8 * (1 + n_states + 2 * n_inputs + 3 * n_joints + len(labels))
+    need, have = steps * row, _available_memory()
+    if need > have // 2:
+        raise ValueError(f'a {seconds:g} s run at {config.run["rate"]:g} Hz ({steps} steps) '
+                         f'needs {need / 2**30:.3g} GiB of memory; '
+                         f'{have / 2**30:.3g} GiB are available')
+    if bag:
+        from .bag import writer
+        per_step = writer.bytes_per_step(config, labels)
+        parent = os.path.dirname(os.path.abspath(bag))
+        free = shutil.disk_usage(parent).free if os.path.isdir(parent) else None
+        if free is not None and steps * per_step > free:
+            raise ValueError(f'the bag of a {seconds:g} s run needs about '
+                             f'{steps * per_step / 2**30:.3g} GiB; {parent} has '
+                             f'{free / 2**30:.3g} GiB free')
+
+
 def simulate(config: RunConfig, duration: Optional[float] = None,
              progress: Optional[Callable[[float], None]] = None) -> SimulationResult:
     """Run the closed loop of ``config`` for ``duration`` seconds of simulated time."""
-    duration = config.run['duration'] if duration is None else duration
     system = config.system
     plant = PlantIntegrator(system.build_model(config.simulated_plant()), config.dt,
                             config.run['substeps'],
@@ -159,7 +213,7 @@ def simulate(config: RunConfig, duration: Optional[float] = None,
                             config.run['state_limit'])
     controller = config.build_controller()
     trajectory = config.trajectory()
-    steps = int(round(duration * config.run['rate']))
+    steps = _steps(config, duration)
     n_states, n_inputs = plant.state.size, system.n_inputs
     labels = tuple(controller.labels)
     time = np.arange(steps) * config.dt

@@ -95,10 +95,10 @@ def test_samples_are_within_the_spread_and_reproducible():
 
 def test_robustness_cli_table_and_plots(tmp_path, capsys):
     code = main(['robustness', '--system', 'pendulum', '--controller', 'smc', '--samples', '30',
-                 '--duration', '1', '--plots', str(tmp_path), '--json',
+                 '--duration', '1', '--plots', str(tmp_path / 'plots'), '--json',
                  str(tmp_path / 'r.json')])
     assert code == 0
     out = capsys.readouterr().out
     assert 'diverged: 0.0 %' in out and 'pole RMSE' in out and 'worst case' in out
-    assert (tmp_path / 'robustness_histograms.png').is_file()
-    assert (tmp_path / 'robustness_envelope.png').is_file()
+    assert (tmp_path / 'plots' / 'robustness_histograms.png').is_file()
+    assert (tmp_path / 'plots' / 'robustness_envelope.png').is_file()

@@ -27,6 +27,7 @@ JSON layout (stable; ``schema`` is bumped on any change)::
 """
 
 import csv
+import io
 import json
 import math
 from typing import List, Optional
@@ -273,17 +274,16 @@ def flat_rows(report: dict) -> List[dict]:
     return rows
 
 
-def write_json(report: dict, path: str) -> None:
-    """Write the report as JSON."""
-    with open(path, 'w') as handle:
-        json.dump(report, handle, indent=2)
+def json_text(report: dict) -> str:
+    """Return the report as JSON text."""
+    return json.dumps(report, indent=2)
 
 
-def write_csv(report: dict, path: str) -> None:
-    """Write the report's flat rows as CSV."""
-    rows = flat_rows(report)
-    with open(path, 'w', newline='') as handle:
-        writer = csv.DictWriter(handle, fieldnames=['segment', 'controller', 'item', 'group',
-                                                    'metric', 'value'])
-        writer.writeheader()
-        writer.writerows(rows)
+def csv_text(report: dict) -> str:
+    """Return the report's flat rows as CSV text."""
+    stream = io.StringIO(newline='')
+    writer = csv.DictWriter(stream, fieldnames=['segment', 'controller', 'item', 'group',
+                                                'metric', 'value'])
+    writer.writeheader()
+    writer.writerows(flat_rows(report))
+    return stream.getvalue()

@@ -145,6 +145,9 @@ def decode(raw: Sequence[bytes], msgtype: str, fallback) -> Tuple[np.ndarray, Di
         block = matrix[same]
         if not first_strings:
             first_strings = layout.strings
+        done[good] = True
+        if not _same_joints(layout.strings, first_strings):
+            continue  # other joints than the first message's: rows stay NaN
         permutation = _name_permutation(layout.strings, first_strings)
         for path, (offset, count) in layout.doubles.items():
             values = np.ascontiguousarray(block[:, 4 + offset:4 + offset + 8 * count])
@@ -161,10 +164,13 @@ def decode(raw: Sequence[bytes], msgtype: str, fallback) -> Tuple[np.ndarray, Di
             sec = raw_stamp[:, :4].copy().view('<i4')[:, 0].astype(np.int64)
             nsec = raw_stamp[:, 4:].copy().view('<u4')[:, 0].astype(np.int64)
             stamps[good] = sec * 1_000_000_000 + nsec
-        done[good] = True
     for index in np.flatnonzero(~done):
         stamp_ns, values, strings = fallback(raw[index])
         stamps[index] = stamp_ns
+        if not first_strings:
+            first_strings = strings
+        if not _same_joints(strings, first_strings):
+            continue
         permutation = _name_permutation(strings, first_strings)
         for path, row in values.items():
             row = np.asarray(row, dtype=float)
@@ -174,9 +180,13 @@ def decode(raw: Sequence[bytes], msgtype: str, fallback) -> Tuple[np.ndarray, Di
                 columns[path] = np.full((n, row.size), np.nan)
             if columns[path].shape[1] == row.size:
                 columns[path][index] = row
-        if not first_strings:
-            first_strings = strings
     return stamps, columns, first_strings
+
+
+def _same_joints(strings: dict, reference: dict) -> bool:
+    """Whether a message names the same joints as the reference message (in any order)."""
+    return all(sorted(strings.get(key, ())) == sorted(reference.get(key, ()))
+               for key in ('name', 'joint_names'))
 
 
 def _name_permutation(strings: dict, reference: dict):

@@ -5,7 +5,8 @@ Messages are built as rosbags typestore objects (no ROS installation needed)
 and serialized to CDR, the same bytes an rclpy publisher puts on the wire.
 """
 
-from typing import Sequence
+import math
+from typing import Optional, Sequence
 
 import numpy as np
 from rosbags.typesys import get_typestore, Stores
@@ -84,6 +85,66 @@ def clock(t_ns: int):
 def string(text: str):
     """Build a String."""
     return _T[STRING_TYPE](data=text)
+
+
+# The contract's rules on values.  Each takes one message's sequences or, for a
+# recording, arrays with one row per message (the bag reader), and returns why the
+# values break the rule, or None.  Nodes apply them before they use or record a
+# message, the reader before it analyzes a bag.
+
+def _width(values) -> int:
+    return values.shape[-1] if isinstance(values, np.ndarray) and values.ndim else len(values)
+
+
+def _finite(values) -> bool:
+    if isinstance(values, np.ndarray):
+        return bool(np.isfinite(values).all())
+    return all(map(math.isfinite, values))
+
+
+def names_problem(names: Sequence[str]) -> Optional[str]:
+    """Check joint names: at least one, no repeats."""
+    if not names:
+        return 'no joint names'
+    if len(set(names)) != len(names):
+        return f'repeated joint names {list(names)[:20]}'
+    return None
+
+
+def joint_values_problem(names: Sequence[str], **fields) -> Optional[str]:
+    """Check per-joint fields (``position=...``): a finite value per joint; None: left empty."""
+    problem = names_problem(names)
+    if problem:
+        return problem
+    for field, values in fields.items():
+        if values is None:  # an optional field left empty
+            continue
+        if _width(values) != len(names):
+            return f'{_width(values)} {field} values for {len(names)} joints'
+        if not _finite(values):
+            return f'{field} not finite'
+    return None
+
+
+def joint_state_problem(names, position, velocity, effort=()) -> Optional[str]:
+    """Check a JointState: positions and velocities of every joint, effort of all or none."""
+    return joint_values_problem(names, position=position, velocity=velocity,
+                                effort=effort if _width(effort) else None)
+
+
+def reference_problem(names, positions, velocities, accelerations) -> Optional[str]:
+    """Check a /reference point: positions, velocities and accelerations of every joint."""
+    return joint_values_problem(names, positions=positions, velocities=velocities,
+                                accelerations=accelerations)
+
+
+def array_problem(values, length: Optional[int] = None) -> Optional[str]:
+    """Check a Float64MultiArray of commands or internals: finite, ``length`` values if given."""
+    if length is not None and _width(values) != length:
+        return f'{_width(values)} values, expected {length}'
+    if not _finite(values):
+        return 'values not finite'
+    return None
 
 
 def serialize(message) -> bytes:

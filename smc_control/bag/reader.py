@@ -13,7 +13,6 @@ import os
 from typing import Dict, List, Optional, Tuple
 
 import numpy as np
-import yaml
 
 from . import cdr, contract
 
@@ -152,6 +151,9 @@ def _collect(reader) -> Dict[str, tuple]:
             wanted.setdefault(topic, (msgtype, [], []))
             if wanted[topic][0] != msgtype:
                 raise BagError(f'topic {topic} is recorded with two types')
+            expected = _EXPECTED_TYPES.get(topic.rsplit('/', 1)[-1])
+            if expected and msgtype != expected:
+                raise BagError(f'{topic} has type {msgtype}, expected {expected}')
     connections = [c for c in reader.connections if c.topic in wanted]
     if not connections:
         return wanted
@@ -172,16 +174,29 @@ def _collect(reader) -> Dict[str, tuple]:
     return wanted
 
 
+#: the type each contract topic must have, by its last name component
+_EXPECTED_TYPES = {'joint_states': contract.JOINT_STATE_TYPE,
+                   'reference': contract.TRAJECTORY_TYPE,
+                   'run_config': contract.STRING_TYPE,
+                   'active_controller': contract.STRING_TYPE,
+                   'commands': contract.ARRAY_TYPE, 'state': contract.ARRAY_TYPE,
+                   'loop_stats': contract.ARRAY_TYPE}
+
+
 def _assemble(path, raw, t_from, t_to, require_reference) -> RunData:
     if contract.JOINT_STATES not in raw or not raw[contract.JOINT_STATES][2]:
         raise BagError(f'bag {path} has no {contract.JOINT_STATES} messages')
     msgtype, _, messages = raw[contract.JOINT_STATES]
-    if msgtype != contract.JOINT_STATE_TYPE:
-        raise BagError(f'{contract.JOINT_STATES} has type {msgtype}, '
-                       f'expected {contract.JOINT_STATE_TYPE}')
     stamps, columns, strings = _decode(messages, msgtype)
     bag_names = tuple(strings.get('name', ()))
-    run_config = _run_config(raw)
+    empty = np.zeros((len(messages), 0))
+    problem = contract.joint_state_problem(
+        bag_names, columns.get('position', empty), columns.get('velocity', empty),
+        columns.get('effort', empty))
+    if problem:
+        raise BagError(f'bag {path}: {contract.JOINT_STATES} breaks the contract: {problem} '
+                       f'(in {len(messages)} messages; a wrong length reads as not finite)')
+    run_config = _run_config(path, raw)
     system = run_config.get('system') if run_config else None
     system = system or KNOWN_JOINTS.get(tuple(sorted(bag_names)))
     canonical = _canonical_order(system, bag_names)
@@ -198,7 +213,7 @@ def _assemble(path, raw, t_from, t_to, require_reference) -> RunData:
 
     def joints(name):
         values = columns.get(name)
-        if values is None or values.shape[1] != len(bag_names):
+        if values is None or values.shape[1] != len(bag_names):  # a JointState without effort
             return np.full((len(time), len(canonical)), np.nan)
         return values[keep][:, order]
 
@@ -214,7 +229,11 @@ def _assemble(path, raw, t_from, t_to, require_reference) -> RunData:
             continue
         if topic.endswith('/active_controller'):
             for t_ns, data in zip(times, messages):
-                text = contract.TYPESTORE.deserialize_cdr(data, msgtype).data
+                try:
+                    text = contract.TYPESTORE.deserialize_cdr(data, msgtype).data
+                except Exception as error:
+                    raise BagError(f'{topic} of bag {path} does not decode: '
+                                   f'{_reason(error)}') from None
                 switches.append((t_ns / 1e9, text))
         elif msgtype == contract.ARRAY_TYPE and topic.endswith(('/commands', '/state',
                                                                 '/loop_stats')):
@@ -243,16 +262,35 @@ def _canonical_order(system, bag_names) -> Tuple[str, ...]:
     return tuple(bag_names)
 
 
-def _run_config(raw) -> Optional[dict]:
+def _run_config(path, raw) -> Optional[dict]:
+    """Return the bag's /run_config document, checked against the declared parameters."""
     if contract.RUN_CONFIG not in raw or not raw[contract.RUN_CONFIG][2]:
         return None
+    from .. import config, safe_yaml
+    from ..systems import SYSTEMS
     msgtype, _, messages = raw[contract.RUN_CONFIG]
     try:
         text = contract.TYPESTORE.deserialize_cdr(messages[-1], msgtype).data
-        document = yaml.safe_load(text)
-    except Exception:
-        return None
-    return document if isinstance(document, dict) else None
+        document = safe_yaml.load(text, f'{contract.RUN_CONFIG} of bag {path}')
+    except safe_yaml.YamlError as error:
+        raise BagError(str(error)) from None
+    except Exception as error:
+        raise BagError(f'{contract.RUN_CONFIG} of bag {path} does not decode: '
+                       f'{_reason(error)}') from None
+    system = document.get('system') if isinstance(document, dict) else None
+    if not isinstance(system, str) or system not in SYSTEMS:
+        raise BagError(f'{contract.RUN_CONFIG} of bag {path} names no known system '
+                       f'({safe_yaml.shown(system)}; known: {", ".join(SYSTEMS)})')
+    params = document.get('params', {})
+    try:
+        config.build(system, documents=[params])
+    except config.ConfigError as error:
+        raise BagError(f'{contract.RUN_CONFIG} of bag {path} is not a valid configuration: '
+                       f'{error}') from None
+    return document
+
+
+_REFERENCE_FIELDS = ('points.0.positions', 'points.0.velocities', 'points.0.accelerations')
 
 
 def _reference(raw, names, time):
@@ -264,14 +302,17 @@ def _reference(raw, names, time):
     if sorted(ref_names) != sorted(names):
         raise BagError(f'{contract.REFERENCE} joints {ref_names} do not match '
                        f'{contract.JOINT_STATES} joints {list(names)}')
+    empty = np.zeros((len(messages), 0))
+    problem = contract.reference_problem(
+        ref_names, *(columns.get(key, empty) for key in _REFERENCE_FIELDS))
+    if problem:
+        raise BagError(f'{contract.REFERENCE} breaks the contract: {problem} (in '
+                       f'{len(messages)} messages; a wrong length reads as not finite)')
     order = [ref_names.index(n) for n in names]
     sort = np.argsort(stamps, kind='stable')
     ref_time = stamps[sort] / 1e9
     out = []
-    for key in ('points.0.positions', 'points.0.velocities', 'points.0.accelerations'):
-        values = columns.get(key)
-        if values is None or values.shape[1] != len(ref_names):
-            values = np.full((len(stamps), len(ref_names)), np.nan)
-        series = Series(ref_time, values[sort][:, order])
+    for key in _REFERENCE_FIELDS:
+        series = Series(ref_time, columns[key][sort][:, order])
         out.append(series.sample_at(time))
     return tuple(out)

@@ -1,64 +1,124 @@
-"""Write rosbag2 MCAP bags (metadata version 9, CDR) with rosbags."""
+"""
+Write rosbag2 MCAP bags (metadata version 9, CDR, chunk CRCs) with rosbags and mcap.
 
-import os
+A bag is written into ``<bag>.partial`` and renamed to ``<bag>`` when it is
+closed, so a bag directory under its own name is always complete.  A write
+that fails (a full disk) removes the partial bag and raises
+:class:`BagWriteError`; a process killed while recording leaves the partial
+bag, which ``smc_control recover`` turns into a readable one.
+"""
+
+import time
 from typing import Callable, Optional
 
-from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2 import StoragePlugin
 import yaml
 
 from . import contract
+from .storage import CrcWriter, PARTIAL_SUFFIX
 from ..config import clock_interval
+from ..outputs import OutputError, Pending, WriteFailed
 from ..simulation import SimulationResult
 
 
-class BagExistsError(FileExistsError):
-    """The target bag directory exists already; nothing is overwritten."""
+class BagWriteError(WriteFailed):
+    """Writing a bag failed (a full disk, say); the partial bag was removed."""
 
 
 class BagWriter:
     """A rosbag2 writer whose topics are registered on first use."""
 
-    def __init__(self, path: str):
-        """Open a new bag at ``path``, refusing to touch an existing one."""
-        if os.path.exists(path):
-            raise BagExistsError(f'bag {path} exists already; choose a new directory '
-                                 '(nothing was overwritten)')
-        self.path = path
-        self._writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
-        self._writer.open()
+    def __init__(self, path: str, flush_interval: Optional[float] = None,
+                 partial_suffix: str = PARTIAL_SUFFIX):
+        """
+        Open a new bag at ``path``, written as ``path + partial_suffix``; refuse an existing one.
+
+        A live recording gives ``flush_interval`` (wall seconds): the chunk in
+        progress is written out at least that often, so a killed process loses
+        no more than that (see ``smc_control recover``).
+        """
+        self.path = str(path)
+        self.flush_interval = flush_interval
+        self._flushed_at = time.monotonic()
+        self._pending = Pending(self.path, 'directory', None, partial_suffix, create=False)
+        self._writer = CrcWriter(self._pending.path, version=9,
+                                 storage_plugin=StoragePlugin.MCAP)
         self._connections = {}
         self.counts = {}
+        self._guard(self._writer.open)
+
+    @property
+    def partial_path(self) -> str:
+        """Where the bag is written until it is closed."""
+        return self._pending.path
+
+    def _guard(self, action, *args):
+        """Run a write; on an OSError remove the partial bag and raise BagWriteError."""
+        try:
+            return action(*args)
+        except OSError as error:
+            self.abort()
+            raise BagWriteError(f'writing bag {self.path} failed: '
+                                f'{error.strerror or error}; the partial bag was '
+                                'removed') from None
 
     def connection(self, topic: str, msgtype: str):
         """Return the connection of ``topic``, adding it on first use."""
         if topic not in self._connections:
-            self._connections[topic] = self._writer.add_connection(
-                topic, msgtype, typestore=contract.TYPESTORE)
+            self._connections[topic] = self._guard(
+                lambda: self._writer.add_connection(topic, msgtype,
+                                                    typestore=contract.TYPESTORE))
             self.counts[topic] = 0
         return self._connections[topic]
 
     def write_raw(self, topic: str, msgtype: str, t_ns: int, data: bytes) -> None:
         """Write already serialized CDR bytes."""
-        self._writer.write(self.connection(topic, msgtype), int(t_ns), data)
+        if self._writer is None:
+            raise BagWriteError(f'bag {self.path} is closed')
+        self._guard(self._writer.write, self.connection(topic, msgtype), int(t_ns), data)
         self.counts[topic] += 1
+        if self.flush_interval is not None:
+            now = time.monotonic()
+            if now - self._flushed_at >= self.flush_interval:
+                self._flushed_at = now
+                self._guard(self._writer.storage.flush)
 
     def write(self, topic: str, t_ns: int, message) -> None:
         """Serialize and write a typestore message."""
         self.write_raw(topic, message.__msgtype__, t_ns, contract.serialize(message))
 
     def close(self) -> None:
-        """Finish the MCAP file and write metadata.yaml."""
+        """Finish the MCAP file, write metadata.yaml and move the bag into place (idempotent)."""
         if self._writer is not None:
-            self._writer.close()
+            self._guard(self._writer.close)
             self._writer = None
+            try:
+                self._pending.commit()
+            except (OSError, OutputError) as error:
+                raise BagWriteError(f'bag {self.path} could not be moved into place '
+                                    f'({error}); it is complete in {self.partial_path}') \
+                    from None
+
+    def abort(self) -> None:
+        """Drop the bag: close the file and remove the partial directory (idempotent)."""
+        writer, self._writer = self._writer, None
+        if writer is not None and writer.storage is not None:
+            try:
+                writer.abort()
+            except OSError:
+                pass
+        self._pending.abort()
 
     def __enter__(self):
         """Use as a context manager."""
         return self
 
-    def __exit__(self, *exc):
-        """Close on leaving the block, also on errors, so the bag stays readable."""
-        self.close()
+    def __exit__(self, exc_type, *exc):
+        """Close on success; on an error drop the partial bag."""
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
 
 
 def run_config_text(result_config) -> str:
@@ -67,38 +127,64 @@ def run_config_text(result_config) -> str:
                            'params': result_config.as_params_file()}, sort_keys=False)
 
 
-def write_result(result: SimulationResult, path: str,
+def write_result(result: SimulationResult, bag,
                  progress: Optional[Callable[[float], None]] = None) -> dict:
-    """Write an offline run to a new bag; return the message count per topic."""
+    """
+    Write an offline run to a new bag and close it; return the message count per topic.
+
+    ``bag`` is a path or a :class:`BagWriter` opened before the run (which checks
+    the destination before any work is done).
+    """
     config = result.config
-    system = config.system
-    names = system.joint_names
-    controller = config.controller
-    n_joints = len(names)
-    with BagWriter(path) as bag:
+    with (bag if isinstance(bag, BagWriter) else BagWriter(bag)) as bag:
         bag.write(contract.RUN_CONFIG, 0, contract.string(run_config_text(config)))
-        bag.write(contract.active_controller_topic(system.node_name), 0,
-                  contract.string(controller))
+        bag.write(contract.active_controller_topic(config.system.node_name), 0,
+                  contract.string(config.controller))
         steps = len(result.time)
-        clock_every = clock_interval(config.run)
         report_every = max(1, steps // 100)
         for k in range(steps):
             t_ns = int(round(result.time[k] * 1e9))
-            effort = _joint_effort(result.effort[k], n_joints)
-            if k % clock_every == 0:  # as the plant node ticks it
-                bag.write(contract.CLOCK, t_ns, contract.clock(t_ns))
-            bag.write(contract.JOINT_STATES, t_ns, contract.joint_state(
-                t_ns, names, result.state[k, :n_joints], result.state[k, n_joints:], effort))
-            bag.write(contract.REFERENCE, t_ns, contract.trajectory(
-                t_ns, names, result.ref_position[k], result.ref_velocity[k],
-                result.ref_acceleration[k]))
-            bag.write(contract.commands_topic(controller), t_ns,
-                      contract.float_array(result.command[k]))
-            bag.write(contract.state_topic(controller), t_ns,
-                      contract.float_array(result.internals[k], result.labels))
+            for topic, message in step_messages(
+                    config, result.labels, k, t_ns, result.state[k], result.effort[k],
+                    (result.ref_position[k], result.ref_velocity[k],
+                     result.ref_acceleration[k]), result.command[k], result.internals[k]):
+                bag.write(topic, t_ns, message)
             if progress and (k + 1) % report_every == 0:
                 progress((k + 1) / steps)
         return dict(bag.counts)
+
+
+def step_messages(config, labels, k, t_ns, state, effort, reference, command, internals):
+    """Return the (topic, message) pairs that record step ``k`` of an offline run."""
+    names = config.system.joint_names
+    n_joints = len(names)
+    messages = []
+    if k % clock_interval(config.run) == 0:  # as the plant node ticks it
+        messages.append((contract.CLOCK, contract.clock(t_ns)))
+    messages += [
+        (contract.JOINT_STATES, contract.joint_state(t_ns, names, state[:n_joints],
+                                                     state[n_joints:],
+                                                     _joint_effort(effort, n_joints))),
+        (contract.REFERENCE, contract.trajectory(t_ns, names, *reference)),
+        (contract.commands_topic(config.controller), contract.float_array(command)),
+        (contract.state_topic(config.controller), contract.float_array(internals, labels))]
+    return messages
+
+
+#: bytes an MCAP file spends on one message besides its data (record and index entry)
+MESSAGE_OVERHEAD = 31 + 16
+
+
+def bytes_per_step(config, labels) -> float:
+    """Return the bag bytes one offline step takes, on average over clock ticks."""
+    n_states, n_joints = len(config.run['initial_state']), len(config.system.joint_names)
+    zeros = [0.0] * max(n_states, len(labels))
+    ticked = step_messages(config, labels, 0, 0, zeros[:n_states],
+                           zeros[:config.system.n_inputs], [zeros[:n_joints]] * 3,
+                           zeros[:config.system.n_inputs], zeros[:len(labels)])
+    sizes = [len(contract.serialize(message)) + MESSAGE_OVERHEAD for _, message in ticked]
+    clock = sizes[0] if ticked[0][0] == contract.CLOCK else 0
+    return sum(sizes) - clock + clock / clock_interval(config.run)
 
 
 def _joint_effort(effort, n_joints: int):

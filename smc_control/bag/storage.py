@@ -1,0 +1,90 @@
+"""
+The MCAP file of a bag, written with the ``mcap`` library so that every chunk carries a CRC.
+
+rosbags' own MCAP storage writes chunk CRCs of 0 ("not computed"), so one
+flipped bit in a recorded value goes unnoticed by every reader.  This storage
+keeps rosbags' writer for what it does well (connections, message
+definitions, type hashes, metadata.yaml) and hands the file to ``mcap``'s
+writer, which computes a CRC-32 of every chunk and of the data section;
+rosbags' reader checks the chunk CRCs on every read.  The records are the
+ones rosbag2's MCAP plugin writes: profile ``ros2``, ``ros2msg`` schemas,
+CDR channels with ``offered_qos_profiles`` and ``topic_type_hash`` metadata,
+and a ``rosbag2`` metadata record holding the serialized metadata.
+"""
+
+from pathlib import Path
+
+from mcap.writer import CompressionType, Writer as McapFileWriter
+from rosbags.rosbag2 import StoragePlugin, Writer
+
+#: a bag's temporary directory name: the bag's name plus this, until it is closed
+PARTIAL_SUFFIX = '.partial'
+#: uncompressed bytes per chunk (as rosbag2's default MCAP storage preset)
+CHUNK_SIZE = 1024 * 1024
+
+
+#: the temporary suffix of a bag that ``smc_control recover`` is writing
+RECOVERING_SUFFIX = '.recovering'
+TEMPORARY_SUFFIXES = (PARTIAL_SUFFIX, RECOVERING_SUFFIX)
+
+
+def final_name(directory: Path) -> str:
+    """Return the bag's name: its directory's, without a temporary suffix."""
+    name = directory.name
+    for suffix in TEMPORARY_SUFFIXES:
+        if name.endswith(suffix):
+            return name[:-len(suffix)]
+    return name
+
+
+class CrcMcapStorage:
+    """A rosbags storage plugin writing ``<bag>.mcap`` through ``mcap``'s writer."""
+
+    def __init__(self, path: Path, compression) -> None:
+        """Create ``<bag name>.mcap`` in the bag directory ``path`` (compression: none)."""
+        self.path = path / f'{final_name(path)}.mcap'
+        self.stream = self.path.open('xb')
+        self.writer = McapFileWriter(self.stream, chunk_size=CHUNK_SIZE,
+                                     compression=CompressionType.NONE,
+                                     enable_crcs=True, enable_data_crcs=True)
+        self.writer.start(profile='ros2', library='smc_control (mcap writer)')
+        self.schemas = {}
+        self.channels = {}
+
+    def add_msgtype(self, connection) -> None:
+        """Register the schema (message definition) of a new message type."""
+        encoding = 'ros2msg' if connection.msgdef.format.name == 'MSG' else 'ros2idl'
+        self.schemas[connection.msgtype] = self.writer.register_schema(
+            connection.msgtype, encoding, connection.msgdef.data.encode())
+
+    def add_connection(self, connection, offered_qos_profiles: str) -> None:
+        """Register a topic's channel with the metadata rosbag2 writes."""
+        self.channels[connection.id] = self.writer.register_channel(
+            connection.topic, connection.ext.serialization_format,
+            self.schemas[connection.msgtype],
+            {'offered_qos_profiles': offered_qos_profiles,
+             'topic_type_hash': connection.digest})
+
+    def write(self, connection, timestamp: int, data) -> None:
+        """Add one message (log time = publish time = ``timestamp``)."""
+        self.writer.add_message(self.channels[connection.id], timestamp, bytes(data), timestamp)
+
+    def flush(self) -> None:
+        """Write the chunk in progress to the file now (what a killed recorder keeps)."""
+        self.writer.flush()
+
+    def close(self, version: int, metadata: str) -> None:
+        """Write the metadata record, the summary and the footer; close the file."""
+        self.writer.add_metadata('rosbag2', {'serialized_metadata': metadata})
+        self.writer.finish()
+        self.stream.close()
+
+    def abort(self) -> None:
+        """Close the file without a summary."""
+        self.stream.close()
+
+
+class CrcWriter(Writer):
+    """rosbags' rosbag2 writer with :class:`CrcMcapStorage` as its MCAP storage."""
+
+    STORAGE_PLUGINS = {StoragePlugin.MCAP: CrcMcapStorage}
