@@ -26,6 +26,7 @@ cartpole_sim:
     mode: lockstep
     real_time_factor: 1.0
     bag: ''
+    peer_timeout: 30.0
     watchdog_periods: 20
     plant_only: false
     thread_priority: 0

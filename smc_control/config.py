@@ -74,6 +74,9 @@ def run_params(system: System) -> tuple:
         Param('real_time_factor', 1.0, 'sim seconds per wall second in realtime mode; '
               '0 in lockstep means as fast as possible', low=0.0, read_only=True),
         Param('bag', '', 'record the run to this new rosbag2 MCAP directory', read_only=True),
+        Param('peer_timeout', 30.0, 'lockstep: wall seconds the plant waits for the active '
+              'controller (and, at start, for its peers) before it stops with exit code 1',
+              low=0.1, high=86400.0),
         Param('watchdog_periods', 20, 'realtime: zero effort after this many periods without '
               'a command', low=1, high=1000000),
         Param('plant_only', False, 'arm_sim and the like: start the plant node alone, leaving '

@@ -8,17 +8,52 @@ state of step k was published (in lockstep the plant waits for it); otherwise
 the latest valid command of the active controller is held and the step counts
 as *late*, or as *missing* when that controller has sent nothing yet.  After
 ``watchdog_periods`` steps without a command the watchdog applies zero effort
-until commands return.
+until commands return.  Command latencies are kept in a fixed-size
+histogram (:class:`LatencyHistogram`), so an endless run uses bounded memory.
 """
 
 from dataclasses import dataclass, field
 import math
-from typing import Dict, List, Optional, Tuple
+from typing import Dict, Optional, Tuple
 
 import numpy as np
 
-#: labels of the per-step loop statistics (the plant's /<plant>/loop_stats topic)
-STAT_LABELS = ('latency', 'fresh', 'late', 'missing', 'rejected', 'watchdog')
+#: labels of the per-step loop statistics (the plant's /<plant>/loop_stats topic);
+#: ``publishers`` counts the publishers of the active controller's command topic
+STAT_LABELS = ('latency', 'fresh', 'late', 'missing', 'rejected', 'watchdog', 'publishers')
+
+
+class LatencyHistogram:
+    """
+    Latencies in logarithmic bins of relative width ``resolution``, in fixed memory.
+
+    Quantiles are read back to within that relative resolution; count, sum
+    and the extremes are exact.
+    """
+
+    def __init__(self, low: float = 1e-6, high: float = 1e3, resolution: float = 1e-3):
+        """Cover ``low`` to ``high`` seconds; values outside land in the end bins."""
+        self.low, self.growth = low, math.log1p(resolution)
+        self.bins = np.zeros(int(math.ceil(math.log(high / low) / self.growth)) + 1,
+                             dtype=np.int64)
+        self.count, self.total = 0, 0.0
+        self.minimum, self.maximum = math.inf, -math.inf
+
+    def add(self, value: float) -> None:
+        """Count one latency [s]."""
+        index = int(math.log(value / self.low) / self.growth) if value > self.low else 0
+        self.bins[min(index, self.bins.size - 1)] += 1
+        self.count += 1
+        self.total += value
+        self.minimum, self.maximum = min(self.minimum, value), max(self.maximum, value)
+
+    def quantile(self, q: float) -> float:
+        """Return the ``q`` quantile (0 to 1): the geometric middle of its bin, clipped."""
+        if not self.count:
+            return math.nan
+        index = int(np.searchsorted(np.cumsum(self.bins), q * self.count, side='left'))
+        middle = self.low * math.exp(self.growth * (index + 0.5))
+        return min(max(middle, self.minimum), self.maximum)
 
 
 @dataclass
@@ -39,8 +74,16 @@ class EffortSupervisor:
     missing: int = 0
     rejected: int = 0
     watchdog_trips: int = 0
-    latencies: List[float] = field(default_factory=list)
+    publishers: int = 0
+    most_publishers: int = 0
+    latencies: LatencyHistogram = field(default_factory=LatencyHistogram)
     _watchdog_on: bool = False
+
+    def observe_publishers(self, count: int) -> bool:
+        """Note how many publishers the active command topic has; True if more than one."""
+        self.publishers = count
+        self.most_publishers = max(self.most_publishers, count)
+        return count > 1
 
     def offer(self, controller: str, data, step: int, arrival: float) -> Optional[str]:
         """
@@ -67,13 +110,14 @@ class EffortSupervisor:
         """Return the effort for ``step`` and its loop statistics row (STAT_LABELS order)."""
         zero = np.zeros(self.n_inputs)
         if controller is None:  # the passive plant
-            return zero, (math.nan, 1.0, self.late, self.missing, self.rejected, 0.0)
+            return zero, (math.nan, 1.0, self.late, self.missing, self.rejected, 0.0,
+                          float(self.publishers))
         entry = self.latest.get(controller)
         fresh = entry is not None and entry.step == step
         latency = math.nan
         if fresh:
             latency = entry.arrival - published
-            self.latencies.append(latency)
+            self.latencies.add(latency)
         elif entry is None:
             self.missing += 1
         else:
@@ -84,5 +128,5 @@ class EffortSupervisor:
         self._watchdog_on = silent and entry is not None
         effort = zero if (entry is None or self._watchdog_on) else entry.effort
         row = (latency, float(fresh), self.late, self.missing, self.rejected,
-               float(self._watchdog_on))
+               float(self._watchdog_on), float(self.publishers))
         return effort, row

@@ -187,10 +187,12 @@ def test_bad_commands_are_rejected_and_the_watchdog_zeroes_effort(procs, tmp_pat
     assert procs.wait(sim, timeout=60) == 0, procs.output(sim)
     recorder.send_signal(signal.SIGINT)
     assert procs.wait(recorder, timeout=60) == 0, procs.output(recorder)
-    # neither bag holds the undecodable bytes: both read back
+    # neither bag holds the undecodable or invalid commands: both read back
     recorded_run = read_run(str(recorded), require_reference=False)
-    assert 0 < len(recorded_run.commands['smc'].time) <= 507
-    assert 'skipped an undecodable message on /smc/commands' in procs.output(recorder)
+    # (a generic recorder does not know the plant's input count: the two 3-value
+    # commands are well-formed for it)
+    assert 0 < len(recorded_run.commands['smc'].time) <= 502
+    assert 'rejected a message on /smc/commands' in procs.output(recorder)
     output = procs.output(sim)
     assert '9 rejected' in output and 'watchdog' in output
     run = read_run(str(bag), require_reference=False)

@@ -138,13 +138,47 @@ def reference_problem(names, positions, velocities, accelerations) -> Optional[s
                                 accelerations=accelerations)
 
 
-def array_problem(values, length: Optional[int] = None) -> Optional[str]:
-    """Check a Float64MultiArray of commands or internals: finite, ``length`` values if given."""
+def array_problem(values, length: Optional[int] = None,
+                  labels: Sequence[str] = ()) -> Optional[str]:
+    """
+    Check a Float64MultiArray of commands or internals.
+
+    Finite values, ``length`` of them if given, and labels (layout.dim), if
+    any, one per value.
+    """
     if length is not None and _width(values) != length:
         return f'{_width(values)} values, expected {length}'
+    if labels and len(labels) != _width(values):
+        return f'{len(labels)} labels for {_width(values)} values'
     if not _finite(values):
         return 'values not finite'
     return None
+
+
+def stamp_problem(sec: int, nanosec: int) -> Optional[str]:
+    """Check a simulation-time stamp: not before zero, nanoseconds below one second."""
+    if sec < 0 or not 0 <= nanosec < 1_000_000_000:
+        return f'stamp {sec} s {nanosec} ns is not a simulation time'
+    return None
+
+
+def same_joints_problem(names: Sequence[str], expected: Sequence[str]) -> Optional[str]:
+    """Check that a message names the joints ``expected`` (in any order)."""
+    if sorted(names) != sorted(expected):
+        return f'joints {list(names)[:20]} are not {list(expected)}'
+    return None
+
+
+#: the type each contract topic must have, by its last name component
+TOPIC_TYPES = {'joint_states': JOINT_STATE_TYPE, 'reference': TRAJECTORY_TYPE,
+               'clock': CLOCK_TYPE, 'run_config': STRING_TYPE,
+               'active_controller': STRING_TYPE, 'commands': ARRAY_TYPE, 'state': ARRAY_TYPE,
+               'loop_stats': ARRAY_TYPE}
+
+
+def topic_type(topic: str) -> Optional[str]:
+    """Return the message type the contract gives ``topic`` (None: not a contract topic)."""
+    return TOPIC_TYPES.get(topic.rsplit('/', 1)[-1])
 
 
 def serialize(message) -> bytes:

@@ -151,7 +151,7 @@ def _collect(reader) -> Dict[str, tuple]:
             wanted.setdefault(topic, (msgtype, [], []))
             if wanted[topic][0] != msgtype:
                 raise BagError(f'topic {topic} is recorded with two types')
-            expected = _EXPECTED_TYPES.get(topic.rsplit('/', 1)[-1])
+            expected = contract.topic_type(topic)
             if expected and msgtype != expected:
                 raise BagError(f'{topic} has type {msgtype}, expected {expected}')
     connections = [c for c in reader.connections if c.topic in wanted]
@@ -172,15 +172,6 @@ def _collect(reader) -> Dict[str, tuple]:
         if collecting:
             gc.enable()
     return wanted
-
-
-#: the type each contract topic must have, by its last name component
-_EXPECTED_TYPES = {'joint_states': contract.JOINT_STATE_TYPE,
-                   'reference': contract.TRAJECTORY_TYPE,
-                   'run_config': contract.STRING_TYPE,
-                   'active_controller': contract.STRING_TYPE,
-                   'commands': contract.ARRAY_TYPE, 'state': contract.ARRAY_TYPE,
-                   'loop_stats': contract.ARRAY_TYPE}
 
 
 def _assemble(path, raw, t_from, t_to, require_reference) -> RunData:

@@ -8,6 +8,7 @@ that fails (a full disk) removes the partial bag and raises
 bag, which ``smc_control recover`` turns into a readable one.
 """
 
+import os
 import time
 from typing import Callable, Optional
 
@@ -87,8 +88,12 @@ class BagWriter:
         """Serialize and write a typestore message."""
         self.write_raw(topic, message.__msgtype__, t_ns, contract.serialize(message))
 
-    def close(self) -> None:
-        """Finish the MCAP file, write metadata.yaml and move the bag into place (idempotent)."""
+    def close(self) -> bool:
+        """
+        Finish the MCAP file, write metadata.yaml and move the bag into place (idempotent).
+
+        Return whether the bag is in place (False after :meth:`abort`).
+        """
         if self._writer is not None:
             self._guard(self._writer.close)
             self._writer = None
@@ -98,6 +103,7 @@ class BagWriter:
                 raise BagWriteError(f'bag {self.path} could not be moved into place '
                                     f'({error}); it is complete in {self.partial_path}') \
                     from None
+        return self._pending.done and os.path.isdir(self.path)
 
     def abort(self) -> None:
         """Drop the bag: close the file and remove the partial directory (idempotent)."""

@@ -32,6 +32,8 @@ from ..trajectories import ReferencePoint, Trajectory
 
 #: seconds a controller waits for the plant to announce the active controller
 ANNOUNCE_WAIT = 1.0
+#: states and references kept while waiting for their partner (older ones are dropped)
+MAX_PENDING = 1000
 
 
 def _ns(stamp) -> int:
@@ -75,15 +77,20 @@ class ControllerNode(Node):
         self.command_wire = wire.float_array(system.n_inputs)
         labels = self.controller.labels
         self.internals_wire = wire.float_array(len(labels), labels)
+        self.rejects = wire.Rejects(self.get_logger())
         name = self.get_name()
         self.commands_pub = publisher(self, Float64MultiArray, contract.commands_topic(name))
         self.state_pub = publisher(self, Float64MultiArray, contract.state_topic(name))
         subscription(self, String, contract.active_controller_topic(system.node_name),
-                     self._on_active, LATCHED_QOS)  # first: served first when both are ready
+                     self._on_active, LATCHED_QOS, raw=True)  # first: served first
         subscription(self, JointState, contract.JOINT_STATES, self._on_state, raw=True)
         subscription(self, JointTrajectory, contract.REFERENCE, self._on_reference, raw=True)
 
-    def _on_active(self, msg):
+    def _on_active(self, data):
+        msg = wire.deserialize(data, String)
+        if msg is None:
+            return self.rejects(contract.active_controller_topic(self.system.node_name),
+                                'not a String')
         self.controller.in_loop = msg.data == self.get_name()
         self.announced = True
         self._compute()
@@ -92,44 +99,60 @@ class ControllerNode(Node):
         self.controller.set_param(name, value)
 
     def _in_our_order(self, names, *arrays):
-        """Return ``arrays`` (one value per joint in ``names``) in our joint order, or None."""
+        """Return ``arrays`` (one value per joint in ``names``) in our joint order."""
         names = list(names)
-        if sorted(names) != sorted(self.names):
-            self.get_logger().warn(f'joints {names} are not {self.names}',
-                                   throttle_duration_sec=1.0)
-            return None
         order = [names.index(n) for n in self.names]
         return [np.asarray(a, dtype=float)[order] for a in arrays]
+
+    @staticmethod
+    def _keep(table, t_ns, value):
+        table[t_ns] = value
+        if len(table) > MAX_PENDING:  # a partner that never comes must not fill memory
+            del table[next(iter(table))]
 
     def _on_state(self, data):
         fast = self.state_wire.decode(data)  # our plant's layout; anything else the slow way
         if fast is not None:
             t_ns, (position, velocity, _) = fast
-            self.states[t_ns] = np.array(position + velocity)
+            names = self.names
         else:
             msg = wire.deserialize(data, JointState)
-            arrays = None if msg is None else self._in_our_order(msg.name, msg.position,
-                                                                 msg.velocity)
-            if arrays is None:
-                return
-            self.states[_ns(msg.header.stamp)] = np.concatenate(arrays)
+            if msg is None:
+                return self.rejects(contract.JOINT_STATES, 'not a JointState')
+            t_ns, names = _ns(msg.header.stamp), msg.name
+            position, velocity = msg.position, msg.velocity
+        problem = (contract.joint_state_problem(names, position, velocity)
+                   or contract.same_joints_problem(names, self.names))
+        if problem:
+            return self.rejects(contract.JOINT_STATES, problem)
+        if fast is not None:
+            state = np.array(position + velocity)
+        else:
+            state = np.concatenate(self._in_our_order(names, position, velocity))
+        self._keep(self.states, t_ns, state)
         self._compute()
 
     def _on_reference(self, data):
         fast = self.reference_wire.decode(data)
         if fast is not None:
             t_ns, arrays = fast
-            self.references[t_ns] = ReferencePoint(*(np.array(a) for a in arrays))
+            names = self.names
         else:
             msg = wire.deserialize(data, JointTrajectory)
             if msg is None or not msg.points:
-                return
+                return self.rejects(contract.REFERENCE, 'not a JointTrajectory with a point')
             point = msg.points[0]
-            arrays = self._in_our_order(msg.joint_names, point.positions, point.velocities,
-                                        point.accelerations)
-            if arrays is None:
-                return
-            self.references[_ns(msg.header.stamp)] = ReferencePoint(*arrays)
+            t_ns, names = _ns(msg.header.stamp), msg.joint_names
+            arrays = (point.positions, point.velocities, point.accelerations)
+        problem = (contract.reference_problem(names, *arrays)
+                   or contract.same_joints_problem(names, self.names))
+        if problem:
+            return self.rejects(contract.REFERENCE, problem)
+        if fast is not None:
+            point = ReferencePoint(*(np.array(a) for a in arrays))
+        else:
+            point = ReferencePoint(*self._in_our_order(names, *arrays))
+        self._keep(self.references, t_ns, point)
         self._compute()
 
     def _compute(self):

@@ -19,13 +19,13 @@ from rclpy.exceptions import InvalidParameterValueException, ParameterException
 from rclpy.signals import SignalHandlerOptions
 
 from .executor import LoopExecutor
-from ..bag.writer import BagExistsError
+from ..outputs import OutputError, WriteFailed
 
 #: prctl(2) option: the calling thread's timer slack in nanoseconds
 PR_SET_TIMERSLACK = 29
 
 SETUP_ERRORS = (ValueError, InvalidParameterValueException, ParameterException,
-                BagExistsError)
+                OutputError, WriteFailed)
 
 
 def tighten_timer_slack():
@@ -134,16 +134,20 @@ def spin_nodes(argv, build) -> int:
         apply_thread_priority(getattr(node, 'thread_priority', 0), node.get_logger())
     stopping = []
     _on_signals(lambda: stopping.append(True))
+    code = 0
     try:
         while not stopping:
             executor.spin_once(timeout_sec=0.1)
+    except WriteFailed as error:  # a full disk, say: the partial bag is already removed
+        print(f'{argv[0] if argv else "smc_control"}: {error}', file=sys.stderr)
+        code = 1
     finally:
         for node in nodes:
             close = getattr(node, 'close', None)
             if close:
                 close()
         _shutdown(executor, nodes)
-    return 0
+    return code
 
 
 def arm_sim() -> int:

@@ -22,9 +22,15 @@ k is not decided yet, so the live message carries the effort applied over the
 previous step.  Bags (``-p bag:=DIR`` here, or the ``recorder``) store the
 bag contract: JointState k with the effort applied over the step starting at
 its stamp.
+
+Edges.  Every message is decoded and checked against the bag contract
+(``bag.contract``) before it is used or recorded; what fails is counted,
+warned about (rate-limited) and dropped.  More than one publisher on the
+active controller's command topic is warned about and reported.  In lockstep
+a peer that stays silent for ``peer_timeout`` wall seconds ends the run with
+exit code 1 and a message naming it; the bag is closed.
 """
 
-import struct
 import time
 
 import numpy as np
@@ -39,6 +45,7 @@ from . import wire
 from .endpoints import LATCHED_QOS, publisher, subscription
 from .ros_params import DeclaredParams
 from .. import config as run_config
+from ..bag.writer import BagWriteError
 from ..bag import contract
 from ..bag.writer import BagWriter, run_config_text
 from ..simulation import PlantIntegrator, SimulationDiverged
@@ -47,6 +54,14 @@ from ..systems import get_system
 
 #: a live controller that has not answered for this long (wall s) is no longer waited for
 PEER_TIMEOUT = 2.0
+#: wall seconds between checks of the command topic's publishers
+GRAPH_CHECK_PERIOD = 1.0
+#: wall seconds between flushes of a live recording (what a killed process can lose)
+BAG_FLUSH_INTERVAL = 1.0
+
+
+class PeerTimeout(RuntimeError):
+    """In lockstep, a peer the loop needs stayed silent for ``peer_timeout``."""
 
 
 def stamp_of(t_ns: int):
@@ -88,6 +103,9 @@ class PlantNode(Node):
         self.n_joints = len(self.names)
         self.state_wire = wire.joint_states(self.names)
         self.command_wire = wire.float_array(system.n_inputs)
+        self.reference_wire = wire.reference(self.names)
+        self.internals_wires = {}  # per controller, learnt from its first valid message
+        self.rejects = wire.Rejects(self.get_logger())
         self.step = -1
         self.published_at = 0.0
         self.previous_effort = np.zeros(self.n_joints)
@@ -100,9 +118,11 @@ class PlantNode(Node):
         self.tick_due = False
         self.callbacks_served = 0
         self._graph_checked = -1.0
+        self._publishers_checked = -1.0
         self._live, self._reference_live = set(), False
         self.started_at = None
-        self.bag = BagWriter(run['bag']) if run['bag'] else None
+        self.bag = (BagWriter(run['bag'], flush_interval=BAG_FLUSH_INTERVAL)
+                    if run['bag'] else None)
 
         self.clock_pub = publisher(self, Clock, contract.CLOCK)
         self.state_pub = publisher(self, JointState, contract.JOINT_STATES)
@@ -163,26 +183,56 @@ class PlantNode(Node):
             values = None if msg is None else msg.data
         reason = self.supervisor.offer(name, values, self.step, arrival)
         if reason:
-            self.get_logger().warn(f'rejected: {reason} ({self.supervisor.rejected} so far)',
-                                   throttle_duration_sec=1.0)
+            self.rejects(contract.commands_topic(name), reason)
+            if values is None:
+                return  # bytes that are no message are no answer either
         self.replies.setdefault(name, set()).add('commands')
         self.silent_since.pop(name, None)
         if self.tick_due and name == self.active:
             self._tick()  # the step's answer is in: the loop is idle until the next step
-        if values is not None:  # bytes that are no message would make the bag unreadable
+        if reason is None:  # only valid commands reach the bag, as the integrator
             self._record_raw(contract.commands_topic(name), contract.ARRAY_TYPE, data,
                              self.step)
 
     def _on_controller_state(self, name, data):
         self.callbacks_served += 1
+        topic = contract.state_topic(name)
+        layout = self.internals_wires.get(name)
+        fast = layout.decode(data) if layout is not None else None
+        if fast is not None:
+            problem = contract.array_problem(fast[1][0])
+        else:
+            msg = wire.deserialize(data, Float64MultiArray)
+            if msg is None:
+                return self.rejects(topic, 'not a Float64MultiArray')
+            labels = [dim.label for dim in msg.layout.dim]
+            problem = contract.array_problem(msg.data, labels=labels)
+            if problem is None and layout is None:
+                self.internals_wires[name] = wire.float_array(len(msg.data), labels)
+        if problem:
+            return self.rejects(topic, problem)
         self.replies.setdefault(name, set()).add('state')
-        self._record_raw(contract.state_topic(name), contract.ARRAY_TYPE, data, self.step)
+        self._record_raw(topic, contract.ARRAY_TYPE, data, self.step)
 
     def _on_reference(self, data):
         self.callbacks_served += 1
+        fast = self.reference_wire.decode(data)
+        if fast is not None:
+            t_ns, arrays = fast
+            problem = contract.reference_problem(self.names, *arrays)
+        else:
+            msg = wire.deserialize(data, JointTrajectory)
+            if msg is None or not msg.points:
+                return self.rejects(contract.REFERENCE, 'not a JointTrajectory with a point')
+            point = msg.points[0]
+            t_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            problem = (contract.reference_problem(msg.joint_names, point.positions,
+                                                  point.velocities, point.accelerations)
+                       or contract.same_joints_problem(msg.joint_names, self.names))
+        if problem:
+            return self.rejects(contract.REFERENCE, problem)
         # the reference node publishes a step ahead: its stamp, not our step, places it
-        sec, nanosec = struct.unpack_from('<iI', data, 4)
-        step = int(round((sec * 1_000_000_000 + nanosec) / (self.config.dt * 1e9)))
+        step = int(round(t_ns / (self.config.dt * 1e9)))
         # a nudged step may bring a second copy; points past the run's end are not part of it
         if self.reference_seen < step < self._total_steps():
             self._record_raw(contract.REFERENCE, contract.TRAJECTORY_TYPE, data, step)
@@ -215,6 +265,18 @@ class PlantNode(Node):
         peers = {name for name in self._live if name not in self.silent_since}
         peers.add(self.active)
         return peers
+
+    def _check_publishers(self):
+        """Once per GRAPH_CHECK_PERIOD, count the publishers of the active command topic."""
+        now = time.monotonic()
+        if self.active == 'none' or now - self._publishers_checked < GRAPH_CHECK_PERIOD:
+            return
+        self._publishers_checked = now
+        count = self.count_publishers(contract.commands_topic(self.active))
+        if self.supervisor.observe_publishers(count):
+            self.get_logger().warn(f'{count} publishers on '
+                                   f'{contract.commands_topic(self.active)}: commands from '
+                                   'all of them are applied', throttle_duration_sec=10.0)
 
     def _state_bytes(self, effort) -> bytes:
         t_ns = self._t_ns(self.step)
@@ -266,15 +328,24 @@ class PlantNode(Node):
         while not self.stop_requested:
             controllers = sum(self.count_publishers(contract.commands_topic(name)) > 0
                               for name in self.controller_names)
-            ready = (self.count_publishers(contract.commands_topic(self.active)) > 0
-                     and self.count_publishers(contract.REFERENCE) > 0
-                     and self.count_subscribers(contract.JOINT_STATES) > 0
-                     and self.count_subscribers(contract.CLOCK) > 0
-                     and self.active_pub.get_subscription_count() >= controllers)
-            if ready:
+            missing = [what for what, ready in (
+                (f'a publisher of {contract.commands_topic(self.active)}',
+                 self.count_publishers(contract.commands_topic(self.active)) > 0),
+                (f'a publisher of {contract.REFERENCE}',
+                 self.count_publishers(contract.REFERENCE) > 0),
+                (f'a subscriber of {contract.JOINT_STATES}',
+                 self.count_subscribers(contract.JOINT_STATES) > 0),
+                (f'a subscriber of {contract.CLOCK}', self.count_subscribers(contract.CLOCK) > 0),
+                ('every controller on the active-controller topic',
+                 self.active_pub.get_subscription_count() >= controllers)) if not ready]
+            if not missing:
                 return
-            if time.monotonic() - start > 5.0:
-                self.get_logger().info(f'waiting for {self.active} and the reference node',
+            waited = time.monotonic() - start
+            if waited > self.config.run['peer_timeout']:
+                raise PeerTimeout(f'no peers after {waited:.1f} s (peer_timeout): missing '
+                                  f'{", ".join(missing)}')
+            if waited > 5.0:
+                self.get_logger().info(f'waiting for {", ".join(missing)}',
                                        throttle_duration_sec=10.0)
             executor.spin_once(timeout_sec=0.05)
 
@@ -315,6 +386,11 @@ class PlantNode(Node):
                     self.get_logger().warn(f'waiting for {self.active} to answer step '
                                            f'{self.step}', throttle_duration_sec=5.0)
                     warned = True
+            if waited > self.config.run['peer_timeout'] and self.active not in self.replies:
+                silent = '' if self.reference_seen >= self.step or not wait_reference else \
+                    '; no reference for this step either'
+                raise PeerTimeout(f'{self.active} has not answered step {self.step} for '
+                                  f'{waited:.1f} s (peer_timeout){silent}')
 
     def _spin_until(self, executor, deadline):
         """Serve callbacks until ``deadline``, and at least everything already waiting."""
@@ -342,9 +418,9 @@ class PlantNode(Node):
             self.get_logger().error('realtime mode needs real_time_factor > 0')
             return 2
         code = 0
-        self.wait_for_peers(executor)
-        next_tick = self.started_at = time.monotonic()
         try:
+            self.wait_for_peers(executor)
+            next_tick = self.started_at = time.monotonic()
             while not self.stop_requested:
                 if self.integrator.step_index >= self._total_steps():
                     break
@@ -353,6 +429,7 @@ class PlantNode(Node):
                     self.step = self.integrator.step_index
                     self._announce_controller()
                 self.pending_switch = None
+                self._check_publishers()
                 self.step = self.integrator.step_index
                 state_data = self._publish_state()
                 next_tick += period
@@ -392,7 +469,7 @@ class PlantNode(Node):
                     self._record(self.stats_topic, stats_msg, self.step)
                 self.previous_effort = joint_effort
                 self.integrator.step(applied)
-        except SimulationDiverged as error:
+        except (SimulationDiverged, PeerTimeout, BagWriteError) as error:
             self.get_logger().error(f'stopping: {error}')
             code = 1
         finally:
@@ -408,25 +485,35 @@ class PlantNode(Node):
     def report(self) -> str:
         """Summarize the run's commands: fresh, late, missing, rejected, watchdog."""
         s = self.supervisor
-        latencies = np.array(s.latencies) * 1e3
+        latencies = s.latencies
         steps = self.integrator.step_index
         wall = time.monotonic() - self.started_at if self.started_at else 0.0
         text = (f'{steps} steps in {wall:.3f} s wall ({steps / max(wall, 1e-9):.0f} steps/s), '
-                f'{len(latencies)} fresh commands, {s.late} late, {s.missing} missing, '
+                f'{latencies.count} fresh commands, {s.late} late, {s.missing} missing, '
                 f'{s.rejected} rejected, {s.watchdog_trips} watchdog trips')
-        if latencies.size:
-            p50, p90, p99 = np.percentile(latencies, [50, 90, 99])
+        if latencies.count:
+            p50, p90, p99 = (1e3 * latencies.quantile(q) for q in (0.5, 0.9, 0.99))
             text += (f'; command latency p50 {p50:.3f} ms, p90 {p90:.3f} ms, p99 {p99:.3f} ms,'
-                     f' max {latencies.max():.3f} ms')
+                     f' max {1e3 * latencies.maximum:.3f} ms')
+        if s.most_publishers > 1:
+            text += f'; up to {s.most_publishers} publishers on the active command topic'
+        others = self.rejects.summary()
+        if others:
+            text += f'; rejected messages: {others}'
         return text
 
     def close(self):
         """Close the bag (idempotent), so an interrupted run leaves a readable one."""
-        if self.bag is not None:
-            self.bag.close()
-            self.get_logger().info(f'bag closed: {self.bag.path} '
-                                   f'({sum(self.bag.counts.values())} messages)')
-            self.bag = None
+        bag, self.bag = self.bag, None
+        if bag is not None:
+            try:
+                if not bag.close():
+                    return  # dropped after a failed write, which was reported
+            except BagWriteError as error:
+                self.get_logger().error(str(error))
+                return
+            self.get_logger().info(f'bag closed: {bag.path} '
+                                   f'({sum(bag.counts.values())} messages)')
 
 
 def _msgtype(msg) -> str:

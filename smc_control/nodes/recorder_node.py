@@ -10,6 +10,12 @@ SIGINT or SIGTERM.  The live /joint_states carries the effort of the previous
 step (see ``plant_node``); the recorder writes each JointState when the next
 one arrives, with the effort that message reports, so the bag follows the
 contract: the effort applied over the step starting at the stamp.
+
+Every message is decoded and checked against the contract's rules before it
+is recorded; a topic is recorded only with the type the contract gives it.
+What fails is counted, warned about and left out of the bag.  The bag is
+written as ``DIR.partial`` and renamed when closed (``smc_control recover``
+rebuilds one from a recorder that was killed).
 """
 
 import sys
@@ -26,6 +32,7 @@ from .endpoints import LATCHED_QOS, STEP_QOS, subscription
 from .ros_params import DeclaredParams
 from ..bag import contract
 from ..bag.writer import BagWriter
+from ..outputs import WriteFailed
 from ..parameters import Param
 
 TYPES = {contract.JOINT_STATE_TYPE: JointState, contract.TRAJECTORY_TYPE: JointTrajectory,
@@ -33,6 +40,8 @@ TYPES = {contract.JOINT_STATE_TYPE: JointState, contract.TRAJECTORY_TYPE: JointT
          contract.STRING_TYPE: String}
 SUFFIXES = ('/commands', '/state', '/active_controller', '/loop_stats')
 FIXED = (contract.JOINT_STATES, contract.REFERENCE, contract.CLOCK, contract.RUN_CONFIG)
+#: wall seconds between flushes of the recording (what a killed recorder can lose)
+FLUSH_INTERVAL = 1.0
 
 
 class RecorderNode(Node):
@@ -45,10 +54,11 @@ class RecorderNode(Node):
             Param('bag', '', 'new bag directory to record to', read_only=True),))
         if not values['bag']:
             raise ValueError('set the bag directory: recorder --ros-args -p bag:=DIR')
-        self.bag = BagWriter(values['bag'])
+        self.bag = BagWriter(values['bag'], flush_interval=FLUSH_INTERVAL)
+        self.rejects = wire.Rejects(self.get_logger())
         self.clock_ns = 0
         self.held = None
-        self.subscribed = set()
+        self.subscribed, self.mistyped = set(), set()
         self._discover()
         self.create_timer(0.2, self._discover)
 
@@ -56,8 +66,12 @@ class RecorderNode(Node):
         for topic, types in self.get_topic_names_and_types():
             if topic in self.subscribed or not (topic in FIXED or topic.endswith(SUFFIXES)):
                 continue
-            msgtype = types[0]
-            if msgtype not in TYPES:
+            msgtype = contract.topic_type(topic)
+            if msgtype not in types:
+                if topic not in self.mistyped:
+                    self.mistyped.add(topic)
+                    self.get_logger().warn(f'{topic} is offered as {", ".join(types)}; the '
+                                           f'contract says {msgtype}: not recorded')
                 continue
             latched = topic.endswith('/active_controller') or topic == contract.RUN_CONFIG
             qos = LATCHED_QOS if latched else STEP_QOS
@@ -69,17 +83,17 @@ class RecorderNode(Node):
         if self.bag is None:
             return
         msg = wire.deserialize(data, TYPES[msgtype])
-        if msg is None:  # bytes that are no message would make the bag unreadable
-            self.get_logger().warn(f'skipped an undecodable message on {topic}',
-                                   throttle_duration_sec=1.0)
-            return
+        problem = (f'not a {msgtype}' if msg is None  # such bytes make a bag unreadable
+                   else _problem(msgtype, msg))
+        if problem:
+            return self.rejects(topic, problem)
         if msgtype == contract.CLOCK_TYPE:
             self.clock_ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
             self.bag.write_raw(topic, msgtype, self.clock_ns, data)
         elif msgtype == contract.JOINT_STATE_TYPE:
             if self.held is not None:
                 self.held.effort = msg.effort
-                self._write_state(self.held)
+                _write_state(self.bag, self.held)
             self.held = msg
         elif msgtype == contract.TRAJECTORY_TYPE:
             t_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
@@ -87,22 +101,45 @@ class RecorderNode(Node):
         else:
             self.bag.write_raw(topic, msgtype, self.clock_ns, data)
 
-    def _write_state(self, msg):
-        t_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        self.bag.write_raw(contract.JOINT_STATES, contract.JOINT_STATE_TYPE, t_ns,
-                           serialize_message(msg))
-
     def close(self):
         """Write the last held state (with the effort it reports) and close the bag."""
-        if self.bag is None:
+        bag, self.bag = self.bag, None
+        if bag is None:
             return
-        if self.held is not None:
-            self._write_state(self.held)
-            self.held = None
-        self.bag.close()
-        self.get_logger().info(f'bag closed: {self.bag.path} '
-                               f'({sum(self.bag.counts.values())} messages)')
-        self.bag = None
+        try:
+            if self.held is not None:
+                _write_state(bag, self.held)
+                self.held = None
+            if not bag.close():
+                return  # dropped after a failed write, which was reported
+        except WriteFailed as error:
+            self.get_logger().error(str(error))
+            return
+        self.get_logger().info(f'bag closed: {bag.path} ({sum(bag.counts.values())} messages)')
+
+
+def _write_state(bag, msg):
+    t_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+    bag.write_raw(contract.JOINT_STATES, contract.JOINT_STATE_TYPE, t_ns, serialize_message(msg))
+
+
+def _problem(msgtype, msg):
+    """Return why a decoded message breaks the contract's rules, or None."""
+    if msgtype == contract.JOINT_STATE_TYPE:
+        return (contract.joint_state_problem(msg.name, msg.position, msg.velocity, msg.effort)
+                or contract.stamp_problem(msg.header.stamp.sec, msg.header.stamp.nanosec))
+    if msgtype == contract.TRAJECTORY_TYPE:
+        if not msg.points:
+            return 'no trajectory point'
+        point = msg.points[0]
+        return (contract.reference_problem(msg.joint_names, point.positions, point.velocities,
+                                           point.accelerations)
+                or contract.stamp_problem(msg.header.stamp.sec, msg.header.stamp.nanosec))
+    if msgtype == contract.ARRAY_TYPE:
+        return contract.array_problem(msg.data, labels=[dim.label for dim in msg.layout.dim])
+    if msgtype == contract.CLOCK_TYPE:
+        return contract.stamp_problem(msg.clock.sec, msg.clock.nanosec)
+    return None
 
 
 def main(args=None) -> int:

@@ -54,13 +54,20 @@ class ReferenceNode(Node):
         self.trajectory = Trajectory(self.values)
         self.wire = wire.reference(self.names)
         self.publisher = publisher(self, JointTrajectory, contract.REFERENCE)
-        subscription(self, Clock, contract.CLOCK, self._on_clock)
+        self.rejects = wire.Rejects(self.get_logger())
+        subscription(self, Clock, contract.CLOCK, self._on_clock, raw=True)
 
     def _on_change(self, name, value):
         self.values[name.split('.', 1)[1]] = value
         self.trajectory = Trajectory(self.values)
 
-    def _on_clock(self, msg):
+    def _on_clock(self, data):
+        msg = wire.deserialize(data, Clock)
+        if msg is None:
+            return self.rejects(contract.CLOCK, 'not a Clock')
+        problem = contract.stamp_problem(msg.clock.sec, msg.clock.nanosec)
+        if problem:
+            return self.rejects(contract.CLOCK, problem)
         now_ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
         # a repeated tick is the plant nudging a stalled step: send that step's points again
         repeat = now_ns <= self.clock_ns

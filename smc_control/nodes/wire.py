@@ -94,6 +94,25 @@ def float_array(n: int, labels: Sequence[str] = ()) -> FixedMessage:
     return FixedMessage(contract.float_array([0.0] * n, labels), ('data',))
 
 
+class Rejects:
+    """Count the messages a node refuses, per topic, and warn about them (rate-limited)."""
+
+    def __init__(self, logger):
+        """Warn through ``logger``."""
+        self.logger = logger
+        self.counts = {}
+
+    def __call__(self, topic: str, reason: str) -> None:
+        """Count one refused message on ``topic`` and say why."""
+        count = self.counts[topic] = self.counts.get(topic, 0) + 1
+        self.logger.warn(f'rejected a message on {topic}: {reason} ({count} so far on this '
+                         'topic); it is neither used nor recorded', throttle_duration_sec=1.0)
+
+    def summary(self) -> str:
+        """Return ``topic: count`` for every topic with a refused message."""
+        return ', '.join(f'{topic}: {count}' for topic, count in sorted(self.counts.items()))
+
+
 def deserialize(data: bytes, msg_type):
     """Return the rclpy message ``data`` holds, or None if it is no ``msg_type``."""
     try:
