@@ -18,8 +18,9 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- rosbags (bag writing and reading) has no rosdep key we rely on: it is installed
-       from PyPI (requirements.txt; pip install rosbags in a ROS workspace) -->
+  <!-- rosbags (rosbag2 layout, bag reading) and mcap (the MCAP file, with chunk CRCs)
+       have no rosdep key we rely on: they are installed from PyPI (requirements.txt;
+       pip install rosbags mcap in a ROS workspace) -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>

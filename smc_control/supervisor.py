@@ -32,7 +32,7 @@ class LatencyHistogram:
     """
 
     def __init__(self, low: float = 1e-6, high: float = 1e3, resolution: float = 1e-3):
-        """Cover ``low`` to ``high`` seconds; values outside land in the end bins."""
+        """Cover from ``low`` to ``high`` seconds; values outside land in the end bins."""
         self.low, self.growth = low, math.log1p(resolution)
         self.bins = np.zeros(int(math.ceil(math.log(high / low) / self.growth)) + 1,
                              dtype=np.int64)

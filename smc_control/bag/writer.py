@@ -46,7 +46,12 @@ class BagWriter:
                                  storage_plugin=StoragePlugin.MCAP)
         self._connections = {}
         self.counts = {}
-        self._guard(self._writer.open)
+        try:
+            self._writer.open()
+        except OSError as error:  # e.g. a read-only or special file system: before any work
+            self.abort()
+            raise OutputError(f'cannot write bag {self.path}: {error.strerror or error}') \
+                from None
 
     @property
     def partial_path(self) -> str:

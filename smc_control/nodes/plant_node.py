@@ -45,9 +45,8 @@ from . import wire
 from .endpoints import LATCHED_QOS, publisher, subscription
 from .ros_params import DeclaredParams
 from .. import config as run_config
-from ..bag.writer import BagWriteError
 from ..bag import contract
-from ..bag.writer import BagWriter, run_config_text
+from ..bag.writer import BagWriteError, BagWriter, run_config_text
 from ..simulation import PlantIntegrator, SimulationDiverged
 from ..supervisor import EffortSupervisor, STAT_LABELS
 from ..systems import get_system
@@ -472,6 +471,9 @@ class PlantNode(Node):
         except (SimulationDiverged, PeerTimeout, BagWriteError) as error:
             self.get_logger().error(f'stopping: {error}')
             code = 1
+            if self.integrator.step_index == 0 and self.bag is not None:
+                self.bag.abort()  # the run never started: no bag of nothing
+                self.bag = None
         finally:
             self.close()
         self.get_logger().info(self.report())

@@ -17,7 +17,9 @@ padding unset, so messages from other publishers usually take the fallback,
 :func:`deserialize`, which returns None for bytes that are no message.)
 """
 
+import math
 import struct
+import time
 from typing import Optional, Sequence, Tuple
 
 from rclpy.serialization import deserialize_message
@@ -95,18 +97,23 @@ def float_array(n: int, labels: Sequence[str] = ()) -> FixedMessage:
 
 
 class Rejects:
-    """Count the messages a node refuses, per topic, and warn about them (rate-limited)."""
+    """Count the messages a node refuses, per topic, and warn (once a second per topic)."""
 
-    def __init__(self, logger):
-        """Warn through ``logger``."""
+    def __init__(self, logger, interval: float = 1.0):
+        """Warn through ``logger``, at most once every ``interval`` seconds per topic."""
         self.logger = logger
+        self.interval = interval
         self.counts = {}
+        self._warned = {}
 
     def __call__(self, topic: str, reason: str) -> None:
         """Count one refused message on ``topic`` and say why."""
         count = self.counts[topic] = self.counts.get(topic, 0) + 1
-        self.logger.warn(f'rejected a message on {topic}: {reason} ({count} so far on this '
-                         'topic); it is neither used nor recorded', throttle_duration_sec=1.0)
+        now = time.monotonic()
+        if now - self._warned.get(topic, -math.inf) >= self.interval:
+            self._warned[topic] = now
+            self.logger.warn(f'rejected a message on {topic}: {reason} ({count} so far on '
+                             'this topic); it is neither used nor recorded')
 
     def summary(self) -> str:
         """Return ``topic: count`` for every topic with a refused message."""

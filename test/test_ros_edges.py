@@ -1,0 +1,216 @@
+"""Hostile and failing peers over real DDS: garbage on every topic, silence, a killed recording."""
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+import numpy as np
+import pytest
+import rclpy
+from rclpy._rclpy_pybind11 import RCLError
+from rclpy.node import Node
+from ros_helpers import wait_until, Watcher
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from smc_control.bag.reader import read_run
+from smc_control.nodes.endpoints import LATCHED_QOS, STEP_QOS
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+pytestmark = pytest.mark.ros
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+GARBAGE = [b'\x00\x01\x00\x00', b'\x00\x01\x00\x00' + bytes(range(7, 67)),
+           b'\x00\x01\x00\x00\xff\xff\xff\x7f' + b'\x01' * 40]
+
+
+def nan_state():
+    msg = JointState(name=['joint1', 'joint2'], position=[math.nan, 0.0],
+                     velocity=[0.0, math.inf], effort=[])
+    msg.header.stamp.sec = 1
+    return msg
+
+
+def nan_reference():
+    point = JointTrajectoryPoint(positions=[math.nan, 0.0], velocities=[0.0, 0.0],
+                                 accelerations=[0.0, 0.0])
+    msg = JointTrajectory(joint_names=['joint1', 'joint2'], points=[point])
+    msg.header.stamp.sec = 1
+    return msg
+
+
+def nan_array(labels=()):
+    msg = Float64MultiArray(data=[math.nan, 1.0])
+    msg.layout.dim = [MultiArrayDimension(label=label, size=1, stride=1) for label in labels]
+    return msg
+
+
+#: topic -> (type, QoS, the well-formed but invalid messages sent beside the garbage)
+HOSTILE = {
+    '/joint_states': (JointState, STEP_QOS, [nan_state()]),
+    '/reference': (JointTrajectory, STEP_QOS, [nan_reference(), JointTrajectory()]),
+    '/clock': (Clock, STEP_QOS, []),
+    '/smc/commands': (Float64MultiArray, STEP_QOS,
+                      [nan_array(), Float64MultiArray(data=[1.0, 2.0, 3.0])]),
+    '/smc/state': (Float64MultiArray, STEP_QOS, [nan_array(['s1', 's2']),
+                                                 nan_array(['only one'])]),
+    '/rbf_smc/state': (Float64MultiArray, STEP_QOS, [nan_array()]),
+    '/arm_sim/active_controller': (String, LATCHED_QOS, []),
+}
+
+
+class Hostile:
+    """A node of the test's on the run's domain, publishing bad bytes on every topic."""
+
+    def __init__(self, domain):
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = Node('hostile', context=self.context)
+        self.publishers = {topic: self.node.create_publisher(kind, topic, qos)
+                           for topic, (kind, qos, _) in HOSTILE.items()}
+        # a second, well-formed publisher of commands on the active controller's topic
+        self.second = self.node.create_publisher(Float64MultiArray, '/smc/commands', STEP_QOS)
+        self.sent = {}
+
+    def send_round(self):
+        for topic, (_, _, invalid) in HOSTILE.items():
+            for payload in GARBAGE + invalid:
+                try:
+                    self.publishers[topic].publish(payload)
+                except RCLError:  # Fast DDS refuses bytes beyond a bounded type's size (Clock)
+                    continue
+                self.sent[topic] = self.sent.get(topic, 0) + 1
+        self.second.publish(Float64MultiArray(data=[0.5, -0.5]))
+
+    def close(self):
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+def read_independently(bag):
+    """Decode every message of ``bag`` with the mcap library; return {topic: [message]}."""
+    files = [name for name in os.listdir(bag) if name.endswith('.mcap')]
+    assert len(files) == 1
+    messages = {}
+    with open(os.path.join(bag, files[0]), 'rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        for _, channel, _, decoded in reader.iter_decoded_messages():
+            messages.setdefault(channel.topic, []).append(decoded)
+    return messages
+
+
+def assert_only_valid(messages):
+    """Every recorded message keeps the contract: right joints, finite values."""
+    for msg in messages['/joint_states']:
+        assert list(msg.name) == ['joint1', 'joint2']
+        assert np.all(np.isfinite(np.concatenate([msg.position, msg.velocity, msg.effort])))
+    for msg in messages.get('/reference', []):
+        assert sorted(msg.joint_names) == ['joint1', 'joint2'] and msg.points
+        point = msg.points[0]
+        assert np.all(np.isfinite(np.concatenate([point.positions, point.velocities,
+                                                  point.accelerations])))
+    for topic, recorded in messages.items():
+        if topic.endswith(('/commands', '/state')):
+            for msg in recorded:
+                assert np.all(np.isfinite(msg.data)), topic
+                assert not msg.layout.dim or len(msg.layout.dim) == len(msg.data), topic
+        if topic.endswith('/commands') and topic != '/smc/commands':
+            assert all(len(msg.data) == 2 for msg in recorded), topic
+
+
+def test_hostile_publisher_on_every_topic_neither_crashes_nor_lands_in_a_bag(procs, tmp_path):
+    bag, recorded = tmp_path / 'plant', tmp_path / 'recorder'
+    recorder = procs.start('recorder', '--ros-args', '-p', f'bag:={recorded}')
+    hostile = Hostile(procs.domain)
+    try:
+        sim = procs.start('arm_sim', '--ros-args', '-p', 'mode:=realtime',
+                          '-p', 'duration:=4.0', '-p', f'bag:={bag}')
+        wait_until(lambda: hostile.publishers['/smc/commands'].get_subscription_count() >= 2
+                   and hostile.publishers['/clock'].get_subscription_count() >= 2,
+                   what='the plant, the reference node and the recorder')
+        rounds = 0
+        while sim.poll() is None and rounds < 400:
+            hostile.send_round()
+            rounds += 1
+            time.sleep(0.01)  # paces the flood; nothing is waited for
+    finally:
+        hostile.close()
+    assert procs.wait(sim, timeout=120) == 0, procs.output(sim)
+    recorder.send_signal(signal.SIGINT)
+    assert procs.wait(recorder, timeout=60) == 0, procs.output(recorder)
+    output = procs.output(sim)
+    assert rounds > 50 and min(hostile.sent.get(topic, 0) for topic in HOSTILE) >= rounds
+    assert 'rejected a message on /reference' in output
+    assert 'rejected a message on /joint_states' in output  # by the controller nodes
+    assert 'rejected a message on /clock' in output  # by the reference node
+    assert 'publishers on the active command topic' in output
+    report = output[output.index('steps in'):]
+    for topic in ('/reference', '/smc/state'):
+        assert f'{topic}: ' in report
+    plant = read_independently(bag)
+    assert len(plant['/joint_states']) == 4000
+    assert_only_valid(plant)
+    assert all(len(msg.data) == 2 for msg in plant['/smc/commands'])
+    assert_only_valid(read_independently(recorded))
+    run = read_run(str(bag))
+    assert np.all(np.isfinite(run.position)) and np.all(np.isfinite(run.effort))
+    assert run.loop_stats.column('publishers').max() >= 2
+    assert 'rejected a message on' in procs.output(recorder)
+    read_run(str(recorded), require_reference=False)
+
+
+def test_lockstep_stops_when_the_controller_dies(procs, tmp_path):
+    bag = tmp_path / 'orphan'
+    sim = procs.start('arm_sim', '--ros-args', '-p', 'plant_only:=true', '-p', 'duration:=0.0',
+                      '-p', 'real_time_factor:=0.0', '-p', 'peer_timeout:=2.0',
+                      '-p', f'bag:={bag}')
+    procs.start('reference', '--ros-args', '-p', 'system:=arm')
+    controller = procs.start('controller', '--ros-args', '-p', 'type:=smc')
+    with Watcher(procs.domain) as watcher:
+        seen = watcher.watch(JointState, '/joint_states')
+        watcher.spin_until(lambda: len(seen) > 500, sim, what='500 lockstep states')
+    controller.kill()
+    controller.wait()
+    assert procs.wait(sim, timeout=60) == 1, procs.output(sim)
+    output = procs.output(sim)
+    assert 'smc has not answered step' in output and 'peer_timeout' in output
+    run = read_run(str(bag))  # closed: readable
+    assert len(run.time) > 500
+
+
+def test_lockstep_without_its_controller_gives_up_at_start(procs, tmp_path):
+    sim = procs.start('arm_sim', '--ros-args', '-p', 'plant_only:=true',
+                      '-p', 'peer_timeout:=1.0', '-p', f'bag:={tmp_path / "never"}')
+    assert procs.wait(sim, timeout=60) == 1, procs.output(sim)
+    assert 'missing a publisher of /smc/commands' in procs.output(sim)
+    assert not (tmp_path / 'never').exists()
+
+
+def test_recording_killed_by_sigkill_is_recovered(procs, tmp_path):
+    bag = tmp_path / 'killed'
+    sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=0.0',
+                      '-p', 'real_time_factor:=0.0', '-p', f'bag:={bag}')
+    with Watcher(procs.domain) as watcher:
+        seen = watcher.watch(JointState, '/joint_states')
+        watcher.spin_until(lambda: len(seen) > 4000, sim, what='4000 states')
+    sim.kill()
+    sim.wait()
+    partial = tmp_path / 'killed.partial'
+    assert not bag.exists() and partial.is_dir()
+    refused = subprocess.run([sys.executable, '-m', 'smc_control.cli', 'analyze', str(partial)],
+                             capture_output=True, text=True, cwd=ROOT)
+    assert refused.returncode == 2
+    done = subprocess.run([sys.executable, '-m', 'smc_control.cli', 'recover', str(partial)],
+                          capture_output=True, text=True, cwd=ROOT)
+    assert done.returncode == 0, done.stderr
+    assert 'recovered' in done.stdout
+    run = read_run(str(bag))
+    # flushed every wall second: the killed run lost at most about that much
+    assert len(run.time) > 1000
+    assert np.all(np.diff(run.time) > 0) and np.all(np.isfinite(run.position))
+    assert set(run.commands) == {'smc', 'rbf_smc', 'computed_torque', 'backstepping'}
