@@ -56,7 +56,7 @@ def bomb(tmp_path):
 
 
 def shaped_bag(path, names, position, velocity=None, extra=()):
-    """A bag of 50 JointStates (and references) with these names and values."""
+    """Write a bag of 50 JointStates (and references) with these names and values."""
     velocity = position if velocity is None else velocity
     with BagWriter(str(path)) as out:
         for k in range(50):
