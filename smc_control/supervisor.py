@@ -48,7 +48,7 @@ class LatencyHistogram:
         self.minimum, self.maximum = min(self.minimum, value), max(self.maximum, value)
 
     def quantile(self, q: float) -> float:
-        """Return the q-th quantile (q from 0 to 1), the geometric middle of its bin."""
+        """Return the quantile at q, from 0 to 1: the geometric middle of its bin."""
         if not self.count:
             return math.nan
         index = int(np.searchsorted(np.cumsum(self.bins), q * self.count, side='left'))
