@@ -52,13 +52,14 @@ def cmd_simulate(args) -> int:
     config = run_config.build(args.system, args.controller, args.params, overrides)
     bag = BagWriter(args.bag) if args.bag else None  # a bad destination fails before the run
     try:
-        check_affordable(config, args.bag)
+        try:
+            check_affordable(config, args.bag)
+        except ValueError as error:
+            raise UsageError(str(error)) from None
         result = simulate(config, progress=Progress('simulating', enabled=not args.quiet))
     except BaseException as error:
         if bag is not None:
             bag.abort()
-        if isinstance(error, ValueError):  # the run would not fit
-            raise UsageError(str(error)) from None
         if not isinstance(error, SimulationDiverged):
             raise
         print(f'smc_control simulate: {error}', file=sys.stderr)

@@ -54,7 +54,8 @@ class Pending:
     A new file or directory written under a temporary sibling name, renamed on commit.
 
     ``path`` is where to write now; :meth:`commit` moves it to ``target``
-    (replacing an existing one only if ``force``), :meth:`abort` removes it.
+    (replacing an existing one only if ``force``), :meth:`abort` removes it;
+    ``done`` says either happened, ``committed`` that the output is in place.
     With ``suffix`` the temporary name is ``target + suffix`` (a recording
     that may need recovery); otherwise it is a unique hidden name.
     """
@@ -69,7 +70,7 @@ class Pending:
         check_new(target, kind, force)
         self.target, self.kind, self.force = target, kind, force
         parent, name = os.path.split(os.path.abspath(target))
-        self.done = False
+        self.done = self.committed = False
         try:
             if suffix:
                 self.path = target + suffix
@@ -113,7 +114,7 @@ class Pending:
                 os.replace(self.path, self.target)
         else:
             os.rename(self.path, self.target)
-        self.done = True
+        self.done = self.committed = True
         return self.target
 
     def abort(self) -> None:

@@ -48,6 +48,11 @@ def stamp(t_ns: int):
                                              nanosec=int(t_ns % 1_000_000_000))
 
 
+def stamp_ns(stamp) -> int:
+    """Return a builtin_interfaces/Time (rclpy's or the typestore's) in nanoseconds."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
 def joint_state(t_ns: int, names: Sequence[str], position, velocity, effort):
     """Build a JointState."""
     header = _T['std_msgs/msg/Header'](stamp=stamp(t_ns), frame_id='')
@@ -155,10 +160,10 @@ def array_problem(values, length: Optional[int] = None,
     return None
 
 
-def stamp_problem(sec: int, nanosec: int) -> Optional[str]:
+def stamp_problem(stamp) -> Optional[str]:
     """Check a simulation-time stamp: not before zero, nanoseconds below one second."""
-    if sec < 0 or not 0 <= nanosec < 1_000_000_000:
-        return f'stamp {sec} s {nanosec} ns is not a simulation time'
+    if stamp.sec < 0 or not 0 <= stamp.nanosec < 1_000_000_000:
+        return f'stamp {stamp.sec} s {stamp.nanosec} ns is not a simulation time'
     return None
 
 

@@ -95,12 +95,12 @@ def _fallback(msgtype: str):
         message = contract.TYPESTORE.deserialize_cdr(data, msgtype)
         values, strings, stamp_ns = {}, {}, 0
         if msgtype == contract.JOINT_STATE_TYPE:
-            stamp_ns = _ns(message.header.stamp)
+            stamp_ns = contract.stamp_ns(message.header.stamp)
             values = {'position': message.position, 'velocity': message.velocity,
                       'effort': message.effort}
             strings = {'name': list(message.name)}
         elif msgtype == contract.TRAJECTORY_TYPE:
-            stamp_ns = _ns(message.header.stamp)
+            stamp_ns = contract.stamp_ns(message.header.stamp)
             strings = {'joint_names': list(message.joint_names)}
             if message.points:
                 point = message.points[0]
@@ -112,10 +112,6 @@ def _fallback(msgtype: str):
             strings = {f'dim.{i}.label': [d.label] for i, d in enumerate(message.layout.dim)}
         return stamp_ns, values, strings
     return decode_one
-
-
-def _ns(stamp) -> int:
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 def _decode(raw, msgtype):

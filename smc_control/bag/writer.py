@@ -8,7 +8,6 @@ that fails (a full disk) removes the partial bag and raises
 bag, which ``smc_control recover`` turns into a readable one.
 """
 
-import os
 import time
 from typing import Callable, Optional
 
@@ -108,7 +107,7 @@ class BagWriter:
                 raise BagWriteError(f'bag {self.path} could not be moved into place '
                                     f'({error}); it is complete in {self.partial_path}') \
                     from None
-        return self._pending.done and os.path.isdir(self.path)
+        return self._pending.committed
 
     def abort(self) -> None:
         """Drop the bag: close the file and remove the partial directory (idempotent)."""

@@ -36,10 +36,6 @@ ANNOUNCE_WAIT = 1.0
 MAX_PENDING = 1000
 
 
-def _ns(stamp) -> int:
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
-
-
 class ControllerNode(Node):
     """Wrap one controller as a node."""
 
@@ -119,7 +115,7 @@ class ControllerNode(Node):
             msg = wire.deserialize(data, JointState)
             if msg is None:
                 return self.rejects(contract.JOINT_STATES, 'not a JointState')
-            t_ns, names = _ns(msg.header.stamp), msg.name
+            t_ns, names = contract.stamp_ns(msg.header.stamp), msg.name
             position, velocity = msg.position, msg.velocity
         problem = (contract.joint_state_problem(names, position, velocity)
                    or contract.same_joints_problem(names, self.names))
@@ -142,7 +138,7 @@ class ControllerNode(Node):
             if msg is None or not msg.points:
                 return self.rejects(contract.REFERENCE, 'not a JointTrajectory with a point')
             point = msg.points[0]
-            t_ns, names = _ns(msg.header.stamp), msg.joint_names
+            t_ns, names = contract.stamp_ns(msg.header.stamp), msg.joint_names
             arrays = (point.positions, point.velocities, point.accelerations)
         problem = (contract.reference_problem(names, *arrays)
                    or contract.same_joints_problem(names, self.names))

@@ -224,7 +224,7 @@ class PlantNode(Node):
             if msg is None or not msg.points:
                 return self.rejects(contract.REFERENCE, 'not a JointTrajectory with a point')
             point = msg.points[0]
-            t_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            t_ns = contract.stamp_ns(msg.header.stamp)
             problem = (contract.reference_problem(msg.joint_names, point.positions,
                                                   point.velocities, point.accelerations)
                        or contract.same_joints_problem(msg.joint_names, self.names))

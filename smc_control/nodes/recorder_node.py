@@ -88,7 +88,7 @@ class RecorderNode(Node):
         if problem:
             return self.rejects(topic, problem)
         if msgtype == contract.CLOCK_TYPE:
-            self.clock_ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+            self.clock_ns = contract.stamp_ns(msg.clock)
             self.bag.write_raw(topic, msgtype, self.clock_ns, data)
         elif msgtype == contract.JOINT_STATE_TYPE:
             if self.held is not None:
@@ -96,8 +96,7 @@ class RecorderNode(Node):
                 _write_state(self.bag, self.held)
             self.held = msg
         elif msgtype == contract.TRAJECTORY_TYPE:
-            t_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-            self.bag.write_raw(topic, msgtype, t_ns, data)
+            self.bag.write_raw(topic, msgtype, contract.stamp_ns(msg.header.stamp), data)
         else:
             self.bag.write_raw(topic, msgtype, self.clock_ns, data)
 
@@ -119,26 +118,26 @@ class RecorderNode(Node):
 
 
 def _write_state(bag, msg):
-    t_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-    bag.write_raw(contract.JOINT_STATES, contract.JOINT_STATE_TYPE, t_ns, serialize_message(msg))
+    bag.write_raw(contract.JOINT_STATES, contract.JOINT_STATE_TYPE,
+                  contract.stamp_ns(msg.header.stamp), serialize_message(msg))
 
 
 def _problem(msgtype, msg):
     """Return why a decoded message breaks the contract's rules, or None."""
     if msgtype == contract.JOINT_STATE_TYPE:
         return (contract.joint_state_problem(msg.name, msg.position, msg.velocity, msg.effort)
-                or contract.stamp_problem(msg.header.stamp.sec, msg.header.stamp.nanosec))
+                or contract.stamp_problem(msg.header.stamp))
     if msgtype == contract.TRAJECTORY_TYPE:
         if not msg.points:
             return 'no trajectory point'
         point = msg.points[0]
         return (contract.reference_problem(msg.joint_names, point.positions, point.velocities,
                                            point.accelerations)
-                or contract.stamp_problem(msg.header.stamp.sec, msg.header.stamp.nanosec))
+                or contract.stamp_problem(msg.header.stamp))
     if msgtype == contract.ARRAY_TYPE:
         return contract.array_problem(msg.data, labels=[dim.label for dim in msg.layout.dim])
     if msgtype == contract.CLOCK_TYPE:
-        return contract.stamp_problem(msg.clock.sec, msg.clock.nanosec)
+        return contract.stamp_problem(msg.clock)
     return None
 
 

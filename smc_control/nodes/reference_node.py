@@ -65,10 +65,10 @@ class ReferenceNode(Node):
         msg = wire.deserialize(data, Clock)
         if msg is None:
             return self.rejects(contract.CLOCK, 'not a Clock')
-        problem = contract.stamp_problem(msg.clock.sec, msg.clock.nanosec)
+        problem = contract.stamp_problem(msg.clock)
         if problem:
             return self.rejects(contract.CLOCK, problem)
-        now_ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+        now_ns = contract.stamp_ns(msg.clock)
         # a repeated tick is the plant nudging a stalled step: send that step's points again
         repeat = now_ns <= self.clock_ns
         self.clock_ns = now_ns
