@@ -348,12 +348,16 @@ class PlantNode(Node):
                                        throttle_duration_sec=10.0)
             executor.spin_once(timeout_sec=0.05)
 
+    def _answered(self, name) -> bool:
+        """Whether ``name`` has answered this step: its command, and its internals if recording."""
+        needed = {'commands', 'state'} if self.bag is not None else {'commands'}
+        return needed <= self.replies.get(name, set())
+
     def _barrier_done(self, peers, wait_reference):
         if wait_reference and self.reference_seen < self.step:
             return False
         # peers other than the active controller are waited for only when recording
-        needed = {'commands', 'state'} if self.bag is not None else {'commands'}
-        return all(needed <= self.replies.get(name, set()) for name in peers)
+        return all(self._answered(name) for name in peers)
 
     def _wait_lockstep(self, executor, state_data):
         # without a recording only the active controller's answer matters
@@ -374,18 +378,19 @@ class PlantNode(Node):
                 nudged = now
             if waited > PEER_TIMEOUT:
                 for name in list(peers):
-                    if name != self.active and self.replies.get(name) != {'commands', 'state'}:
+                    if name != self.active and not self._answered(name):
                         self.silent_since[name] = self.step
                         peers.discard(name)
                         self.get_logger().warn(f'{name} stopped answering; no longer waited for')
                 if wait_reference and self.reference_seen < self.step:
                     wait_reference = False
                     self.get_logger().warn('no reference for this step; not waiting for it')
-                if not warned and self.active not in self.replies:
+                if not warned and not self._answered(self.active):
                     self.get_logger().warn(f'waiting for {self.active} to answer step '
                                            f'{self.step}', throttle_duration_sec=5.0)
                     warned = True
-            if waited > self.config.run['peer_timeout'] and self.active not in self.replies:
+            # a controller killed between its command and its internals answered half
+            if waited > self.config.run['peer_timeout'] and not self._answered(self.active):
                 silent = '' if self.reference_seen >= self.step or not wait_reference else \
                     '; no reference for this step either'
                 raise PeerTimeout(f'{self.active} has not answered step {self.step} for '
