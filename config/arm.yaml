@@ -56,12 +56,17 @@ rbf_smc:
     b_d: 0.1
     gamma: 100.0
     adapt: true
+    network: shared
     centres: reference
+    centre_range: 1.0
+    input_scaling: ranges
     n_nodes: 16
     width: 0.8
     error_scale: 1.0
     error_rate_scale: 5.0
     initial_weight: 0.0
+    weights_file: ''
+    save_weights: ''
     switching: sign
     boundary_layer: 0.05
     st_alpha: [5.0, 5.0]

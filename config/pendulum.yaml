@@ -34,6 +34,7 @@ smc:
     c1: 35.0
     c2: 15.0
     eta: 0.2
+    gain_offset: 0.0
     switching: sign
     boundary_layer: 0.05
     st_alpha: [2.0]

@@ -150,6 +150,7 @@ def simulate_batch(config: RunConfig, plants: Optional[Sequence[dict]] = None,
                 x[bad] = 0.0  # frozen at a harmless value; its metrics are NaN below
             if progress and (k + 1) % report_every == 0:
                 progress((k + 1) / steps)
+    controller.close()
     span = max(counted - 1, 1) * dt
     rmse = np.sqrt(squared / max(counted, 1))
     chattering = variation / span

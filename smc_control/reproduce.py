@@ -12,6 +12,7 @@ the full metric set and the comparisons the thesis draws.
 
 from concurrent.futures import as_completed, ProcessPoolExecutor
 from dataclasses import dataclass, field
+import math
 import os
 import sys
 from typing import Dict, List
@@ -39,14 +40,25 @@ THESIS_TABLES = {
         ('joint2', 'desired'): (0.2018, 0.8401, 1.006, None)}),
 }
 ARM_FIGURES = ('delay_time', 'rise_time', 'peak_time', 'overshoot_pct')
-#: Tables 5.6 and 5.7 give cart position and velocity (Figures 5.17, 5.18, 5.21, 5.23)
-CART_TABLES = {
-    '5.6': ('cartpole_smc', {'position': (1.37, 1.71, 2.0, 5.8, 1.1),
-                             'velocity': (0.5, 0.63, 0.85, 4.18, 5.41)}),
-    '5.7': ('cartpole_rbf_smc', {'position': (1.37, 1.73, 2.09, 5.46, 1.1),
-                                 'velocity': (0.49, 0.65, 0.88, 4.35, 5.20)}),
+#: initial state [q1, q2, dq1, dq2] of the arm-table variant with link 2 on its reference
+ON_REFERENCE = (0.0, 1.0, 0.0, 0.0)
+#: Tables 5.6 and 5.7: "position" and "velocity" of 5.2, read as the pendulum angle x1
+#: and rate x2 (Figures 5.17, 5.18, 5.21, 5.23 carry Liu chap6_1's plot labels)
+PENDULUM_TABLES = {
+    '5.6': ('pendulum_smc', {'x1': (1.37, 1.71, 2.0, 5.8, 1.1),
+                             'x2': (0.5, 0.63, 0.85, 4.18, 5.41)}),
+    '5.7': ('pendulum_rbf_smc', {'x1': (1.37, 1.73, 2.09, 5.46, 1.1),
+                                 'x2': (0.49, 0.65, 0.88, 4.35, 5.20)}),
 }
+#: the same published values set against the full cart-pole's cart (an extra)
+CART_TABLES = {table: (name.replace('pendulum', 'cartpole'),
+                       dict(zip(('position', 'velocity'), published.values())))
+               for table, (name, published) in PENDULUM_TABLES.items()}
 CART_FIGURES = ('delay_time', 'rise_time', 'peak_time', 'settling_time', 'overshoot_pct')
+#: seconds left out as the initial transient where a figure says "after the transient"
+TRANSIENT = 1.0
+#: Liu's Gaussian exp(-||z - c||^2 / b^2) with b = 10 is width b / sqrt(2) here
+LIU_WIDTH = 10.0 / math.sqrt(2.0)
 
 
 @dataclass(frozen=True)
@@ -59,6 +71,8 @@ class Scenario:
     section: str
     overrides: Dict[str, object] = field(default_factory=dict)
     study: bool = False
+    #: where the scenario's settings come from, when not the thesis
+    source: str = ''
 
 
 SCENARIOS = (
@@ -80,6 +94,39 @@ SCENARIOS = (
              {'plant.disturbance': True}),
     Scenario('cartpole_rbf_smc_disturbed', 'cartpole', 'rbf_smc', 'cart-pole RBF-SMC, 1 N '
              'disturbance', {'plant.disturbance': True}),
+) + tuple(
+    Scenario(f'arm_{controller}_on_reference', 'arm', controller, f'{section}, from '
+             f'[q1, q2, dq1, dq2] = {list(ON_REFERENCE)}', {'initial_state': ON_REFERENCE})
+    for controller, section in (('smc', '5.1.1 SMC'), ('rbf_smc', '5.1.2 RBF-SMC'),
+                                ('computed_torque', '5.1.3 feedback linearization'))
+) + (
+    Scenario('liu_chap6_1', 'pendulum', 'smc', 'Liu chap6_1: backstepping SMC of the '
+             'pendulum, disturbance 10 sin t', {
+                 'initial_state': (math.pi / 60.0, 0.0), 'smc.c1': 35.0, 'smc.c2': 35.0,
+                 'smc.eta': 10.1, 'smc.gain_offset': 0.001, 'smc.switching': 'sign',
+                 'plant.disturbance': True, 'plant.disturbance_amplitude': 10.0,
+                 'plant.disturbance_omega': 1.0},
+             source='J. Liu, MATLAB example chap6_1 (controller chap6_1ctrl.m): c1 = c2 = 35, '
+             'xite = D + 0.1 with D = 10, ut divided by gx + 0.001; x0 = [pi/60, 0], '
+             'x1d = 0.1 sin(pi t), plant disturbance 10 sin t'),
+    Scenario('liu_chap9_7', 'arm', 'rbf_smc', 'Liu chap9_7: RBF adaptive SMC of the arm, '
+             'one network per joint', {
+                 'plant.model': 'p_vector', 'plant.friction': True,
+                 'plant.friction_coeff': 0.2, 'plant.disturbance': True,
+                 'plant.disturbance_amplitude': 0.1, 'initial_state': (0.09, -0.09, 0.0, 0.0),
+                 'reference.amplitude': (0.1, 0.1), 'reference.omega': (1.0, 1.0),
+                 'reference.phase': (0.0, 0.0), 'rbf_smc.lambda': (5.0, 5.0),
+                 'rbf_smc.kv': (20.0, 20.0), 'rbf_smc.gamma': 15.0, 'rbf_smc.eps_n': 0.2,
+                 'rbf_smc.b_d': 0.1, 'rbf_smc.network': 'per_joint',
+                 'rbf_smc.centres': 'diagonal', 'rbf_smc.centre_range': 0.15,
+                 'rbf_smc.input_scaling': 'none', 'rbf_smc.n_nodes': 7,
+                 'rbf_smc.width': LIU_WIDTH, 'rbf_smc.initial_weight': 0.1,
+                 'rbf_smc.switching': 'sign'},
+             source='J. Liu, MATLAB example chap9_7 '
+             '(chap9_7ctrl.m, chap9_7plant.m): p = [2.9, 0.76, 0.87, 3.04, 0.87], x0 = '
+             '[0.09, 0, -0.09, 0], qd = 0.1 sin t, Fai = 5I, Kv = 20I, adaptation 15 h r, '
+             'epN = 0.2, bd = 0.1, F = 0.2 sgn(dq), told = 0.1 sin t, 7 nodes per joint at '
+             '0.1 [-1.5 .. 1.5], b = 10, weights 0.1'),
 )
 STUDY = tuple(
     Scenario(f'chattering_{label}', 'arm', 'smc', f'arm SMC, {label}',
@@ -96,7 +143,7 @@ STUDY = tuple(
 
 def run_scenario(scenario: Scenario, out: str, duration: float) -> dict:
     """Simulate, record, analyze and plot one scenario; return its summary."""
-    from .analysis import report
+    from .analysis import metrics, report
     from .analysis.plots import plot_run
     from .bag.reader import read_run
     from .bag.writer import write_result
@@ -110,39 +157,72 @@ def run_scenario(scenario: Scenario, out: str, duration: float) -> dict:
     analyzed = report.analyze(run)
     figures = [] if scenario.study else plot_run(run, os.path.join(out, 'figures',
                                                                    scenario.name))
-    thesis_style = {}
     segment = analyzed['segments'][0]
-    from .analysis import metrics, response
     half = run.time >= duration / 2
+    after = run.time >= min(TRANSIENT, duration / 2)
+    n_inputs = config.system.n_inputs
     steady = {'rmse': [metrics.rmse(run.error[half, j], run.time[half])
                        for j in range(len(run.joint_names))],
               'chattering': [metrics.total_variation_rate(run.effort[half, i], run.time[half])
-                             for i in range(run.effort.shape[1])]}
-    for j, joint in enumerate(run.joint_names):
-        time, desired, actual = run.time, run.ref_position[:, j], run.position[:, j]
-        signals = {'actual': actual, 'desired': desired}
-        if scenario.system == 'cartpole':
-            signals = {'position': actual, 'velocity': run.velocity[:, j]}
-        initial, target, end = response.target_window(time, desired)
-        for which, values in signals.items():
-            if scenario.system == 'cartpole':
-                # the cart's velocity has no reference: its figures are taken about its peak
-                start = float(values[0])
-                peak = float(values[np.argmax(np.abs(values - start))])
-                goal = target if which == 'position' else peak
-                figures_of = response.response_figures(time, values, start, goal)
-                if which == 'velocity':
-                    figures_of['overshoot_pct'] = 0.0
-                thesis_style[(joint, which)] = figures_of
-            else:
-                start = float(values[0]) if which == 'actual' else initial
-                thesis_style[(joint, which)] = response.response_figures(
-                    time[:end], values[:end], start, target, definition='thesis')
+                             for i in range(run.effort.shape[1])],
+              'max_error_after_transient': [float(np.max(np.abs(run.error[after, j])))
+                                            for j in range(len(run.joint_names))],
+              'effort_min': [float(np.min(run.effort[:, i])) for i in range(n_inputs)],
+              'effort_max': [float(np.max(run.effort[:, i])) for i in range(n_inputs)]}
+    figures_of = _cart_figures(run) if scenario.system == 'cartpole' else _responses(run)
     return {'name': scenario.name, 'section': scenario.section, 'bag': bag,
             'figures': figures, 'segment': segment, 'study': scenario.study, 'steady': steady,
-            'thesis_style': {f'{j}|{w}': v for (j, w), v in thesis_style.items()},
+            'responses': figures_of, 'source': scenario.source,
             'config': {'system': scenario.system, 'controller': scenario.controller,
                        'overrides': dict(scenario.overrides)}}
+
+
+def _responses(run) -> dict:
+    """
+    Return the response figures of every joint's position and velocity.
+
+    Keys: 'joint|position or velocity|actual or desired|standard or thesis'
+    (the definitions of ``analysis.response``).
+
+    The settling time of an actual signal is that of its tracking error: the time
+    after which |desired - actual| stays within 2 % of the largest |desired|.
+    """
+    from .analysis import metrics, response
+    out = {}
+    for j, joint in enumerate(run.joint_names):
+        for quantity, actual, desired in (
+                ('position', run.position[:, j], run.ref_position[:, j]),
+                ('velocity', run.velocity[:, j], run.ref_velocity[:, j])):
+            initial, target, end = response.target_window(run.time, desired)
+            band = max(1e-6, 0.02 * float(np.max(np.abs(desired))))
+            settling = metrics.settling_time(desired - actual, run.time, band)
+            for which, values, start in (('actual', actual, float(actual[0])),
+                                         ('desired', desired, initial)):
+                for definition in ('standard', 'thesis'):
+                    figures = response.response_figures(run.time[:end], values[:end], start,
+                                                        target, definition=definition)
+                    figures['settling_time'] = settling if which == 'actual' else math.nan
+                    out['|'.join((joint, quantity, which, definition))] = figures
+    return out
+
+
+def _cart_figures(run) -> dict:
+    """Return the cart's position and velocity figures, keyed 'cart|position' and so on."""
+    from .analysis import response
+    j = run.joint_names.index('cart')
+    time, desired = run.time, run.ref_position[:, j]
+    _, target, _ = response.target_window(time, desired)
+    out = {}
+    for which, values in (('position', run.position[:, j]), ('velocity', run.velocity[:, j])):
+        # the cart's velocity has no reference: its figures are taken about its peak
+        start = float(values[0])
+        peak = float(values[np.argmax(np.abs(values - start))])
+        figures = response.response_figures(time, values, start,
+                                            target if which == 'position' else peak)
+        if which == 'velocity':
+            figures['overshoot_pct'] = 0.0
+        out[f'cart|{which}'] = figures
+    return out
 
 
 def reproduce(out: str, jobs: int = 2, duration: float = 10.0, progress=None) -> List[dict]:
@@ -173,29 +253,57 @@ def render_report(results: List[dict], duration: float, out: str) -> str:
              'delay at 10 %, rise 0-90 % (analysis/response.py). For sine references the '
              'target level is the first peak of the desired signal.', '']
     for table, (name, published) in THESIS_TABLES.items():
-        result = by_name[name]
+        result, variant = by_name[name], by_name[f'{name}_on_reference']
         lines += [f'## Table {table}: {result["section"]}', '',
+                  "Ours from rest at q = 0, as the thesis's scenario; beside it, from "
+                  f'[q1, q2, dq1, dq2] = {list(ON_REFERENCE)} (link 2 on its reference).', '',
                   '| link | signal | figure | ours (standard) | ours (thesis-style) | '
-                  'thesis |', '|---|---|---|---|---|---|']
+                  'thesis | on reference (standard) | on reference (thesis-style) |',
+                  '|---|---|---|---|---|---|---|---|']
         for (joint, which), values in published.items():
-            ours = result['segment']['joints'][joint]['response'][which]
-            styled = result['thesis_style'][f'{joint}|{which}']
             for figure, value in zip(ARM_FIGURES, values):
                 if value is None:
                     continue
-                lines.append(f'| {joint} | {which} | {figure} | {_fmt(ours[figure])} | '
-                             f'{_fmt(styled[figure])} | {_fmt(value)} |')
+                cells = [_response_cell(r, f'{joint}|position|{which}', style, figure)
+                         for r in (result, variant) for style in ('standard', 'thesis')]
+                lines.append(f'| {joint} | {which} | {figure} | {cells[0]} | {cells[1]} | '
+                             f'{_fmt(value)} | {cells[2]} | {cells[3]} |')
+        lines.append('')
+    for table, (name, published) in PENDULUM_TABLES.items():
+        result = by_name[name]
+        lines += [f'## Table {table}: pendulum angle x1 and rate x2 ({result["section"]})', '',
+                  'The "position" and "velocity" of the thesis read as x1 and x2 (see '
+                  'docs/REPRODUCTION.md); the thesis gives one row per signal. Settling time: '
+                  'of the tracking error, into 2 % of the largest |desired|.', '',
+                  '| signal | figure | ours (standard) | ours (thesis-style) | thesis |',
+                  '|---|---|---|---|---|']
+        for signal, values in published.items():
+            quantity = 'position' if signal == 'x1' else 'velocity'
+            for which in ('actual', 'desired'):
+                for figure, value in zip(CART_FIGURES, values):
+                    if which == 'desired' and figure == 'settling_time':
+                        continue
+                    cells = [_response_cell(result, f'pole|{quantity}|{which}', style, figure)
+                             for style in ('standard', 'thesis')]
+                    thesis = _fmt(value) if which == 'actual' else ''
+                    lines.append(f'| {signal} {which} | {figure} | {cells[0]} | {cells[1]} | '
+                                 f'{thesis} |')
         lines.append('')
     for table, (name, published) in CART_TABLES.items():
         result = by_name[name]
-        lines += [f'## Table {table}: cart {" and ".join(published)} ({result["section"]})',
-                  '', '| signal | figure | ours | thesis |', '|---|---|---|---|']
+        lines += [f'### Extra to Table {table}: the cart of the full cart-pole '
+                  f'({result["section"]})', '',
+                  'Not a reproduction: the same published values set against the cart of '
+                  'the full cart-pole moving to a 0.5 m step, a reading of the tables this '
+                  'package used to give.', '', '| signal | figure | ours | thesis |',
+                  '|---|---|---|---|']
         for which, values in published.items():
-            ours = result['thesis_style'][f'cart|{which}']
+            ours = result['responses'][f'cart|{which}']
             for figure, value in zip(CART_FIGURES, values):
                 lines.append(f'| cart {which} | {figure} | {_fmt(ours[figure])} | '
                              f'{_fmt(value)} |')
         lines.append('')
+    lines += _liu_sections(by_name)
     lines += ['## Every scenario', '',
               '| scenario | section | joint | RMSE | max abs e | ITAE | settling [s] | '
               'u0 peak | u0 chattering [1/s] | u0 hf share |', '|---|---|---|---|---|---|---|'
@@ -237,6 +345,49 @@ def render_report(results: List[dict], duration: float, out: str) -> str:
                               for f in result['figures'])
             lines.append(f'- {result["name"]}: {names}')
     return '\n'.join(lines) + '\n'
+
+
+def _response_cell(result: dict, path: str, style: str, figure: str) -> str:
+    return _fmt(result['responses'][f'{path}|{style}'][figure])
+
+
+def _liu_sections(by_name) -> List[str]:
+    """Render the scenarios of Liu's examples: source, settings, tracking and control range."""
+    lines = ["## Liu's examples", '',
+             'The published examples the thesis follows, run as Liu sets them up (settings '
+             'checked against his MATLAB files; see docs/REPRODUCTION.md). Max |e| is taken '
+             f'after the first {TRANSIENT:g} s.', '']
+    for scenario in SCENARIOS:
+        if not scenario.source:
+            continue
+        result = by_name[scenario.name]
+        steady, segment = result['steady'], result['segment']
+        settings = ', '.join(f'`{key} = {_setting(value)}`'
+                             for key, value in scenario.overrides.items())
+        lines += [f'### {scenario.name}: {scenario.section}', '',
+                  f'Source: {scenario.source}.', '',
+                  f'Settings over the `{scenario.system}` defaults, controller '
+                  f'`{scenario.controller}`: {settings}.', '',
+                  '| joint | RMSE | max abs e | max abs e after transient | settling [s] |',
+                  '|---|---|---|---|---|']
+        for j, (joint, data) in enumerate(segment['joints'].items()):
+            tracking = data['tracking']
+            lines.append(f'| {joint} | {_fmt(tracking["rmse"])} | '
+                         f'{_fmt(tracking["max_abs_error"])} | '
+                         f'{_fmt(steady["max_error_after_transient"][j])} | '
+                         f'{_fmt(tracking["settling_time"])} |')
+        lines += ['', '| input | min | max | chattering [1/s] |', '|---|---|---|---|']
+        for i, (name, effort) in enumerate(segment['effort'].items()):
+            lines.append(f'| {name} | {_fmt(steady["effort_min"][i])} | '
+                         f'{_fmt(steady["effort_max"][i])} | {_fmt(effort["chattering"])} |')
+        lines.append('')
+    return lines
+
+
+def _setting(value) -> str:
+    if isinstance(value, (tuple, list)):
+        return '[' + ', '.join(_setting(v) for v in value) + ']'
+    return _fmt(float(value)) if isinstance(value, float) else str(value)
 
 
 def _comparisons(by_name) -> List[str]:

@@ -239,4 +239,5 @@ def simulate(config: RunConfig, duration: Optional[float] = None,
         plant.step(effort[k])
         if progress and (k + 1) % report_every == 0:
             progress((k + 1) / steps)
+    controller.close()
     return SimulationResult(config, time, state, command, effort, *refs, internals, labels)

@@ -1,8 +1,9 @@
-"""``smc_control reproduce`` on a shortened horizon."""
+"""``smc_control reproduce`` on a shortened horizon (long enough for one period of sin t)."""
 
 import math
 import os
 
+import numpy as np
 import pytest
 from smc_control.cli import main
 from smc_control.reproduce import SCENARIOS, STUDY
@@ -11,7 +12,7 @@ from smc_control.reproduce import SCENARIOS, STUDY
 @pytest.fixture(scope='module')
 def reproduced(tmp_path_factory):
     out = tmp_path_factory.mktemp('reproduce') / 'out'
-    assert main(['reproduce', '--out', str(out), '--jobs', '2', '--duration', '2.0']) == 0
+    assert main(['reproduce', '--out', str(out), '--jobs', '2', '--duration', '3.5']) == 0
     return out
 
 
@@ -30,6 +31,10 @@ def test_every_scenario_has_its_bag_figures_and_rows(reproduced):
             assert any(f.startswith('effort_') for f in figures)
     assert (reproduced / 'figures' / 'chattering_study.png').is_file()
     assert '## Comparisons the thesis draws' in report
+    for name in ('liu_chap6_1', 'liu_chap9_7'):
+        section = report.split(f'### {name}:')[1].split('###')[0]
+        assert 'Source: J. Liu, MATLAB example' in section
+        assert '| u0 |' in section
 
 
 def rows(report, prefix):
@@ -62,3 +67,36 @@ def test_reproduced_numbers_within_tolerance(reproduced):
 def test_existing_output_is_refused(reproduced, capsys):
     assert main(['reproduce', '--out', str(reproduced), '--duration', '0.1']) == 2
     assert 'exists already' in capsys.readouterr().err
+
+
+def test_pendulum_tables_are_on_the_angle_and_its_rate(reproduced):
+    """Tables 5.6 and 5.7 on x1 and x2, against an independent reading of the bags."""
+    from smc_control.analysis import metrics
+    from smc_control.bag.reader import read_run
+    report = (reproduced / 'REPORT.md').read_text()
+    for table, period, bag in (('5.6', 2.0, 'pendulum_smc'),
+                               ('5.7', 2 * math.pi, 'pendulum_rbf_smc')):
+        text = report.split(f'## Table {table}: pendulum angle x1 and rate x2')[1]
+        text = text.split('## ')[0]
+        # 0.1 sin(w t) peaks a quarter period in, x2's reference 0.1 w cos(w t) at half
+        assert value(rows(text, '| x1 desired | peak_time |')[0], 3) == pytest.approx(
+            period / 4, abs=2e-3)
+        assert value(rows(text, '| x2 desired | peak_time |')[0], 3) == pytest.approx(
+            period / 2, abs=2e-3)
+        run = read_run(str(reproduced / 'bags' / bag))
+        band = 0.02 * np.max(np.abs(run.ref_position[:, 0]))
+        settling = metrics.settling_time(run.error[:, 0], run.time, band)
+        assert value(rows(text, '| x1 actual | settling_time |')[0], 3) == pytest.approx(
+            settling, abs=1e-3)
+        assert settling < 1.0  # the thesis's 5.8 s and 5.46 s fit neither reference
+        assert value(rows(text, '| x1 actual | peak_time |')[0], 5) in (2.0, 2.09)
+    assert '### Extra to Table 5.6: the cart of the full cart-pole' in report
+
+
+def test_arm_tables_give_the_variant_with_link_2_on_its_reference(reproduced):
+    report = (reproduced / 'REPORT.md').read_text()
+    table_52 = report.split('## Table 5.2')[1].split('## Table')[0]
+    overshoot = rows(table_52, '| joint2 | actual | overshoot_pct |')[0]
+    assert value(overshoot, 4) > 40.0  # from rest at q = 0: link 2 starts 1 rad off
+    assert value(overshoot, 7) < 1.0  # from [0, 1, 0, 0] it starts on cos(0) = 1
+    assert value(overshoot, 6) == pytest.approx(14.53)

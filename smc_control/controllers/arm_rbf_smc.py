@@ -28,18 +28,30 @@ network is unavailable" (section 3.5).  With ``centres: reference`` (default)
 the n nodes sit at [0, 0, q_d(t_j), dq_d(t_j), ddq_d(t_j)] for n times t_j
 evenly spread over one period of the run's reference, so they cover exactly the
 inputs the reference visits; with ``centres: diagonal`` they sit at
-c_j [1, ..., 1] for c_j evenly spaced in [-1, 1] (the layout of the thesis's
-example), in normalized units.  Every input is divided by its range before the
-Gaussian: ``error_scale`` for e, ``error_rate_scale`` for de, and the
-reference's own amplitude for q_d, dq_d, ddq_d, so ``width`` is in units of
-those ranges.
+c_j [1, ..., 1] for c_j evenly spaced in [-centre_range, centre_range] (the
+layout of the thesis's example).  With ``input_scaling: ranges`` every input
+is divided by its range before the Gaussian: ``error_scale`` for e,
+``error_rate_scale`` for de, and the reference's own amplitude for q_d, dq_d,
+ddq_d, so ``width`` and the centres are in units of those ranges; ``none``
+takes the inputs as they are.
+
+Network.  ``shared`` (default) is the one network of 3.61 over the whole x, with
+one output per joint; ``per_joint`` gives each joint i a network of its own over
+z_i = [e_i, de_i, q_id, dq_id, ddq_id], f_hat_i = W_i^T h(z_i), adapted by
+dW_i/dt = Gamma h(z_i) s_i: the variant of Liu's chap9_7 example.
+
+Warm start.  ``save_weights`` writes the learned weights (with the layout they
+belong to) to a new file when the run ends; ``weights_file`` starts a later run
+from them instead of ``initial_weight``, so a controller swapped in mid-run
+need not start cold.  A file saved for another layout is refused.
 """
 
 import numpy as np
 
-from . import switching
+from . import rbf_network, switching
 from .base import SlidingModeController
 from .rbf_network import RBFNetwork, reference_centres
+from ..outputs import check_new
 from ..parameters import gain, Param
 
 
@@ -70,8 +82,15 @@ class ArmRBFSMC(SlidingModeController):
         gain('b_d', 0.1, 'bound b_d of the disturbance [N m]'),
         gain('gamma', 100.0, 'adaptation gain Gamma'),
         Param('adapt', True, 'adapt the weights (false freezes them at their initial value)'),
+        Param('network', 'shared', 'shared: one network over both joints (thesis 3.61); '
+              'per_joint: one network per joint over [e_i, de_i, q_id, dq_id, ddq_id] '
+              '(Liu chap9_7)', choices=('shared', 'per_joint'), read_only=True),
         Param('centres', 'reference', 'centre layout: reference or diagonal',
               choices=('reference', 'diagonal'), read_only=True),
+        gain('centre_range', 1.0, 'diagonal centres are spaced evenly in +-centre_range '
+             '(Liu chap9_7: 0.15)', low=1e-9, read_only=True),
+        Param('input_scaling', 'ranges', 'ranges: divide every input by its range; none: '
+              'raw inputs (Liu chap9_7)', choices=('ranges', 'none'), read_only=True),
         Param('n_nodes', 16, 'number of hidden nodes', low=1, high=1000, read_only=True),
         gain('width', 0.8, 'Gaussian width in normalized input units', low=1e-6,
              read_only=True),
@@ -81,38 +100,68 @@ class ArmRBFSMC(SlidingModeController):
              read_only=True),
         gain('initial_weight', 0.0, 'initial value of every weight', low=None,
              read_only=True),
+        Param('weights_file', '', 'start from the weights in this file, saved by '
+              'save_weights of an earlier run with the same network', read_only=True),
+        Param('save_weights', '', 'write the learned weights to this new file when the run '
+              'ends', read_only=True),
     ) + switching.params(2)
     labels = ('s1', 's2', 'f_hat1', 'f_hat2', 'w_norm')
 
+    def __init__(self, model, dt, params=None, trajectory=None):
+        """Build as every controller; refuse an existing ``save_weights`` file up front."""
+        super().__init__(model, dt, params, trajectory)
+        if self.params['save_weights']:
+            check_new(self.params['save_weights'], 'file', force=None)
+
     def reset(self):
-        """Place the centres and zero the weights."""
+        """Place the centres and set the weights to their initial (or saved) values."""
         super().reset()
         n = self.params['n_nodes']
+        per_joint = self.params['network'] == 'per_joint'
         amplitude = [np.ones(2)] * 3
         if self.trajectory is not None:
             amplitude = [np.maximum(b, 1e-3) for b in self.trajectory.bounds()]
-        self.scale = np.concatenate([np.full(2, self.params['error_scale']),
-                                     np.full(2, self.params['error_rate_scale'])]
-                                    + amplitude)
+        # per joint i: [e_i, de_i, q_id, dq_id, ddq_id]
+        scale = np.column_stack([np.full(2, self.params['error_scale']),
+                                 np.full(2, self.params['error_rate_scale'])] + amplitude)
+        if self.params['input_scaling'] == 'none':
+            scale = np.ones_like(scale)
+        # the shared network's input is [e, de, q_d, dq_d, ddq_d], joint by joint within each
+        self.scale = scale if per_joint else scale.T.reshape(-1)
         if self.params['centres'] == 'reference' and self.trajectory is not None \
                 and self.trajectory.kind == 'sine' and np.all(self.trajectory.omega > 0):
             period = 2.0 * np.pi / np.min(self.trajectory.omega)
             on_reference = reference_centres(self.trajectory, n, period)
-            centres = np.hstack((np.zeros((n, 4)), on_reference)) / self.scale
+            if per_joint:
+                centres = np.stack([np.hstack((np.zeros((n, 2)), on_reference[:, i::2]))
+                                    for i in range(2)]) / self.scale[:, None, :]
+            else:
+                centres = np.hstack((np.zeros((n, 4)), on_reference)) / self.scale
         else:
-            centres = np.outer(np.linspace(-1.0, 1.0, n), np.ones(10))
+            spread = self.params['centre_range']
+            centres = np.outer(np.linspace(-spread, spread, n), np.ones(5 if per_joint else 10))
         self.network = RBFNetwork(centres, self.params['width'], 2,
-                                  self.params['initial_weight'])
+                                  self.params['initial_weight'], per_output=per_joint)
+        if self.params['weights_file']:
+            self.network.initial_weight = rbf_network.load(
+                self.params['weights_file'], self.network, scale=self.scale)
         self.network.reset()
 
+    def close(self):
+        """Write the learned weights to ``save_weights``, if set."""
+        if self.params['save_weights']:
+            rbf_network.save(self.params['save_weights'], self.network, scale=self.scale)
+
     def network_input(self, x, reference):
-        """Return the normalized network input [e, de, q_d, dq_d, ddq_d] (3.61)."""
+        """Return the scaled network input [e, de, q_d, dq_d, ddq_d] (3.61), e and de."""
         q, dq = x[..., :2], x[..., 2:]
         e = reference.position - q
         de = reference.velocity - dq
-        ref = np.broadcast_to(np.concatenate((reference.position, reference.velocity,
-                                              reference.acceleration)), e.shape[:-1] + (6,))
-        return np.concatenate((e, de, ref), axis=-1) / self.scale, e, de
+        signals = np.broadcast_arrays(e, de, reference.position, reference.velocity,
+                                      reference.acceleration)
+        if self.params['network'] == 'per_joint':
+            return np.stack(signals, axis=-1) / self.scale, e, de
+        return np.concatenate(signals, axis=-1) / self.scale, e, de
 
     def update(self, t, x, reference):
         """Return tau = f_hat + Kv s - v and adapt the weights."""
@@ -123,7 +172,9 @@ class ArmRBFSMC(SlidingModeController):
         robust = self.switching_term(s, self.gains('eps_n') + self.gains('b_d'))
         tau = f_hat + self.gains('kv') * s + robust
         if self.params['adapt'] and self.in_loop:
-            rate = self.gains('gamma')[..., None] * h[..., :, None] * s[..., None, :]
-            self.network.adapt(self.dt * rate)
+            gamma = self.gains('gamma')  # () or, in a batch, (B, 1): one value per member
+            if self.network.per_output:
+                gamma = gamma[..., None]
+            self.network.adapt(self.dt * self.network.gradient(gamma * h, s))
         return tau, {'s1': s[..., 0], 's2': s[..., 1], 'f_hat1': f_hat[..., 0],
                      'f_hat2': f_hat[..., 1], 'w_norm': self.network.weight_norm()}

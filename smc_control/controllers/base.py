@@ -5,7 +5,8 @@ A controller is built with the nominal plant model it may use, the control
 period ``dt``, its parameter dict and the run's reference trajectory (for
 controllers that place RBF centres along it).  ``reset`` clears its internal
 state; ``update(t, x, reference)`` is called once per control step and returns
-the effort and a dict of internals, keyed by ``labels``.  Every array argument
+the effort and a dict of internals, keyed by ``labels``; ``close`` once when
+the run ends (offline after its last step, on the ROS graph at shutdown).  Every array argument
 may carry leading batch dimensions (x of shape (..., n_states)), which the
 batched simulator uses.
 """
@@ -75,6 +76,9 @@ class Controller:
                reference: ReferencePoint) -> Tuple[np.ndarray, Dict[str, np.ndarray]]:
         """Return (effort, internals) for state x at time t."""
         raise NotImplementedError
+
+    def close(self) -> None:
+        """End the run: write what the controller keeps between runs (learned weights)."""
 
 
 class SlidingModeController(Controller):

@@ -2,7 +2,8 @@
 RBF adaptive backstepping control of the inverted pendulum (thesis eqs. 4.24 to 4.47).
 
 Step 1: e1 = x1 - x1d and the virtual control x2d = dx1d - k1 e1 (4.26 to 4.29;
-the thesis prints x1d for dx1d in 4.29).  Step 2: e2 = x2 - x2d (4.30) and
+the thesis prints e1 = dx1/dt - dx1d/dt in 4.26, where the derivation from 4.27
+on uses e1 = x1 - x1d, and x1d for dx1d in 4.29).  Step 2: e2 = x2 - x2d (4.30) and
 
     u = (-e1 - f_hat + dx2d - k2 e2) / g_hat                   (4.34)
 

@@ -11,6 +11,10 @@ so that dV2 = -c1 e1^2 - c2 s^2 + s d - eta |s| <= 0 for eta >= D >= |d|
 (4.23, with sw = sgn).  The thesis prints "- eta |s|" inside 4.22; that term
 would not give 4.23 (it needs s times the term to be eta |s|), so the switching
 term here is -eta sgn(s), or a smoothed version of it.
+
+Liu's chap6_1 example, which 5.2.1 follows, divides by b(x) + 0.001
+(``gain_offset``) and uses c2 = 35 and eta = D + 0.1 against a disturbance of
+bound D = 10 (the scenario ``liu_chap6_1`` of ``reproduce``).
 """
 
 from . import switching
@@ -26,6 +30,8 @@ class PendulumSMC(SlidingModeController):
         gain('c1', 35.0, 'step-1 gain c1 (thesis: 35) [1/s]'),
         gain('c2', 15.0, 'step-2 gain c2 (thesis: 15) [1/s]'),
         gain('eta', 0.2, 'switching gain eta >= D [rad/s^2]'),
+        gain('gain_offset', 0.0, 'added to b(x) where the law divides by it (Liu chap6_1: '
+             '0.001) [rad/(N s^2)]'),
     ) + switching.params(1, alpha=2.0, beta=5.0)
     labels = ('s',)
 
@@ -38,5 +44,5 @@ class PendulumSMC(SlidingModeController):
         s = c1 * e1 + de1
         switch = self.switching_term(s, self.gains('eta'))
         u = (-self.model.drift(x)[..., None] - c2 * s - e1 - c1 * de1 + reference.acceleration
-             - switch) / self.model.input_gain(x)[..., None]
+             - switch) / (self.model.input_gain(x)[..., None] + self.gains('gain_offset'))
         return u, {'s': s[..., 0]}

@@ -25,6 +25,7 @@ from .endpoints import LATCHED_QOS, publisher, subscription
 from .ros_params import DeclaredParams
 from .. import config as run_config
 from ..bag import contract
+from ..outputs import OutputError, WriteFailed
 from ..parameters import Param
 from ..systems import get_system, SYSTEMS
 from ..trajectories import ReferencePoint, Trajectory
@@ -81,6 +82,14 @@ class ControllerNode(Node):
                      self._on_active, LATCHED_QOS, raw=True)  # first: served first
         subscription(self, JointState, contract.JOINT_STATES, self._on_state, raw=True)
         subscription(self, JointTrajectory, contract.REFERENCE, self._on_reference, raw=True)
+
+    def destroy_node(self):
+        """End the controller's run (it may save learned weights), then destroy the node."""
+        try:
+            self.controller.close()
+        except (OSError, ValueError, OutputError, WriteFailed) as error:
+            self.get_logger().error(f'{self.get_name()}: {error}')
+        super().destroy_node()
 
     def _on_active(self, data):
         msg = wire.deserialize(data, String)
