@@ -7,7 +7,9 @@ documented defaults of ``systems`` and the controllers where it does not),
 writes a bag and the figures per scenario, a chattering study on the arm, and
 ``REPORT.md``: each thesis table with our values (standard and thesis-style
 response definitions, ``analysis.response``) beside the published ones, then
-the full metric set and the comparisons the thesis draws.
+the full metric set and the comparisons the thesis draws.  Besides the
+thesis's own scenarios it runs Liu's examples chap6_1 and chap9_7, which 5.2.1
+and 5.1.2 follow, as Liu sets them up (``Scenario.source`` says where from).
 """
 
 from concurrent.futures import as_completed, ProcessPoolExecutor
@@ -108,7 +110,7 @@ SCENARIOS = (
                  'plant.disturbance_omega': 1.0},
              source='J. Liu, MATLAB example chap6_1 (controller chap6_1ctrl.m): c1 = c2 = 35, '
              'xite = D + 0.1 with D = 10, ut divided by gx + 0.001; x0 = [pi/60, 0], '
-             'x1d = 0.1 sin(pi t), plant disturbance 10 sin t'),
+             'x1d = 0.1 sin(pi t); on the plant the disturbance 10 sin t that D bounds'),
     Scenario('liu_chap9_7', 'arm', 'rbf_smc', 'Liu chap9_7: RBF adaptive SMC of the arm, '
              'one network per joint', {
                  'plant.model': 'p_vector', 'plant.friction': True,

@@ -5,10 +5,10 @@ A controller is built with the nominal plant model it may use, the control
 period ``dt``, its parameter dict and the run's reference trajectory (for
 controllers that place RBF centres along it).  ``reset`` clears its internal
 state; ``update(t, x, reference)`` is called once per control step and returns
-the effort and a dict of internals, keyed by ``labels``; ``close`` once when
-the run ends (offline after its last step, on the ROS graph at shutdown).  Every array argument
-may carry leading batch dimensions (x of shape (..., n_states)), which the
-batched simulator uses.
+the effort and a dict of internals, keyed by ``labels``; ``close`` once when the
+run ends (offline after its last step, on the ROS graph at shutdown).  Every
+array argument may carry leading batch dimensions (x of shape (..., n_states)),
+which the batched simulator uses.
 """
 
 from typing import Dict, Sequence, Tuple
