@@ -32,6 +32,7 @@ setup(
             'reference = smc_control.nodes.reference_node:main',
             'recorder = smc_control.nodes.recorder_node:main',
             'switch_controller = smc_control.nodes.switch:main',
+            'pd_controller = smc_control.examples.pd_controller:main',
         ],
     },
 )

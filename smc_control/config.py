@@ -33,6 +33,8 @@ from .systems import get_system, System
 from .trajectories import Trajectory
 
 
+#: a controller's name, the first token of its topics /<name>/commands and /<name>/state
+CONTROLLER_NAME = r'[A-Za-z][A-Za-z0-9_]*'
 #: run parameters every node reads (from the ``/**`` section of a params file)
 SHARED_RUN_KEYS = ('rate', 'clock_rate')
 
@@ -54,8 +56,9 @@ def run_params(system: System) -> tuple:
     n_states = len(system.initial_state)
     return (
         Param('controller', 'smc' if 'smc' in system.controllers else 'none',
-              'active controller: ' + ', '.join(system.controllers),
-              choices=tuple(system.controllers)),
+              'active controller: ' + ', '.join(system.controllers) + '; on the ROS graph also '
+              'any node publishing std_msgs/Float64MultiArray efforts on /<name>/commands',
+              pattern=CONTROLLER_NAME),
         Param('rate', 1000.0, 'control rate [Hz]', low=1.0, high=100000.0, read_only=True),
         Param('clock_rate', 100.0, 'lockstep: /clock publications per simulated second, at '
               'most one per control step (realtime ticks every step, in the idle rest of '

@@ -8,6 +8,7 @@ nodes turn it into a ``ParameterDescriptor`` with the same range and reason.
 
 from dataclasses import dataclass
 import math
+import re
 from typing import Any, Optional, Sequence, Tuple
 
 from .safe_yaml import shown
@@ -25,6 +26,8 @@ class Param:
     choices: Optional[Tuple[str, ...]] = None
     read_only: bool = False
     length: Optional[int] = None
+    #: a string parameter must match this regular expression whole
+    pattern: Optional[str] = None
 
     @property
     def kind(self) -> str:
@@ -54,6 +57,8 @@ class Param:
             if self.choices and value not in self.choices:
                 raise ValueError(
                     f'{self.name} must be one of {", ".join(self.choices)}; got {shown(value)}')
+            if self.pattern and not re.fullmatch(self.pattern, value):
+                raise ValueError(f'{self.name} must match {self.pattern}; got {shown(value)}')
             return value
         if kind == 'int':
             if isinstance(value, bool) or not isinstance(value, (int, float)) \

@@ -80,8 +80,7 @@ def test_runtime_swap_is_applied_recorded_and_validated(procs, tmp_path):
         refused = subprocess.run(switch + ['bogus'], capture_output=True, text=True,
                                  env=procs_env(procs), timeout=60)
         assert refused.returncode == 1
-        assert 'controller must be one of smc, rbf_smc, computed_torque, backstepping, none' \
-            in refused.stderr
+        assert 'no publisher on /bogus/commands' in refused.stderr
         done = subprocess.run(switch + ['rbf_smc'], capture_output=True, text=True,
                               env=procs_env(procs), timeout=60)
         assert done.returncode == 0, done.stderr

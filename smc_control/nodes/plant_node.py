@@ -7,7 +7,10 @@ realtime every step, after the step's command), and applies the
 std_msgs/Float64MultiArray commands on ``/<controller>/commands`` of the
 controller named by its ``controller`` parameter, which ``ros2 param set``
 changes at the next step (the switch is latched on
-``/<node>/active_controller``).
+``/<node>/active_controller``).  Any node can be that controller, not only the
+package's own: a name is accepted when its command topic has a publisher (the
+forward_command_controller convention; its ``/<name>/state`` internals are
+recorded if it publishes them), and refused with that reason otherwise.
 
 Time.  In ``lockstep`` mode each step waits until the active controller has
 answered the published state (and, when recording, every other live
@@ -129,15 +132,12 @@ class PlantNode(Node):
         self.active_pub = publisher(self, String, contract.active_controller_topic(
             self.get_name()), LATCHED_QOS)
         self.config_pub = publisher(self, String, contract.RUN_CONFIG, LATCHED_QOS)
-        self.controller_names = [c for c in system.controllers if c != 'none']
-        for name in self.controller_names:
-            subscription(self, Float64MultiArray, contract.commands_topic(name),
-                         lambda data, name=name: self._on_command(name, data), raw=True)
-        if self.bag is not None:  # only a recording needs the internals and the reference
-            for name in self.controller_names:
-                subscription(self, Float64MultiArray, contract.state_topic(name),
-                             lambda data, name=name: self._on_controller_state(name, data),
-                             raw=True)
+        self.builtin_names = [c for c in system.controllers if c != 'none']
+        self.controller_names = []  # every controller subscribed to, built-in or not
+        self._stateful = set(self.builtin_names)  # controllers that publish internals
+        for name in self.builtin_names + [self.active]:
+            self._subscribe(name)
+        if self.bag is not None:  # only a recording needs the reference
             subscription(self, JointTrajectory, contract.REFERENCE, self._on_reference,
                          raw=True)
         self._publish_latched(self.config_pub, contract.RUN_CONFIG,
@@ -149,9 +149,25 @@ class PlantNode(Node):
         """Topic of the per-step loop statistics."""
         return f'/{self.get_name()}/loop_stats'
 
+    def _subscribe(self, name):
+        """Subscribe to controller ``name``'s commands (and internals, when recording)."""
+        if name == 'none' or name in self.controller_names:
+            return
+        self.controller_names.append(name)
+        subscription(self, Float64MultiArray, contract.commands_topic(name),
+                     lambda data: self._on_command(name, data), raw=True)
+        if self.bag is not None:
+            subscription(self, Float64MultiArray, contract.state_topic(name),
+                         lambda data: self._on_controller_state(name, data), raw=True)
+
     # parameters -----------------------------------------------------------------------
     def _on_change(self, name, value):
         if name == 'controller':
+            topic = contract.commands_topic(value)
+            if value != 'none' and self.count_publishers(topic) == 0:
+                raise ValueError(f'no publisher on {topic}: start the controller {value!r} '
+                                 'first (it publishes std_msgs/Float64MultiArray efforts there)')
+            self._subscribe(value)
             self.pending_switch = value
         elif name == 'watchdog_periods':
             self.supervisor.watchdog_periods = value
@@ -259,6 +275,8 @@ class PlantNode(Node):
         if now - self._graph_checked > 0.25:  # graph queries cost more than a whole step
             self._live = {name for name in self.controller_names
                           if self.count_publishers(contract.commands_topic(name)) > 0}
+            self._stateful.update(name for name in self._live if name not in self._stateful
+                                  and self.count_publishers(contract.state_topic(name)) > 0)
             self._reference_live = self.count_publishers(contract.REFERENCE) > 0
             self._graph_checked = now
         peers = {name for name in self._live if name not in self.silent_since}
@@ -325,8 +343,9 @@ class PlantNode(Node):
             return
         start = time.monotonic()
         while not self.stop_requested:
+            # the package's controllers follow the active-controller topic; others need not
             controllers = sum(self.count_publishers(contract.commands_topic(name)) > 0
-                              for name in self.controller_names)
+                              for name in self.builtin_names)
             missing = [what for what, ready in (
                 (f'a publisher of {contract.commands_topic(self.active)}',
                  self.count_publishers(contract.commands_topic(self.active)) > 0),
@@ -349,8 +368,9 @@ class PlantNode(Node):
             executor.spin_once(timeout_sec=0.05)
 
     def _answered(self, name) -> bool:
-        """Whether ``name`` has answered this step: its command, and its internals if recording."""
-        needed = {'commands', 'state'} if self.bag is not None else {'commands'}
+        """Whether ``name`` answered this step: command, and internals it sends if recording."""
+        needed = {'commands', 'state'} if self.bag is not None and name in self._stateful \
+            else {'commands'}
         return needed <= self.replies.get(name, set())
 
     def _barrier_done(self, peers, wait_reference):

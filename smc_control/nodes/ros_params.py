@@ -16,6 +16,8 @@ def descriptor(param: Param, name: str) -> ParameterDescriptor:
     text = param.description
     if param.choices:
         text += f' (one of: {", ".join(param.choices)})'
+    if param.pattern:
+        text += f' (matching {param.pattern})'
     result = ParameterDescriptor(name=name, description=text, read_only=param.read_only,
                                  dynamic_typing=True)
     if param.low is not None or param.high is not None:

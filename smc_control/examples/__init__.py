@@ -1,0 +1,1 @@
+"""Examples of nodes that work with the package's plants without importing the package."""

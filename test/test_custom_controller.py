@@ -1,0 +1,83 @@
+"""A controller node the package did not start, swapped in live: the PD example."""
+
+import signal
+import subprocess
+
+import numpy as np
+import pytest
+from ros_helpers import BIN, ros_env, Watcher
+from sensor_msgs.msg import JointState
+from smc_control.analysis.report import analyze
+from smc_control.bag.reader import read_run
+from smc_control.nodes.endpoints import LATCHED_QOS
+from std_msgs.msg import String
+
+pytestmark = pytest.mark.ros
+
+
+def switch(procs, name):
+    return subprocess.run([f'{BIN}/switch_controller', '--node', '/arm_sim', name],
+                          capture_output=True, text=True, env=ros_env(procs.domain),
+                          timeout=60)
+
+
+def swap_in_pd(procs, watcher, sim, steps):
+    """Refuse pd before it runs; start it in its own process; swap it in; run ``steps``."""
+    states = watcher.watch(JointState, '/joint_states')
+    active = watcher.watch(String, '/arm_sim/active_controller', LATCHED_QOS)
+    watcher.spin_until(lambda: len(states) > 200, sim, what='the run to start')
+    refused = switch(procs, 'pd')
+    assert refused.returncode == 1 and 'no publisher on /pd/commands' in refused.stderr
+    pd = procs.start('pd_controller', '--ros-args', '-p', 'kp:=[2500.0, 2500.0]',
+                     '-p', 'kd:=[100.0, 100.0]')
+    watcher.spin_until(lambda: watcher.node.count_publishers('/pd/commands') > 0, sim,
+                       what='the pd publisher')
+    done = switch(procs, 'pd')
+    assert done.returncode == 0, done.stderr
+    watcher.spin_until(lambda: active and active[-1].data == 'pd', sim, what='the swap')
+    swapped_at = len(states)
+    watcher.spin_until(lambda: len(states) > swapped_at + steps, sim, what=f'{steps} states')
+    return pd
+
+
+def check_pd_took_over(bag):
+    run = read_run(str(bag))
+    assert [name for _, name in run.switches] == ['smc', 'pd']
+    t_swap = run.switches[1][0]
+    after = run.time >= t_swap + 0.01
+    assert np.allclose(run.effort[after], run.commands['pd'].sample_at(run.time[after]))
+    settled = run.time >= t_swap + 0.5
+    rmse = np.sqrt(np.mean(run.error[settled] ** 2, axis=0))
+    assert rmse.max() < 0.05  # the reference swings by 1 rad: PD tracks it
+    segments = analyze(run)['segments']  # analyzed like any other segment
+    assert [segment['controller'] for segment in segments] == ['smc', 'pd']
+    assert segments[1]['joints']['joint1']['tracking']['rmse'] < 0.05
+    return run
+
+
+def test_a_users_pd_node_is_swapped_in_under_lockstep_and_its_silence_ends_the_run(
+        procs, tmp_path):
+    bag = tmp_path / 'pd'
+    sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=0.0', '-p', 'mode:=lockstep',
+                      '-p', 'real_time_factor:=0.0', '-p', 'peer_timeout:=3.0',
+                      '-p', f'bag:={bag}')
+    with Watcher(procs.domain) as watcher:
+        pd = swap_in_pd(procs, watcher, sim, 1500)
+    pd.send_signal(signal.SIGKILL)  # the barrier waited for pd; now its peer timeout ends it
+    assert procs.wait(sim, timeout=60) == 1
+    assert 'pd has not answered step' in procs.output(sim)
+    run = check_pd_took_over(bag)
+    # lockstep: every step after the swap has pd's command for its own stamp
+    commands = run.commands['pd']
+    assert np.all(np.isin(run.time[run.time >= run.switches[1][0]], commands.time))
+
+
+def test_a_users_pd_node_is_swapped_in_under_realtime(procs, tmp_path):
+    bag = tmp_path / 'pd_realtime'
+    sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=0.0', '-p', 'mode:=realtime',
+                      '-p', f'bag:={bag}')
+    with Watcher(procs.domain) as watcher:
+        swap_in_pd(procs, watcher, sim, 1500)
+    sim.send_signal(signal.SIGINT)
+    assert procs.wait(sim, timeout=60) == 0, procs.output(sim)
+    check_pd_took_over(bag)
