@@ -15,14 +15,13 @@ import time
 
 import numpy as np
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from trajectory_msgs.msg import JointTrajectory
 
 from . import wire
 from .endpoints import LATCHED_QOS, publisher, subscription
-from .ros_params import DeclaredParams
+from .ros_params import DeclaredParams, default_sim_time
 from .. import config as run_config
 from ..bag import contract
 from ..outputs import OutputError, WriteFailed
@@ -44,9 +43,8 @@ class ControllerNode(Node):
                  **node_kwargs):
         """Declare parameters, build the controller, create the endpoints."""
         system = get_system(system_name)
-        node_kwargs.setdefault('parameter_overrides', [])
-        node_kwargs['parameter_overrides'].append(Parameter('use_sim_time', value=True))
         super().__init__(node_name or controller, **node_kwargs)
+        default_sim_time(self)
         cls = system.controller_class(controller)
         self.system = system
         self.declared = DeclaredParams(self)

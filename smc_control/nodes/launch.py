@@ -19,6 +19,7 @@ from rclpy.exceptions import InvalidParameterValueException, ParameterException
 from rclpy.signals import SignalHandlerOptions
 
 from .executor import LoopExecutor
+from .ros_params import use_command_line
 from ..outputs import OutputError, WriteFailed
 
 #: prctl(2) option: the calling thread's timer slack in nanoseconds
@@ -65,6 +66,7 @@ def apply_thread_priority(priority: int, logger) -> None:
 
 def _init(argv):
     tighten_timer_slack()
+    use_command_line(argv)
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
 
 

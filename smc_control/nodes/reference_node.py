@@ -15,13 +15,12 @@ round trip, plant to controller and back.
 import sys
 
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory
 
 from . import wire
 from .endpoints import publisher, subscription
-from .ros_params import DeclaredParams
+from .ros_params import DeclaredParams, default_sim_time
 from .. import config as run_config
 from ..bag import contract
 from ..parameters import Param
@@ -35,9 +34,8 @@ class ReferenceNode(Node):
     def __init__(self, system_name: str, node_name: str = 'reference', **node_kwargs):
         """Declare the reference parameters and create the endpoints."""
         system = get_system(system_name)
-        node_kwargs.setdefault('parameter_overrides', [])
-        node_kwargs['parameter_overrides'].append(Parameter('use_sim_time', value=True))
         super().__init__(node_name, **node_kwargs)
+        default_sim_time(self)
         self.names = list(system.joint_names)
         self.declared = DeclaredParams(self)
         shared = [p for p in run_config.run_params(system) if p.name in run_config.SHARED_RUN_KEYS]

@@ -1,14 +1,75 @@
-"""Declare :class:`~smc_control.parameters.Param` lists as validated ROS 2 parameters."""
+"""
+Declare :class:`~smc_control.parameters.Param` lists as validated ROS 2 parameters.
 
-from typing import Callable, Dict, Iterable, Optional
+Precedence.  rcl files a command-line ``-p name:=value`` under ``/**``, so a
+params file's section for the node itself (``arm_sim:``) would beat it; users
+expect the command line to win over the shipped files.  So the process's own
+``-p`` values (:func:`use_command_line`) are applied last, over every file.
+"""
+
+from typing import Callable, Dict, Iterable, List, Optional, Tuple
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
+from .. import safe_yaml
 from ..parameters import Param
 
 _BIG = 1.0e300
+#: the ``-p`` values of this process's --ros-args: (node name or None, name, value)
+_COMMAND_LINE: List[Tuple[Optional[str], str, object]] = []
+
+
+def use_command_line(argv) -> None:
+    """Remember the ``-p``/``--param`` values of ``argv``'s --ros-args sections."""
+    _COMMAND_LINE.clear()
+    inside, tokens = False, list(argv or [])
+    for i, token in enumerate(tokens):
+        if token == '--ros-args':
+            inside = True
+        elif token == '--':
+            inside = False
+        elif inside and token in ('-p', '--param') and i + 1 < len(tokens):
+            target, sep, text = tokens[i + 1].partition(':=')
+            if not sep:
+                continue
+            node, _, name = target.rpartition(':')
+            try:
+                value = safe_yaml.load(text, f'-p {safe_yaml.shown(name)}')
+            except safe_yaml.YamlError:
+                value = text  # rcl takes what YAML cannot read as a string
+            _COMMAND_LINE.append((node.lstrip('/') or None, name, value))
+
+
+def command_line_value(node: Node, name: str) -> Tuple[bool, object]:
+    """Return (found, value) of the last ``-p`` for ``name`` that applies to ``node``."""
+    found, value = False, None
+    own = {node.get_name(), node.get_fully_qualified_name().lstrip('/')}
+    for target, key, text in _COMMAND_LINE:
+        if key == name and (target is None or target in own):
+            found, value = True, text
+    return found, value
+
+
+def default_sim_time(node: Node) -> None:
+    """
+    Give ``node`` sim time (/clock) unless the user set use_sim_time; honour what they set.
+
+    The nodes of this package run on message stamps, so either works; sim time
+    keeps their logs and ROS time on the plant's clock.
+    """
+    found, value = command_line_value(node, 'use_sim_time')
+    # rclpy keeps the params files' and the command line's values here (not a public API)
+    overrides = getattr(node, '_parameter_overrides', {})
+    if found:
+        node.set_parameters([Parameter('use_sim_time', value=bool(value))])
+    elif 'use_sim_time' not in overrides:
+        node.set_parameters([Parameter('use_sim_time', value=True)])
+    if not node.get_parameter('use_sim_time').value:
+        node.get_logger().info('use_sim_time is false: logs and ROS time follow the wall '
+                               'clock; the control loop runs on message stamps either way')
 
 
 def descriptor(param: Param, name: str) -> ParameterDescriptor:
@@ -57,8 +118,14 @@ class DeclaredParams:
             name = prefix + param.name
             self.table[name] = param
             default = (defaults or {}).get(param.name, param.default)
-            declared = self.node.declare_parameter(name, ros_value(default),
-                                                   descriptor(param, name))
+            given, value = command_line_value(self.node, name)
+            if given:  # over any params file (module docstring)
+                declared = self.node.declare_parameter(name, ros_value(param.validate(value)),
+                                                       descriptor(param, name),
+                                                       ignore_override=True)
+            else:
+                declared = self.node.declare_parameter(name, ros_value(default),
+                                                       descriptor(param, name))
             values[param.name] = param.validate(_python(declared.value))
             if on_change:
                 self.handlers[name] = on_change
