@@ -64,4 +64,3 @@ def test_use_sim_time_is_what_the_user_sets(procs, tmp_path):
         assert get_parameter(watcher, 'default', 'use_sim_time') is True
         assert get_parameter(watcher, 'wall', 'use_sim_time') is False
         assert get_parameter(watcher, 'reference', 'use_sim_time') is False
-
