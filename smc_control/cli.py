@@ -7,6 +7,7 @@ message on stderr and no traceback.
 """
 
 import argparse
+import functools
 import sys
 
 import numpy as np
@@ -17,6 +18,19 @@ from .progress import Progress
 
 class UsageError(Exception):
     """Bad input: reported in one line, exit code 2."""
+
+
+class _HelpFormatter(argparse.HelpFormatter):
+    """Show an option's default in its help, where it has one worth saying."""
+
+    def _get_help_string(self, action):
+        text = action.help or ''
+        default = action.default
+        unsaid = default is None or default is False or default == [] \
+            or default == argparse.SUPPRESS
+        if action.option_strings and not unsaid and '%(default)' not in text:
+            text += ' (default: %(default)s)'
+        return text
 
 
 def _simulate_parser(sub):
@@ -41,8 +55,7 @@ def cmd_simulate(args) -> int:
     from .bag.writer import BagWriter, write_result
     from .simulation import check_affordable, SimulationDiverged, simulate
     if args.list_keys:
-        system = _system(args.system)
-        print('\n'.join(run_config.valid_keys(system)))
+        print(key_table(_system(args.system)))
         return 0
     overrides = run_config.parse_overrides(args.set)
     if args.duration is not None:
@@ -56,7 +69,9 @@ def cmd_simulate(args) -> int:
             check_affordable(config, args.bag)
         except ValueError as error:
             raise UsageError(str(error)) from None
-        result = simulate(config, progress=Progress('simulating', enabled=not args.quiet))
+        steps = round(config.run['duration'] * config.run['rate'])
+        result = simulate(config, progress=Progress('simulating', enabled=not args.quiet,
+                                                    total=steps, unit='steps'))
     except BaseException as error:
         if bag is not None:
             bag.abort()
@@ -70,6 +85,31 @@ def cmd_simulate(args) -> int:
                                                              enabled=not args.quiet))
         print(f'bag: {args.bag} ({sum(counts.values())} messages)')
     return 0
+
+
+def key_table(system) -> str:
+    """Return every key --set accepts with its type, default, admissible values and meaning."""
+    from .safe_yaml import shown
+    rows = [('key', 'type', 'default', 'admissible', 'description')]
+    rows += [(key, param.kind, shown(list(param.default) if isinstance(param.default, tuple)
+                                     else param.default), param.admissible(),
+              param.description) for key, param in run_config.declared_keys(system)]
+    widths = [max(len(str(row[i])) for row in rows) for i in range(4)]
+    return '\n'.join('  '.join(str(cell).ljust(width) for cell, width in zip(row[:4], widths))
+                     + '  ' + row[4] for row in rows)
+
+
+def version() -> str:
+    """Return the package's release: the installed distribution's, else package.xml's."""
+    from importlib import metadata
+    try:
+        return metadata.version('smc_control')
+    except metadata.PackageNotFoundError:
+        import os
+        import re
+        path = os.path.join(os.path.dirname(os.path.dirname(__file__)), 'package.xml')
+        with open(path, encoding='utf-8') as handle:
+            return re.search(r'<version>([^<]+)</version>', handle.read()).group(1)
 
 
 def _system(name):
@@ -104,8 +144,11 @@ def summary(result) -> str:
 def build_parser() -> argparse.ArgumentParser:
     """Return the argument parser with every subcommand."""
     parser = argparse.ArgumentParser(
-        prog='smc_control', description='Sliding mode and RBF neural adaptive control.')
-    sub = parser.add_subparsers(dest='command', required=True)
+        prog='smc_control', description='Sliding mode and RBF neural adaptive control.',
+        formatter_class=_HelpFormatter)
+    parser.add_argument('--version', action='version', version=f'smc_control {version()}')
+    sub = parser.add_subparsers(dest='command', required=True, parser_class=functools.partial(
+        argparse.ArgumentParser, formatter_class=_HelpFormatter))
     _simulate_parser(sub)
     for register in _EXTRA_COMMANDS:
         register(sub)
@@ -172,7 +215,8 @@ def cmd_analyze(args) -> int:
 def _compare_parser(sub):
     parser = sub.add_parser('compare', help='key metrics of several runs side by side')
     parser.add_argument('bags', nargs='+')
-    parser.add_argument('--format', choices=('markdown', 'csv', 'json'), default='markdown')
+    parser.add_argument('--format', choices=('markdown', 'csv', 'json'), default='markdown',
+                        help='table format')
     parser.add_argument('--plots', help='write overlay PNG figures into this directory')
     _add_force(parser)
     parser.set_defaults(func=cmd_compare)
@@ -216,23 +260,30 @@ def cmd_reproduce(args) -> int:
 
 def _add_run_options(parser):
     parser.add_argument('--system', default='arm', help='arm, pendulum or cartpole')
-    parser.add_argument('--controller', required=True)
-    parser.add_argument('--params', action='append', default=[], metavar='FILE')
-    parser.add_argument('--set', action='append', default=[], metavar='KEY=VALUE')
+    parser.add_argument('--controller', required=True, help='controller name')
+    parser.add_argument('--params', action='append', default=[], metavar='FILE',
+                        help='ROS 2 params file (repeatable; later files win)')
+    parser.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
+                        help='override one key (repeatable)')
     parser.add_argument('--duration', type=float, help='simulated seconds per run')
-    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--seed', type=int, default=0, help='random seed (same seed, '
+                        'same result)')
 
 
 def _tune_parser(sub):
     parser = sub.add_parser('tune', help='tune gains with differential evolution')
     _add_run_options(parser)
-    parser.add_argument('--objective', choices=('itae', 'rmse'), default='itae')
+    parser.add_argument('--objective', choices=('itae', 'rmse'), default='itae',
+                        help='tracking term of the objective')
     parser.add_argument('--budget', type=int, default=300, help='simulations to spend')
     parser.add_argument('--samples', type=int, default=1,
                         help='perturbed plants each gain set is scored on (robust tuning)')
-    parser.add_argument('--spread', type=float, default=0.2)
-    parser.add_argument('--w-chattering', type=float, default=0.1)
-    parser.add_argument('--w-peak', type=float, default=0.1)
+    parser.add_argument('--spread', type=float, default=0.2,
+                        help='relative spread of the perturbed plant parameters')
+    parser.add_argument('--w-chattering', type=float, default=0.1,
+                        help='weight of the chattering index in the objective')
+    parser.add_argument('--w-peak', type=float, default=0.1,
+                        help='weight of the peak effort in the objective')
     parser.add_argument('--out', help='write the tuned gains as a params YAML')
     _add_force(parser)
     parser.set_defaults(func=cmd_tune)
@@ -274,8 +325,9 @@ def cmd_tune(args) -> int:
 def _robustness_parser(sub):
     parser = sub.add_parser('robustness', help='Monte Carlo over plant parameters')
     _add_run_options(parser)
-    parser.add_argument('--samples', type=int, default=200)
-    parser.add_argument('--spread', type=float, default=0.2)
+    parser.add_argument('--samples', type=int, default=200, help='perturbed plants to run')
+    parser.add_argument('--spread', type=float, default=0.2,
+                        help='relative spread of every perturbable plant parameter')
     parser.add_argument('--divergence-error', type=float, default=2.0,
                         help='a run whose tracking error exceeds this has diverged')
     parser.add_argument('--plots', help='write histograms and the error envelope here')
@@ -304,7 +356,7 @@ def cmd_robustness(args) -> int:
     _check_outputs(args, json='file', plots='directory')
     summary = study(config, args.samples, args.spread, args.seed,
                     _study_duration(args, 5.0), args.divergence_error,
-                    progress=Progress('monte carlo'))
+                    progress=Progress('monte carlo', total=args.samples, unit='runs'))
     print(format_table(summary))
     if args.json:
         write_text(args.json, json.dumps({k: v for k, v in summary.items() if k != 'result'},

@@ -246,14 +246,19 @@ def parse_overrides(pairs: Iterable[str]) -> dict:
     return flat
 
 
+def declared_keys(system: System) -> list:
+    """Return (flattened key, Param) for every key a run of ``system`` accepts."""
+    keys = [(p.name, p) for p in run_params(system)]
+    keys += [(f'plant.{p.name}', p) for p in system.model_params]
+    keys += [(f'reference.{p.name}', p) for p in system.reference_params]
+    for name, cls in system.controllers.items():
+        keys += [(f'{name}.{p.name}', p) for p in cls.PARAMS]
+    return keys
+
+
 def valid_keys(system: System) -> list:
     """Every flattened key a run of ``system`` accepts."""
-    keys = [p.name for p in run_params(system)]
-    keys += [f'plant.{p.name}' for p in system.model_params]
-    keys += [f'reference.{p.name}' for p in system.reference_params]
-    for name, cls in system.controllers.items():
-        keys += [f'{name}.{p.name}' for p in cls.PARAMS]
-    return keys
+    return [key for key, _ in declared_keys(system)]
 
 
 def build(system_name: str, controller: Optional[str] = None,

@@ -63,8 +63,8 @@ def learn_weights(document: dict, weights: str) -> None:
     start = build('arm', 'rbf_smc', documents=[document], overrides=overrides).trajectory()(0.0)
     overrides['initial_state'] = tuple(start.position) + tuple(start.velocity)
     config = build('arm', 'rbf_smc', documents=[document], overrides=overrides)
-    simulate(config, duration=WARMUP, progress=Progress(f'learning rbf_smc weights '
-                                                        f'({WARMUP:g} s offline)'))
+    simulate(config, duration=WARMUP, progress=Progress(
+        f'learning rbf_smc weights ({WARMUP:g} s offline)', total=WARMUP, unit='sim s'))
 
 
 def _wait_for_half_time(domain: int, plant, half: float) -> float:
@@ -84,7 +84,7 @@ def _wait_for_half_time(domain: int, plant, half: float) -> float:
         from rclpy.executors import SingleThreadedExecutor
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
-        progress = Progress('simulated time')
+        progress = Progress('simulated time', total=2 * half, unit='sim s')
         while now[0] < half and plant.poll() is None:
             executor.spin_once(timeout_sec=0.1)
             progress(now[0] / (2 * half))

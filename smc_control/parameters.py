@@ -42,6 +42,23 @@ class Param:
             return 'str'
         return 'float_list'
 
+    def admissible(self) -> str:
+        """Describe the admissible values in a few words: range, choices, pattern, length."""
+        parts = []
+        if self.choices:
+            parts.append(' | '.join(self.choices))
+        if self.pattern:
+            parts.append(f'matching {self.pattern}')
+        if self.low is not None or self.high is not None:
+            low = '-inf' if self.low is None else f'{self.low:g}'
+            high = 'inf' if self.high is None else f'{self.high:g}'
+            parts.append(f'[{low}, {high}]' + (' each' if self.kind == 'float_list' else ''))
+        if self.kind == 'float_list':
+            parts.append(f'{self.length or len(self.default)} values')
+        if self.read_only:
+            parts.append('read-only on ROS')
+        return ', '.join(parts) or '-'
+
     def validate(self, value: Any) -> Any:
         """Return ``value`` coerced to this parameter's type, or raise ValueError with a reason."""
         kind = self.kind

@@ -1,21 +1,41 @@
-"""Progress lines on stderr for long work."""
+"""Progress lines on stderr for long work: share done, rate and time left."""
 
 import sys
 import time
 
 
 class Progress:
-    """Report a fraction done as a percentage, at most every ``interval`` seconds."""
+    """
+    Report a fraction done, at most every ``interval`` seconds.
 
-    def __init__(self, label: str, stream=None, interval: float = 0.5, enabled: bool = True):
+    Each line gives the share done, the time elapsed and the time left (from
+    the mean rate so far) and, with ``total`` and ``unit``, the rate in those
+    units (``Progress('simulating', total=10000, unit='steps')``).
+    """
+
+    def __init__(self, label: str, stream=None, interval: float = 0.5, enabled: bool = True,
+                 total: float = None, unit: str = ''):
         """Start the clock."""
         self.label = label
         self.stream = stream or sys.stderr
         self.interval = interval
         self.enabled = enabled
+        self.total = total
+        self.unit = unit
         self._last = 0.0
         self._start = time.monotonic()
         self._tty = hasattr(self.stream, 'isatty') and self.stream.isatty()
+
+    def line(self, fraction: float, elapsed: float) -> str:
+        """Return the progress line for ``fraction`` done after ``elapsed`` seconds."""
+        text = f'{self.label}: {100.0 * fraction:5.1f}% in {elapsed:.1f} s'
+        if 0.0 < fraction < 1.0:
+            text += f', {elapsed * (1.0 - fraction) / fraction:.1f} s left'
+        if self.total and elapsed > 0.0:
+            rate = fraction * self.total / elapsed
+            shown = f'{rate:,.0f}' if rate >= 100 else f'{rate:.3g}'
+            text += f' ({shown} {self.unit}/s)'
+        return text
 
     def __call__(self, fraction: float) -> None:
         """Report ``fraction`` (0 to 1) done."""
@@ -24,6 +44,5 @@ class Progress:
             return
         self._last = now
         end = '\r' if self._tty and fraction < 1.0 else '\n'
-        self.stream.write(f'{self.label}: {100.0 * fraction:5.1f}% '
-                          f'({now - self._start:.1f} s){end}')
+        self.stream.write(self.line(fraction, now - self._start) + end)
         self.stream.flush()

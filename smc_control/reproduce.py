@@ -423,13 +423,15 @@ def _chattering_plot(results, path):
     import matplotlib.pyplot as plt
     os.makedirs(os.path.dirname(path), exist_ok=True)
     fig, axes = plt.subplots(figsize=(6, 4))
+    markers = iter('osD^vP*X')
     for result in results:
         if not result['study']:
             continue
         rmse, chattering = result['steady']['rmse'][0], result['steady']['chattering'][0]
-        axes.loglog(chattering, rmse, 'o')
-        axes.annotate(result['name'].replace('chattering_', ''), (chattering, rmse),
-                      fontsize=8, xytext=(4, 4), textcoords='offset points')
+        # a legend, not labels at the points: nearby points' labels overlapped
+        axes.loglog(chattering, rmse, next(markers, 'o'), linestyle='none',
+                    label=result['name'].replace('chattering_', ''))
+    axes.legend(fontsize=8, title='switching', title_fontsize=8)
     axes.set(xlabel='chattering index of u0, second half [N m / s]',
              ylabel='RMSE joint1, second half [rad]',
              title='Tracking error against chattering (arm SMC)')

@@ -183,3 +183,24 @@ def test_bag_without_reference(bags, tmp_path):
             bag.write(contract.JOINT_STATES, k, contract.joint_state(
                 k, run.joint_names, run.position[k], run.velocity[k], run.effort[k]))
     expect_one_line_error(['analyze', str(path)], 'has no /reference messages')
+
+
+def test_text_tables_and_figures_carry_units(tmp_path):
+    from smc_control.analysis.plots import _estimate_label, PLAIN_TICKS
+    from smc_control.analysis.report import analyze, format_text
+    from smc_control.bag.reader import read_run
+    from smc_control.bag.writer import write_result
+    from smc_control.config import build
+    from smc_control.simulation import simulate
+    bag = str(tmp_path / 'units')
+    write_result(simulate(build('cartpole', 'smc'), duration=0.2), bag)
+    text = format_text(analyze(read_run(bag)))
+    for header in ('rmse [u]', 'ise [u^2 s]', 'itae [u s^2]', 'settling_time [s]',
+                   'overshoot_pct [%]', 'chattering [u/s]', 'effort_energy [u^2 s]'):
+        assert header in text
+    assert 'cart (u = m)' in text and 'pole (u = rad)' in text and 'u0 (u = N)' in text
+    assert PLAIN_TICKS(0.896536, None) == '0.896536' and PLAIN_TICKS(-100.0, None) == '-100'
+
+    class Arm:
+        system = 'arm'
+    assert _estimate_label(Arm, {'||f_hat||': None}) == '||f||, ||f_hat|| [N m]'

@@ -159,3 +159,36 @@ def test_non_physical_p_vector_is_rejected(capsys):
     assert main(['simulate', '--set', 'plant.model=p_vector', '--set',
                  'plant.p=[1,1,2,1,1]']) == 2
     assert 'positive definite' in capsys.readouterr().err
+
+
+def test_progress_gives_rate_and_time_left():
+    from smc_control.progress import Progress
+    progress = Progress('simulating', total=10000, unit='steps')
+    assert progress.line(0.25, 2.0) == 'simulating:  25.0% in 2.0 s, 6.0 s left (1,250 steps/s)'
+    assert progress.line(1.0, 8.0) == 'simulating: 100.0% in 8.0 s (1,250 steps/s)'
+    assert Progress('x').line(0.5, 1.0) == 'x:  50.0% in 1.0 s, 1.0 s left'
+
+
+def test_version_help_defaults_and_key_table(capsys):
+    import re
+    from smc_control.cli import main
+    with pytest.raises(SystemExit) as done:
+        main(['--version'])
+    assert done.value.code == 0
+    package_xml = open(os.path.join(os.path.dirname(__file__), '..', 'package.xml')).read()
+    version = re.search(r'<version>([^<]+)</version>', package_xml).group(1)
+    assert capsys.readouterr().out.strip() == f'smc_control {version}'
+    with pytest.raises(SystemExit):
+        main(['robustness', '--help'])
+    help_text = capsys.readouterr().out
+    for default in ('(default: 200)', '(default: 0.2)', '(default: arm)', '(default: 0)'):
+        assert default in help_text
+    assert main(['simulate', '--system', 'arm', '--list-keys']) == 0
+    table = capsys.readouterr().out.splitlines()
+    assert table[0].split() == ['key', 'type', 'default', 'admissible', 'description']
+    rows = {line.split()[0]: line for line in table[1:]}
+    assert set(rows) == set(config.valid_keys(config.get_system('arm')))
+    assert re.search(r'^smc\.lambda +float_list +\[10\.0, 10\.0\] +\[0, inf\] each, 2 values '
+                     r'+sliding surface slope', rows['smc.lambda'])
+    assert re.search(r'^rbf_smc\.network +str +.shared. +shared \| per_joint, read-only on ROS',
+                     rows['rbf_smc.network'])

@@ -11,12 +11,15 @@ from typing import Dict, List
 import matplotlib
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
+
+from matplotlib.ticker import FuncFormatter  # noqa: E402
 import numpy as np  # noqa: E402
 
+from .units import EFFORT_UNITS, joint_unit  # noqa: E402
 from ..bag.reader import RunData  # noqa: E402
 
-UNITS = {'joint1': 'rad', 'joint2': 'rad', 'pole': 'rad', 'cart': 'm'}
-EFFORT_UNITS = {'arm': 'N m', 'pendulum': 'N', 'cartpole': 'N'}
+#: plain tick labels (0.01, -100) where symlog's default prints 8.96536x10^-1
+PLAIN_TICKS = FuncFormatter(lambda value, _: f'{value:g}')
 
 
 def _mark_switches(axes, run: RunData):
@@ -34,16 +37,12 @@ def _save(fig, directory, name) -> str:
     return path
 
 
-def _unit(joint):
-    return UNITS.get(joint, '')
-
-
 def plot_run(run: RunData, directory: str) -> List[str]:
     """Write every figure of ``run`` into ``directory``; return the paths."""
     os.makedirs(directory, exist_ok=True)
     written = []
     for j, joint in enumerate(run.joint_names):
-        unit = _unit(joint)
+        unit = joint_unit(joint)
         fig, axes = plt.subplots(figsize=(7, 3.2))
         axes.plot(run.time, run.ref_position[:, j], label='desired', linewidth=1.5)
         axes.plot(run.time, run.position[:, j], '--', label='actual', linewidth=1.2)
@@ -65,7 +64,7 @@ def plot_run(run: RunData, directory: str) -> List[str]:
 
     fig, axes = plt.subplots(figsize=(7, 3.2))
     for j, joint in enumerate(run.joint_names):
-        axes.plot(run.time, run.error[:, j], label=f'{joint} [{_unit(joint)}]')
+        axes.plot(run.time, run.error[:, j], label=f'{joint} [{joint_unit(joint)}]')
     axes.set(xlabel='time [s]', ylabel='tracking error e = desired - actual',
              title='Tracking error')
     axes.legend()
@@ -98,6 +97,7 @@ def _internals(run: RunData, directory: str) -> List[str]:
                           linewidth=0.8)
             axes.set(xlabel='time [s]', ylabel='sliding variable s', yscale='symlog',
                      title=f'Sliding variable of {controller}')
+            axes.yaxis.set_major_formatter(PLAIN_TICKS)
             axes.legend()
             _mark_switches(axes, run)
             written.append(_save(fig, directory, f'sliding_{controller}.png'))
@@ -106,8 +106,8 @@ def _internals(run: RunData, directory: str) -> List[str]:
             fig, axes = plt.subplots(figsize=(7, 3.2))
             for label, (t, values) in estimates.items():
                 axes.plot(t, values, label=label, linewidth=1.0)
-            axes.set(xlabel='time [s]', ylabel='value', title=f'Function approximation by '
-                     f'{controller}')
+            axes.set(xlabel='time [s]', ylabel=_estimate_label(run, estimates),
+                     title=f'Function approximation by {controller}')
             axes.legend()
             _mark_switches(axes, run)
             written.append(_save(fig, directory, f'approximation_{controller}.png'))
@@ -134,6 +134,14 @@ def _estimates(run: RunData, controller: str, series) -> Dict[str, tuple]:
     return out
 
 
+def _estimate_label(run: RunData, estimates) -> str:
+    """Return the y label of an approximation plot, with the units of what it shows."""
+    if '||f_hat||' in estimates:  # the arm's f is a torque (thesis 3.60)
+        return f'||f||, ||f_hat|| [{EFFORT_UNITS.get(run.system, "")}]'
+    # the pendulum's f is an acceleration, g an acceleration per unit force (thesis 4.2)
+    return 'f [rad/s^2], g [rad/(N s^2)]'
+
+
 def _true_function(run: RunData, controller: str):
     from .report import true_functions
     return true_functions(run, controller, np.ones(len(run.time), dtype=bool))
@@ -150,8 +158,8 @@ def plot_compare(runs: List[RunData], names: List[str], directory: str) -> List[
         for run, name in zip(runs, names):
             axes[0].plot(run.time, run.position[:, j], '--', label=name, linewidth=1.0)
             axes[1].plot(run.time, run.error[:, j], label=name, linewidth=1.0)
-        axes[0].set(ylabel=f'{joint} [{_unit(joint)}]', title=f'{joint}: comparison')
-        axes[1].set(xlabel='time [s]', ylabel=f'error [{_unit(joint)}]')
+        axes[0].set(ylabel=f'{joint} [{joint_unit(joint)}]', title=f'{joint}: comparison')
+        axes[1].set(xlabel='time [s]', ylabel=f'error [{joint_unit(joint)}]')
         axes[0].legend(fontsize=8)
         written.append(_save(fig, directory, f'compare_{joint}.png'))
     inputs = 1 if first.system == 'cartpole' else first.effort.shape[1]

@@ -35,6 +35,7 @@ from typing import List, Optional
 import numpy as np
 
 from . import metrics, response
+from .units import EFFORT_UNITS, joint_unit, metric_header
 from ..bag.reader import RunData
 
 SCHEMA = 1
@@ -216,18 +217,21 @@ def format_text(report: dict) -> str:
         lines.append('')
         lines.append(f'segment {seg["controller"]}: t = {seg["t_start"]:.3f} .. '
                      f'{seg["t_end"]:.3f} s')
-        rows = [[joint] + [format_value(v['tracking'][c]) for c in TRACKING_COLUMNS]
+        rows = [[f'{joint} (u = {joint_unit(joint)})']
+                + [format_value(v['tracking'][c]) for c in TRACKING_COLUMNS]
                 for joint, v in seg['joints'].items()]
-        lines += _table(['tracking'] + list(TRACKING_COLUMNS), rows)
+        lines += _table(['tracking'] + [metric_header(c) for c in TRACKING_COLUMNS], rows)
         rows = []
         for joint, v in seg['joints'].items():
             for which in ('actual', 'desired'):
                 rows.append([f'{joint} {which}'] + [format_value(v['response'][which][c])
                                                     for c in RESPONSE_COLUMNS])
-        lines += [''] + _table(['response'] + list(RESPONSE_COLUMNS), rows)
-        rows = [[name] + [format_value(values[c]) for c in EFFORT_COLUMNS]
+        lines += [''] + _table(['response'] + [metric_header(c) for c in RESPONSE_COLUMNS],
+                               rows)
+        unit = EFFORT_UNITS.get(report['system'], '')
+        rows = [[f'{name} (u = {unit})'] + [format_value(values[c]) for c in EFFORT_COLUMNS]
                 for name, values in seg['effort'].items()]
-        lines += [''] + _table(['effort'] + list(EFFORT_COLUMNS), rows)
+        lines += [''] + _table(['effort'] + [metric_header(c) for c in EFFORT_COLUMNS], rows)
         if seg['approximation']:
             lines.append('')
             for name, values in seg['approximation'].items():

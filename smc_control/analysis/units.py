@@ -1,0 +1,30 @@
+"""
+Units of the recorded signals and of the metrics computed on them.
+
+A joint's position is in rad (revolute) or m (the cart); efforts in N m (the
+arm's torques) or N (a cart force).  A metric's unit is written in terms of its
+signal's unit ``u``: the RMSE of a position in rad is in rad, its ISE in
+rad^2 s.
+"""
+
+JOINT_UNITS = {'joint1': 'rad', 'joint2': 'rad', 'pole': 'rad', 'cart': 'm'}
+EFFORT_UNITS = {'arm': 'N m', 'pendulum': 'N', 'cartpole': 'N'}
+
+#: unit of each metric, ``u`` standing for the unit of the signal it is taken of
+METRIC_UNITS = {
+    'rmse': 'u', 'max_abs_error': 'u', 'iae': 'u s', 'ise': 'u^2 s', 'itae': 'u s^2',
+    'steady_state_error': 'u', 'settling_time': 's', 'delay_time': 's', 'rise_time': 's',
+    'peak_time': 's', 'overshoot_pct': '%', 'effort_rms': 'u', 'effort_peak': 'u',
+    'effort_min': 'u', 'effort_max': 'u', 'effort_energy': 'u^2 s', 'chattering': 'u/s',
+    'hf_share': '1',
+}
+
+
+def joint_unit(joint: str) -> str:
+    """Return the unit of ``joint``'s position ('' if unknown)."""
+    return JOINT_UNITS.get(joint, '')
+
+
+def metric_header(metric: str) -> str:
+    """Return ``metric`` with its unit in terms of the row's unit u, e.g. 'ise [u^2 s]'."""
+    return f'{metric} [{METRIC_UNITS[metric]}]' if metric in METRIC_UNITS else metric
