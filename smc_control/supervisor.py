@@ -79,6 +79,11 @@ class EffortSupervisor:
     latencies: LatencyHistogram = field(default_factory=LatencyHistogram)
     _watchdog_on: bool = False
 
+    @property
+    def watchdog_on(self) -> bool:
+        """Whether the watchdog holds the effort at zero now."""
+        return self._watchdog_on
+
     def observe_publishers(self, count: int) -> bool:
         """Note how many publishers the active command topic has; True if more than one."""
         self.publishers = count

@@ -17,12 +17,14 @@ JOINT_STATES = '/joint_states'
 REFERENCE = '/reference'
 CLOCK = '/clock'
 RUN_CONFIG = '/run_config'
+DIAGNOSTICS = '/diagnostics'
 
 JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
 TRAJECTORY_TYPE = 'trajectory_msgs/msg/JointTrajectory'
 ARRAY_TYPE = 'std_msgs/msg/Float64MultiArray'
 CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
 STRING_TYPE = 'std_msgs/msg/String'
+DIAGNOSTICS_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
 
 _T = TYPESTORE.types
 
@@ -178,7 +180,7 @@ def same_joints_problem(names: Sequence[str], expected: Sequence[str]) -> Option
 TOPIC_TYPES = {'joint_states': JOINT_STATE_TYPE, 'reference': TRAJECTORY_TYPE,
                'clock': CLOCK_TYPE, 'run_config': STRING_TYPE,
                'active_controller': STRING_TYPE, 'commands': ARRAY_TYPE, 'state': ARRAY_TYPE,
-               'loop_stats': ARRAY_TYPE}
+               'loop_stats': ARRAY_TYPE, 'diagnostics': DIAGNOSTICS_TYPE}
 
 
 def topic_type(topic: str) -> Optional[str]:

@@ -1,7 +1,8 @@
 """
 Plant-simulator node: integrates a system, owns time, applies effort commands.
 
-Publishes ``/joint_states`` (sensor_msgs/JointState) each control step and
+Publishes ``/joint_states`` (sensor_msgs/JointState) each control step,
+``/diagnostics`` once a wall second (``nodes.diagnostics``) and
 ``/clock`` (in lockstep at ``clock_rate``, see ``config.clock_interval``; in
 realtime every step, after the step's command), and applies the
 std_msgs/Float64MultiArray commands on ``/<controller>/commands`` of the
@@ -39,12 +40,14 @@ import time
 import numpy as np
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
+from diagnostic_msgs.msg import DiagnosticArray
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 from trajectory_msgs.msg import JointTrajectory
 
 from . import wire
+from .diagnostics import LoopDiagnostics
 from .endpoints import LATCHED_QOS, publisher, subscription
 from .ros_params import DeclaredParams
 from .. import config as run_config
@@ -132,6 +135,8 @@ class PlantNode(Node):
         self.active_pub = publisher(self, String, contract.active_controller_topic(
             self.get_name()), LATCHED_QOS)
         self.config_pub = publisher(self, String, contract.RUN_CONFIG, LATCHED_QOS)
+        self.diagnostics_pub = publisher(self, DiagnosticArray, contract.DIAGNOSTICS)
+        self.diagnostics = LoopDiagnostics(self.get_name(), run['rate'], run['mode'])
         self.builtin_names = [c for c in system.controllers if c != 'none']
         self.controller_names = []  # every controller subscribed to, built-in or not
         self._stateful = set(self.builtin_names)  # controllers that publish internals
@@ -493,6 +498,9 @@ class PlantNode(Node):
                     self._record(self.stats_topic, stats_msg, self.step)
                 self.previous_effort = joint_effort
                 self.integrator.step(applied)
+                now = time.monotonic()
+                if self.diagnostics.due(now):
+                    self._report_diagnostics(now)
         except (SimulationDiverged, PeerTimeout, BagWriteError) as error:
             self.get_logger().error(f'stopping: {error}')
             code = 1
@@ -503,6 +511,14 @@ class PlantNode(Node):
             self.close()
         self.get_logger().info(self.report())
         return code
+
+    def _report_diagnostics(self, now):
+        """Publish (and record) the loop's diagnostics, stamped with the current step."""
+        msg = self.diagnostics.report(now, stamp_of(self._t_ns(self.step)),
+                                      self.integrator.step_index, self.supervisor, self.active,
+                                      sum(self.rejects.counts.values()))
+        self.diagnostics_pub.publish(msg)
+        self._record(contract.DIAGNOSTICS, msg, self.step)
 
     def _total_steps(self):
         """Return the run's length in steps (infinite for duration 0: until stopped)."""

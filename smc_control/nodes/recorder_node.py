@@ -22,6 +22,7 @@ import sys
 
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
+from diagnostic_msgs.msg import DiagnosticArray
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
@@ -37,9 +38,10 @@ from ..parameters import Param
 
 TYPES = {contract.JOINT_STATE_TYPE: JointState, contract.TRAJECTORY_TYPE: JointTrajectory,
          contract.ARRAY_TYPE: Float64MultiArray, contract.CLOCK_TYPE: Clock,
-         contract.STRING_TYPE: String}
+         contract.STRING_TYPE: String, contract.DIAGNOSTICS_TYPE: DiagnosticArray}
 SUFFIXES = ('/commands', '/state', '/active_controller', '/loop_stats')
-FIXED = (contract.JOINT_STATES, contract.REFERENCE, contract.CLOCK, contract.RUN_CONFIG)
+FIXED = (contract.JOINT_STATES, contract.REFERENCE, contract.CLOCK, contract.RUN_CONFIG,
+         contract.DIAGNOSTICS)
 #: wall seconds between flushes of the recording (what a killed recorder can lose)
 FLUSH_INTERVAL = 1.0
 
@@ -138,6 +140,8 @@ def _problem(msgtype, msg):
         return contract.array_problem(msg.data, labels=[dim.label for dim in msg.layout.dim])
     if msgtype == contract.CLOCK_TYPE:
         return contract.stamp_problem(msg.clock)
+    if msgtype == contract.DIAGNOSTICS_TYPE:
+        return contract.stamp_problem(msg.header.stamp)
     return None
 
 
