@@ -9,6 +9,8 @@ import math
 from typing import Optional, Sequence
 
 import numpy as np
+from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
+                                QosTime)
 from rosbags.typesys import get_typestore, Stores
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
@@ -181,6 +183,31 @@ TOPIC_TYPES = {'joint_states': JOINT_STATE_TYPE, 'reference': TRAJECTORY_TYPE,
                'clock': CLOCK_TYPE, 'run_config': STRING_TYPE,
                'active_controller': STRING_TYPE, 'commands': ARRAY_TYPE, 'state': ARRAY_TYPE,
                'loop_stats': ARRAY_TYPE, 'diagnostics': DIAGNOSTICS_TYPE}
+
+
+def latched(topic: str) -> bool:
+    """Say whether a topic keeps its last message for late subscribers: transient local."""
+    return topic == RUN_CONFIG or topic.endswith('/active_controller')
+
+
+#: durations the graph reports for a publisher that sets none (RMW_DURATION_INFINITE)
+_INFINITE = QosTime(sec=9223372036, nsec=854775807)
+
+
+def offered_qos(topic: str, reliable: bool = True, transient_local: Optional[bool] = None,
+                liveliness: QosLiveliness = QosLiveliness.AUTOMATIC) -> Qos:
+    """
+    Return the QoS a publisher of ``topic`` offers, as rosbag2 records it.
+
+    rosbag2 stores what the graph reports of each publisher, which says
+    nothing of history and depth (``unknown``, 0).  The package's publishers are
+    reliable, and transient local on the latched topics.
+    """
+    durable = latched(topic) if transient_local is None else transient_local
+    return Qos(QosHistory.UNKNOWN, 0,
+               QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
+               QosDurability.TRANSIENT_LOCAL if durable else QosDurability.VOLATILE,
+               _INFINITE, _INFINITE, liveliness, _INFINITE, False)
 
 
 def topic_type(topic: str) -> Optional[str]:

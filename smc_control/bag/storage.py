@@ -21,6 +21,9 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 PARTIAL_SUFFIX = '.partial'
 #: uncompressed bytes per chunk (as rosbag2's default MCAP storage preset)
 CHUNK_SIZE = 1024 * 1024
+#: the distribution bags are written for (metadata.yaml's ros_distro), and rosbags' own entry
+ROS_DISTRO = 'jazzy'
+ROSBAGS_DISTRO = 'rosbags'
 
 
 #: the temporary suffix of a bag that ``smc_control recover`` is writing
@@ -75,7 +78,7 @@ class CrcMcapStorage:
 
     def close(self, version: int, metadata: str) -> None:
         """Write the metadata record, the summary and the footer; close the file."""
-        self.writer.add_metadata('rosbag2', {'serialized_metadata': metadata})
+        self.writer.add_metadata('rosbag2', {'serialized_metadata': as_jazzy(metadata)})
         self.writer.finish()
         self.stream.close()
 
@@ -84,7 +87,20 @@ class CrcMcapStorage:
         self.stream.close()
 
 
+def as_jazzy(metadata: str) -> str:
+    """Return rosbags' metadata text with the ROS distribution the bag is for."""
+    return metadata.replace(f'ros_distro: {ROSBAGS_DISTRO}', f'ros_distro: {ROS_DISTRO}', 1)
+
+
 class CrcWriter(Writer):
     """rosbags' rosbag2 writer with :class:`CrcMcapStorage` as its MCAP storage."""
 
     STORAGE_PLUGINS = {StoragePlugin.MCAP: CrcMcapStorage}
+
+    def close(self) -> None:
+        """Close as rosbags does, then name the bag's ROS distribution in metadata.yaml."""
+        super().close()
+        text = self.metapath.read_text(encoding='utf-8')
+        temporary = self.metapath.with_suffix('.yaml.tmp')
+        temporary.write_text(as_jazzy(text), encoding='utf-8')
+        temporary.replace(self.metapath)

@@ -44,6 +44,7 @@ class BagWriter:
         self._writer = CrcWriter(self._pending.path, version=9,
                                  storage_plugin=StoragePlugin.MCAP)
         self._connections = {}
+        self._offered = {}
         self.counts = {}
         try:
             self._writer.open()
@@ -67,12 +68,17 @@ class BagWriter:
                                 f'{error.strerror or error}; the partial bag was '
                                 'removed') from None
 
+    def offer(self, topic: str, profiles) -> None:
+        """Record ``topic`` with these offered QoS profiles (its publishers') from now on."""
+        self._offered[topic] = list(profiles)
+
     def connection(self, topic: str, msgtype: str):
         """Return the connection of ``topic``, adding it on first use."""
         if topic not in self._connections:
+            offered = self._offered.get(topic) or [contract.offered_qos(topic)]
             self._connections[topic] = self._guard(
-                lambda: self._writer.add_connection(topic, msgtype,
-                                                    typestore=contract.TYPESTORE))
+                lambda: self._writer.add_connection(topic, msgtype, typestore=contract.TYPESTORE,
+                                                    offered_qos_profiles=offered))
             self.counts[topic] = 0
         return self._connections[topic]
 

@@ -23,6 +23,8 @@ import sys
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
+from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
+                                QosTime)
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
@@ -75,11 +77,13 @@ class RecorderNode(Node):
                     self.get_logger().warn(f'{topic} is offered as {", ".join(types)}; the '
                                            f'contract says {msgtype}: not recorded')
                 continue
-            latched = topic.endswith('/active_controller') or topic == contract.RUN_CONFIG
-            qos = LATCHED_QOS if latched else STEP_QOS
+            qos = LATCHED_QOS if contract.latched(topic) else STEP_QOS
             subscription(self, TYPES[msgtype], topic,
                          lambda data, t=topic, m=msgtype: self._on(t, m, data), qos, raw=True)
             self.subscribed.add(topic)
+            # as rosbag2 does: the bag keeps the QoS each publisher offers
+            self.bag.offer(topic, [bag_qos(info.qos_profile)
+                                   for info in self.get_publishers_info_by_topic(topic)])
 
     def _on(self, topic, msgtype, data):
         if self.bag is None:
@@ -117,6 +121,19 @@ class RecorderNode(Node):
             self.get_logger().error(str(error))
             return
         self.get_logger().info(f'bag closed: {bag.path} ({sum(bag.counts.values())} messages)')
+
+
+def bag_qos(profile) -> Qos:
+    """Return an rclpy QoS profile as the bag records it (rmw's enumerations, sec/nsec)."""
+    def duration(value):
+        nanoseconds = value.nanoseconds
+        return QosTime(sec=nanoseconds // 10**9, nsec=nanoseconds % 10**9)
+    return Qos(QosHistory(int(profile.history)), int(profile.depth),
+               QosReliability(int(profile.reliability)), QosDurability(int(profile.durability)),
+               duration(profile.deadline), duration(profile.lifespan),
+               QosLiveliness(int(profile.liveliness)),
+               duration(profile.liveliness_lease_duration),
+               bool(profile.avoid_ros_namespace_conventions))
 
 
 def _write_state(bag, msg):
