@@ -1,26 +1,47 @@
-"""Build the package with colcon and check what ``ros2 run`` relies on."""
+"""Build the package with colcon as the README says; check what ros2 run and launch rely on."""
 
 import os
 import re
+import shutil
+import signal
 import subprocess
 import sys
+import xml.etree.ElementTree as ElementTree
 
-from ros_helpers import ROOT
+import pytest
+from ros_helpers import new_domain, ROOT, ros_env
+from smc_control.bag.reader import read_run
 
 SETUP = open(os.path.join(ROOT, 'setup.py')).read()
 EXECUTABLES = re.findall(r"'(\w+) = smc_control[\w.]*:\w+'", SETUP)
+SITE = f'python{sys.version_info[0]}.{sys.version_info[1]}'
 
 
-def test_colcon_build_installs_the_ros2_run_layout(tmp_path):
-    colcon = os.path.join(os.path.dirname(sys.executable), 'colcon')
+@pytest.fixture(scope='module')
+def workspace(tmp_path_factory):
+    """A workspace with the package in src/, built with the README's command."""
+    ws = tmp_path_factory.mktemp('ws')
+    source = ws / 'src' / 'smc_control'
+    shutil.copytree(ROOT, source, ignore=shutil.ignore_patterns(
+        '.venv', '.git', 'build', 'install', 'log', 'runs', '*.egg-info', '__pycache__'))
+    bindir = os.path.dirname(sys.executable)
+    env = dict(os.environ, PATH=f'{bindir}:{os.environ["PATH"]}')
     build = subprocess.run(
-        [colcon, 'build', '--base-paths', ROOT, '--build-base', str(tmp_path / 'build'),
-         '--install-base', str(tmp_path / 'install')],
-        cwd=tmp_path, capture_output=True, text=True, timeout=600)
+        ['bash', '-c', 'colcon build --packages-select smc_control && . install/setup.bash '
+         '&& echo "AMENT_PREFIX_PATH=$AMENT_PREFIX_PATH" && echo "PYTHONPATH=$PYTHONPATH"'],
+        cwd=ws, env=env, capture_output=True, text=True, timeout=600)
     assert build.returncode == 0, build.stdout + build.stderr
-    prefix = tmp_path / 'install' / 'smc_control'
+    return ws, build.stdout
+
+
+def test_colcon_build_installs_the_ros2_run_layout(workspace):
+    ws, sourced = workspace
+    prefix = ws / 'install' / 'smc_control'
+    # install/setup.bash puts the package where ros2 run and Python look
+    assert f'AMENT_PREFIX_PATH={prefix}' in sourced
+    assert str(prefix / 'lib' / SITE / 'site-packages') in sourced
     assert {'arm_sim', 'pendulum_sim', 'cartpole_sim', 'controller', 'reference', 'recorder',
-            'switch_controller', 'smc_control'} <= set(EXECUTABLES)
+            'switch_controller', 'smc_control', 'pd_controller'} <= set(EXECUTABLES)
     for name in EXECUTABLES:
         path = prefix / 'lib' / 'smc_control' / name
         assert path.is_file() and os.access(path, os.X_OK), name
@@ -29,6 +50,8 @@ def test_colcon_build_installs_the_ros2_run_layout(tmp_path):
     assert (prefix / 'share' / 'smc_control' / 'package.xml').is_file()
     for system in ('arm', 'pendulum', 'cartpole'):
         assert (prefix / 'share' / 'smc_control' / 'config' / f'{system}.yaml').is_file()
+    for launch in os.listdir(os.path.join(ROOT, 'launch')):
+        assert (prefix / 'share' / 'smc_control' / 'launch' / launch).is_file()
     probe = subprocess.run(
         [sys.executable, '-c', 'from ament_index_python.packages import '
          'get_package_share_directory as g; print(g("smc_control"))'],
@@ -37,8 +60,124 @@ def test_colcon_build_installs_the_ros2_run_layout(tmp_path):
     assert probe.stdout.strip() == str(prefix / 'share' / 'smc_control')
     # the installed entry point runs (help needs no ROS graph)
     helped = subprocess.run([str(prefix / 'lib' / 'smc_control' / 'smc_control'), '--help'],
-                            capture_output=True, text=True,
-                            env=dict(os.environ, PYTHONPATH=str(
-                                prefix / 'lib' / f'python{sys.version_info[0]}.'
-                                f'{sys.version_info[1]}' / 'site-packages')))
+                            capture_output=True, text=True, env=installed_env(prefix))
     assert helped.returncode == 0 and 'simulate' in helped.stdout
+
+
+def installed_env(prefix, domain=None):
+    env = ros_env(domain) if domain is not None else dict(os.environ)
+    env['PYTHONPATH'] = str(prefix / 'lib' / SITE / 'site-packages')
+    return env
+
+
+def launch_commands(path, prefix, **given):
+    """
+    Return the command line of every node ``path`` starts, as ros2 launch would run them.
+
+    Only what the package's files use is understood (arg, node, param, if); anything
+    else fails the test, so a file cannot say more than this reading checks.
+    """
+    root = ElementTree.parse(path).getroot()
+    assert root.tag == 'launch'
+    args = {}
+    share = prefix / 'share'
+
+    def substitute(text):
+        text = re.sub(r'\$\(var (\w+)\)', lambda m: args[m.group(1)], text)
+        return re.sub(r'\$\(find-pkg-share (\w+)\)', lambda m: str(share / m.group(1)), text)
+    commands = []
+    for element in root:
+        assert element.tag in ('arg', 'node'), element.tag
+        if element.tag == 'arg':
+            assert set(element.attrib) <= {'name', 'default', 'description'}
+            args[element.get('name')] = str(given.pop(element.get('name'),
+                                                      element.get('default')))
+            continue
+        assert set(element.attrib) <= {'pkg', 'exec', 'name', 'output', 'if'}
+        condition = element.get('if')
+        if condition is not None and substitute(condition).lower() not in ('true', '1'):
+            continue
+        executable = prefix / 'lib' / element.get('pkg') / element.get('exec')
+        assert executable.is_file(), executable
+        argv = [str(executable), '--ros-args']
+        if element.get('name'):  # launch names a node by remapping every node of the process
+            argv += ['-r', f'__node:={element.get("name")}']
+        for param in element:
+            assert param.tag == 'param' and set(param.attrib) in ({'from'}, {'name', 'value'})
+            if param.get('from'):
+                params_file = substitute(param.get('from'))
+                assert params_file.startswith(str(share / 'smc_control')), params_file
+                assert os.path.isfile(params_file), params_file
+                argv += ['--params-file', params_file]
+            else:
+                argv += ['-p', f'{param.get("name")}:={substitute(param.get("value"))}']
+        commands.append(argv)
+    assert not given, f'no such launch arguments: {given}'
+    return commands
+
+
+def start_all(commands, prefix, domain, tmp_path):
+    processes = []
+    for i, argv in enumerate(commands):
+        log = open(tmp_path / f'{i}.log', 'w+')
+        processes.append((subprocess.Popen(argv, env=installed_env(prefix, domain), cwd=tmp_path,
+                                           stdout=log, stderr=subprocess.STDOUT), log))
+    return processes
+
+
+def stop_all(processes):
+    for proc, _ in processes:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+    for proc, log in processes:
+        try:
+            proc.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        log.close()
+
+
+def output(processes, i):
+    log = processes[i][1]
+    log.flush()
+    log.seek(0)
+    return log.read()
+
+
+@pytest.mark.ros
+def test_one_process_launch_file_runs_as_written(workspace, tmp_path):
+    ws, _ = workspace
+    prefix = ws / 'install' / 'smc_control'
+    commands = launch_commands(prefix / 'share' / 'smc_control' / 'launch' / 'arm_sim.launch.xml',
+                               prefix, duration=2.0, bag=tmp_path / 'one')
+    assert [os.path.basename(c[0]) for c in commands] == ['arm_sim']
+    processes = start_all(commands, prefix, new_domain(), tmp_path)
+    try:
+        assert processes[0][0].wait(timeout=120) == 0, output(processes, 0)
+    finally:
+        stop_all(processes)
+    assert len(read_run(str(tmp_path / 'one')).time) == 2000
+
+
+@pytest.mark.ros
+def test_multi_process_launch_file_runs_as_written(workspace, tmp_path):
+    ws, _ = workspace
+    prefix = ws / 'install' / 'smc_control'
+    launch = prefix / 'share' / 'smc_control' / 'launch' / 'arm_multi_process.launch.xml'
+    assert 'recorder' not in [os.path.basename(c[0]) for c in launch_commands(launch, prefix)]
+    commands = launch_commands(launch, prefix, duration=2.0, record='true',
+                               bag=tmp_path / 'multi')
+    assert [os.path.basename(c[0]) for c in commands] == [
+        'arm_sim', 'reference', 'controller', 'controller', 'controller', 'controller',
+        'recorder']
+    processes = start_all(commands, prefix, new_domain(), tmp_path)
+    try:
+        assert processes[0][0].wait(timeout=120) == 0, output(processes, 0)
+    finally:
+        stop_all(processes)
+    for i, (proc, _) in enumerate(processes):
+        assert proc.returncode == 0, output(processes, i)
+    run = read_run(str(tmp_path / 'multi'))
+    assert set(run.commands) == {'smc', 'rbf_smc', 'computed_torque', 'backstepping'}
+    assert len(run.time) > 1000 and [name for _, name in run.switches] == ['smc']
