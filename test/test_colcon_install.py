@@ -19,7 +19,7 @@ SITE = f'python{sys.version_info[0]}.{sys.version_info[1]}'
 
 @pytest.fixture(scope='module')
 def workspace(tmp_path_factory):
-    """A workspace with the package in src/, built with the README's command."""
+    """Build a workspace with the package in src/, with the README's command."""
     ws = tmp_path_factory.mktemp('ws')
     source = ws / 'src' / 'smc_control'
     shutil.copytree(ROOT, source, ignore=shutil.ignore_patterns(
