@@ -1,23 +1,26 @@
 """
 Benchmark (not a test): the ROS 2 loop over real DDS on localhost.
 
-Prints, in one run:
+Prints, in one run, for the default ``arm_sim`` (one process: plant,
+reference and all four arm controllers, what users get) beside the
+three-process layout (``arm_sim -p plant_only:=true`` with the ``smc``
+controller and the reference node in processes of their own):
 
-* lockstep steps per second of ``arm_sim -p plant_only:=true`` with the
-  ``smc`` controller and the reference node in separate processes;
+* lockstep steps per second;
 * the round-trip rate of a bare rclpy ping-pong between two processes,
   measured the same way (Float64MultiArray, the loop's QoS, rclpy's
   SingleThreadedExecutor in each process), and the ratio of the two (goal:
   0.8), from alternating rounds so that load changes on a shared machine hit
-  both alike; for comparison also the ping-pong with the loop's own
-  ``LoopExecutor`` and timer slack ("tuned"), the transport floor our nodes
-  run on;
+  both alike (goal for the default ``arm_sim``: 0.9); for comparison also
+  the ping-pong with the loop's own ``LoopExecutor`` and timer slack
+  ("tuned"), the transport floor our nodes run on;
 * for realtime mode at 1 kHz, with the default scheduler and with
   ``thread_priority:=50`` (SCHED_FIFO) on plant, controller and reference,
   in alternating rounds, the fraction of steps that got a fresh command
-  (goal: 99 %), counted from the controller's first command (the steps
-  before are discovery, reported as missing), with the command latency
-  percentiles; and in the same rounds, as the ceiling, the fraction of
+  (goal: 99 % with p99 latency under 1 ms), counted from the controller's
+  first command (the steps before are discovery, reported as missing), with
+  the command latency percentiles and how often the plant fell behind and
+  skipped ahead; and in the same rounds, as the ceiling, the fraction of
   ping-pong round trips (tuned, same scheduling) paced at 1 kHz that return
   within the period, and how often a lone thread's 1 ms wake-ups are half a
   period late (the host's own noise).
@@ -137,21 +140,29 @@ def late_wake_ups(priority: int) -> float:
     return float(done.stdout)
 
 
-def loop(mode: str, duration: float, priority: int = 0) -> str:
-    """Run plant, controller and reference in three processes; return the plant's report."""
+LAYOUTS = ('default', 'three processes')
+
+
+def loop(mode: str, duration: float, priority: int = 0, layout: str = 'three processes'):
+    """
+    Run the loop in ``layout``; return the plant's report and how often it skipped ahead.
+
+    ``default``: ``arm_sim`` as users start it (all nodes in one process);
+    ``three processes``: plant, ``smc`` controller and reference apart.
+    """
     scheduling = ['-p', f'thread_priority:={priority}']
-    others = [subprocess.Popen([os.path.join(BIN, 'reference'), '--ros-args', '-p',
-                                'system:=arm'] + scheduling, env=ENV,
-                               stderr=subprocess.DEVNULL),
-              subprocess.Popen([os.path.join(BIN, 'controller'), '--ros-args', '-p',
-                                'type:=smc'] + scheduling, env=ENV, stderr=subprocess.DEVNULL)]
+    others = [] if layout == 'default' else [
+        subprocess.Popen([os.path.join(BIN, 'reference'), '--ros-args', '-p',
+                          'system:=arm'] + scheduling, env=ENV, stderr=subprocess.DEVNULL),
+        subprocess.Popen([os.path.join(BIN, 'controller'), '--ros-args', '-p',
+                          'type:=smc'] + scheduling, env=ENV, stderr=subprocess.DEVNULL)]
+    plant_only = ['-p', 'plant_only:=true'] if others else []
     rtf = '0.0' if mode == 'lockstep' else '1.0'
     try:
-        done = subprocess.run([os.path.join(BIN, 'arm_sim'), '--ros-args', '-p',
-                               'plant_only:=true', '-p', f'mode:={mode}', '-p',
-                               f'real_time_factor:={rtf}', '-p', f'duration:={duration}']
-                              + scheduling, env=ENV, capture_output=True, text=True,
-                              timeout=600)
+        done = subprocess.run([os.path.join(BIN, 'arm_sim'), '--ros-args'] + plant_only
+                              + ['-p', f'mode:={mode}', '-p', f'real_time_factor:={rtf}',
+                                 '-p', f'duration:={duration}'] + scheduling,
+                              env=ENV, capture_output=True, text=True, timeout=600)
     finally:
         for proc in others:
             proc.terminate()
@@ -159,7 +170,7 @@ def loop(mode: str, duration: float, priority: int = 0) -> str:
     line = [x for x in done.stderr.splitlines() if 'steps in' in x]
     if done.returncode != 0 or not line:
         raise RuntimeError(done.stderr)
-    return line[-1]
+    return line[-1], done.stderr.count('skipping ahead')
 
 
 def count(name: str, report: str) -> int:
@@ -169,48 +180,62 @@ def count(name: str, report: str) -> int:
 
 def main():
     """Run the lockstep rounds, then the realtime rounds, and print the figures."""
-    loop_rates, stock_rates, tuned_rates = [], [], []
+    loop_rates = {layout: [] for layout in LAYOUTS}
+    stock_rates, tuned_rates = [], []
     for index in range(ROUNDS):
-        lockstep = loop('lockstep', 3.0)
-        loop_rates.append(float(re.search(r'\((\d+) steps/s\)', lockstep).group(1)))
+        for layout in LAYOUTS:
+            report, _ = loop('lockstep', 3.0, layout=layout)
+            loop_rates[layout].append(float(re.search(r'\((\d+) steps/s\)', report).group(1)))
         stock_rates.append(ping_pong())
         tuned_rates.append(ping_pong(tuned=True))
-        print(f'round {index + 1}/{ROUNDS}: {loop_rates[-1]:,.0f} steps/s, ping-pong '
+        print(f'round {index + 1}/{ROUNDS}: default {loop_rates["default"][-1]:,.0f}, three '
+              f'processes {loop_rates["three processes"][-1]:,.0f} steps/s; ping-pong '
               f'{stock_rates[-1]:,.0f} / tuned {tuned_rates[-1]:,.0f} round trips/s',
               file=sys.stderr)
-    ratios = [a / b for a, b in zip(loop_rates, stock_rates)]
-    tuned_ratios = [a / b for a, b in zip(loop_rates, tuned_rates)]
-    print(f'lockstep, plant | controller | reference in 3 processes: '
-          f'{statistics.median(loop_rates):,.0f} steps/s (median of {ROUNDS} rounds)')
     print(f'bare rclpy ping-pong between 2 processes: {statistics.median(stock_rates):,.0f} '
-          'round trips/s')
-    print(f'ratio: {statistics.median(ratios):.2f} median of paired rounds, range '
-          f'{min(ratios):.2f} to {max(ratios):.2f} (goal >= 0.8)')
-    print(f'  against the tuned ping-pong ({statistics.median(tuned_rates):,.0f} round '
-          f'trips/s): {statistics.median(tuned_ratios):.2f}')
-    shares, latencies, ceilings, noise = ({0: [], 50: []} for _ in range(4))
+          f'round trips/s (tuned: {statistics.median(tuned_rates):,.0f})')
+    for layout in LAYOUTS:
+        rates = loop_rates[layout]
+        ratios = [a / b for a, b in zip(rates, stock_rates)]
+        goal = ' (goal >= 0.9)' if layout == 'default' else ''
+        print(f'lockstep, {layout}: {statistics.median(rates):,.0f} steps/s (median of '
+              f'{ROUNDS} rounds); against the stock ping-pong {statistics.median(ratios):.2f}, '
+              f'range {min(ratios):.2f} to {max(ratios):.2f}{goal}; against the tuned one '
+              f'{statistics.median([a / b for a, b in zip(rates, tuned_rates)]):.2f}')
+    keys = [(layout, priority) for priority in (0, 50) for layout in LAYOUTS]
+    shares, latencies, skips = ({key: [] for key in keys} for _ in range(3))
+    ceilings, noise = ({0: [], 50: []} for _ in range(2))
     for index in range(REALTIME_ROUNDS):
         for priority in (0, 50):
-            report = loop('realtime', 10.0, priority)
-            steps, fresh, missing = (count(name, report)
-                                     for name in ('steps in', 'fresh commands', 'missing'))
-            shares[priority].append(100 * fresh / (steps - missing))
-            latencies[priority].append(re.search(r'command latency (.*)$', report).group(1))
+            for layout in LAYOUTS:
+                report, skipped = loop('realtime', 10.0, priority, layout)
+                steps, fresh, missing = (count(name, report)
+                                         for name in ('steps in', 'fresh commands', 'missing'))
+                shares[layout, priority].append(100 * fresh / (steps - missing))
+                latencies[layout, priority].append(
+                    re.search(r'command latency (.*)$', report).group(1))
+                skips[layout, priority].append(skipped)
             ceilings[priority].append(100 * ping_pong(tuned=True, count=PACED_ROUND_TRIPS,
                                                       period=1e-3, priority=priority))
             noise[priority].append(100 * late_wake_ups(priority))
-        print(f'realtime round {index + 1}/{REALTIME_ROUNDS}: fresh '
-              f'{shares[0][-1]:.2f} % (SCHED_FIFO {shares[50][-1]:.2f} %); paced ping-pong '
+        print(f'realtime round {index + 1}/{REALTIME_ROUNDS}: fresh default '
+              f'{shares["default", 0][-1]:.2f} % (SCHED_FIFO {shares["default", 50][-1]:.2f} %),'
+              f' three processes {shares["three processes", 0][-1]:.2f} % '
+              f'({shares["three processes", 50][-1]:.2f} %); paced ping-pong '
               f'{ceilings[0][-1]:.2f} % ({ceilings[50][-1]:.2f} %); late wake-ups '
-              f'{noise[0][-1]:.2f} % ({noise[50][-1]:.2f} %)')
+              f'{noise[0][-1]:.2f} % ({noise[50][-1]:.2f} %)', file=sys.stderr)
     for priority in (0, 50):
-        median = statistics.median(shares[priority])
         scheduling = f'thread_priority {priority}' if priority else 'default scheduler'
-        print(f'realtime at 1 kHz, {scheduling}: {median:.2f} % of steps with a fresh '
-              f'command (median of {REALTIME_ROUNDS} runs, range {min(shares[priority]):.2f} '
-              f'to {max(shares[priority]):.2f} %; goal >= 99 %), counted from the '
-              "controller's first command; median run's latency "
-              f'{latencies[priority][shares[priority].index(median)]}')
+        for layout in LAYOUTS:
+            values = shares[layout, priority]
+            median = statistics.median(values)
+            goal = ' (goal >= 99 %, p99 < 1 ms)' if layout == 'default' else ''
+            latency = latencies[layout, priority][values.index(median)]
+            print(f'realtime at 1 kHz, {scheduling}, {layout}: {median:.2f} % of steps with a '
+                  f'fresh command (median of {REALTIME_ROUNDS} runs, range {min(values):.2f} '
+                  f'to {max(values):.2f} %){goal}, counted from the first command; the '
+                  f'median run: latency {latency}; skipped ahead '
+                  f'{sum(skips[layout, priority])} times in all runs')
         print(f'  ceiling: ping-pong (LoopExecutor, timer slack, same scheduling) paced at '
               f'1 kHz, round trips back within 1 ms: {statistics.median(ceilings[priority]):.2f}'
               f" %; host noise: a lone thread's 1 ms wake-ups over 0.5 ms late: "

@@ -54,13 +54,18 @@ def get_parameter(watcher, node, name):
 
 
 def test_use_sim_time_is_what_the_user_sets(procs, tmp_path):
-    sections = tmp_path / 'wall.yaml'
-    sections.write_text('reference:\n  ros__parameters:\n    use_sim_time: false\n')
+    sections = tmp_path / 'sim.yaml'
+    sections.write_text('reference:\n  ros__parameters:\n    use_sim_time: true\n'
+                        'smc:\n  ros__parameters:\n    use_sim_time: false\n')
     procs.start('controller', '--ros-args', '-p', 'type:=smc', '-r', '__node:=default')
-    procs.start('controller', '--ros-args', '-p', 'type:=smc', '-r', '__node:=wall',
-                '-p', 'use_sim_time:=false')
+    procs.start('controller', '--ros-args', '-p', 'type:=smc', '-r', '__node:=sim',
+                '-p', 'use_sim_time:=true')
+    # the command line wins over the file's section for the node itself
+    procs.start('controller', '--ros-args', '-p', 'type:=smc', '--params-file',
+                str(sections), '-p', 'use_sim_time:=true')
     procs.start('reference', '--ros-args', '--params-file', str(sections))
     with Watcher(procs.domain) as watcher:
-        assert get_parameter(watcher, 'default', 'use_sim_time') is True
-        assert get_parameter(watcher, 'wall', 'use_sim_time') is False
-        assert get_parameter(watcher, 'reference', 'use_sim_time') is False
+        assert get_parameter(watcher, 'default', 'use_sim_time') is False
+        assert get_parameter(watcher, 'sim', 'use_sim_time') is True
+        assert get_parameter(watcher, 'smc', 'use_sim_time') is True
+        assert get_parameter(watcher, 'reference', 'use_sim_time') is True

@@ -6,10 +6,15 @@ controller once per state and publishes ``/<name>/commands`` (the effort, in
 joint order: the ros2_control forward_command_controller convention) and
 ``/<name>/state`` (the internals, labelled in layout.dim).  Gains are
 parameters, validated on every change; structural ones are read-only.
+A controller out of the loop whose internals nobody records is dormant: it
+holds the last messages undecoded and answers nothing, which keeps a
+one-process ``arm_sim`` at its rate; swapped in (or recorded) it answers from
+the newest state at once.
 Run alone with ``controller --ros-args -p system:=arm -p type:=rbf_smc``
 (the node is named after its type unless remapped).
 """
 
+import collections
 import sys
 import time
 
@@ -21,7 +26,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from . import wire
 from .endpoints import LATCHED_QOS, publisher, subscription
-from .ros_params import DeclaredParams, default_sim_time
+from .ros_params import DeclaredParams, honour_sim_time
 from .. import config as run_config
 from ..bag import contract
 from ..outputs import OutputError, WriteFailed
@@ -34,6 +39,10 @@ from ..trajectories import ReferencePoint, Trajectory
 ANNOUNCE_WAIT = 1.0
 #: states and references kept while waiting for their partner (older ones are dropped)
 MAX_PENDING = 1000
+#: wall seconds between checks of whether the controller's internals are recorded
+RECORDED_CHECK_PERIOD = 0.25
+#: raw messages a dormant controller holds per topic (the reference runs ahead of the state)
+HELD = 64
 
 
 class ControllerNode(Node):
@@ -44,7 +53,7 @@ class ControllerNode(Node):
         """Declare parameters, build the controller, create the endpoints."""
         system = get_system(system_name)
         super().__init__(node_name or controller, **node_kwargs)
-        default_sim_time(self)
+        honour_sim_time(self)
         cls = system.controller_class(controller)
         self.system = system
         self.declared = DeclaredParams(self)
@@ -67,6 +76,9 @@ class ControllerNode(Node):
         self.states = {}
         self.references = {}
         self.last_done = -1
+        self._recorded_checked, self._recorded_now = -1.0, True
+        self._held_states = collections.deque(maxlen=HELD)
+        self._held_references = collections.deque(maxlen=HELD)
         self.state_wire = wire.joint_states(self.names)
         self.reference_wire = wire.reference(self.names)
         self.command_wire = wire.float_array(system.n_inputs)
@@ -89,6 +101,14 @@ class ControllerNode(Node):
             self.get_logger().error(f'{self.get_name()}: {error}')
         super().destroy_node()
 
+    def _recorded(self) -> bool:
+        """Whether someone records this controller (subscribes to its internals)."""
+        now = time.monotonic()
+        if now - self._recorded_checked > RECORDED_CHECK_PERIOD:  # a graph query per message
+            self._recorded_checked = now                         # costs a step's worth
+            self._recorded_now = self.state_pub.get_subscription_count() > 0
+        return self._recorded_now
+
     def _on_active(self, data):
         msg = wire.deserialize(data, String)
         if msg is None:
@@ -96,7 +116,8 @@ class ControllerNode(Node):
                                 'not a String')
         self.controller.in_loop = msg.data == self.get_name()
         self.announced = True
-        self._compute()
+        if not self._dormant():  # swapped in: take what was held and answer at once
+            self._compute()
 
     def _on_gain(self, name, value):
         self.controller.set_param(name, value)
@@ -114,6 +135,46 @@ class ControllerNode(Node):
             del table[next(iter(table))]
 
     def _on_state(self, data):
+        if self._dormant():
+            self._held_states.append(data)
+            return
+        self._take_state(data)
+        self._compute()
+
+    def _on_reference(self, data):
+        if self._dormant():
+            self._held_references.append(data)
+            return
+        self._take_reference(data)
+        self._compute()
+
+    def _dormant(self) -> bool:
+        """
+        Say whether this controller is out of the loop and unrecorded: nobody uses it now.
+
+        Then it holds the last raw messages instead of decoding and answering
+        each (its laws pause out of the loop anyway, ``base.in_loop``).  When it
+        is not, it first takes what it held (:meth:`_wake`).
+        """
+        dormant = self.announced and not self.controller.in_loop and not self._recorded()
+        if not dormant and (self._held_states or self._held_references):
+            self._wake()
+        return dormant
+
+    def _wake(self):
+        """Take the held messages; answer from the newest complete pair on."""
+        for data in self._held_references:
+            self._take_reference(data)
+        for data in self._held_states:
+            self._take_state(data)
+        self._held_states.clear()
+        self._held_references.clear()
+        ready = sorted(self.states.keys() & self.references.keys())
+        if ready:  # what is older than the newest pair would only be answered late
+            self.last_done = max(self.last_done, ready[-1] - 1)
+
+    def _take_state(self, data):
+        """Decode and check a JointState; keep it for its reference."""
         fast = self.state_wire.decode(data)  # our plant's layout; anything else the slow way
         if fast is not None:
             t_ns, (position, velocity, _) = fast
@@ -133,9 +194,9 @@ class ControllerNode(Node):
         else:
             state = np.concatenate(self._in_our_order(names, position, velocity))
         self._keep(self.states, t_ns, state)
-        self._compute()
 
-    def _on_reference(self, data):
+    def _take_reference(self, data):
+        """Decode and check a reference point; keep it for its state."""
         fast = self.reference_wire.decode(data)
         if fast is not None:
             t_ns, arrays = fast
@@ -156,7 +217,6 @@ class ControllerNode(Node):
         else:
             point = ReferencePoint(*self._in_our_order(names, *arrays))
         self._keep(self.references, t_ns, point)
-        self._compute()
 
     def _compute(self):
         if not self.announced:

@@ -23,6 +23,10 @@ from rclpy.subscription import Subscription
 #: wall seconds between stock spins that serve waitables (QoS event handlers, which only
 #: log); each costs about 0.2 ms, which a 1 kHz realtime loop feels as a late step
 WAITABLE_PERIOD = 1.0
+#: wall seconds between waits that include services, timers and clients: every node has
+#: six parameter services, and adding dozens of them to each wait cost more than the
+#: loop's own messages; a parameter request waits this long at most
+SERVICE_PERIOD = 0.01
 
 _MESSAGE_ONLY = Subscription.CallbackType.MessageOnly
 
@@ -35,6 +39,7 @@ class LoopExecutor(SingleThreadedExecutor):
         super().__init__(**kwargs)
         self._stale = True
         self._stock_at = 0.0
+        self._services_at = 0.0
 
     def wake(self) -> None:
         """Wake a waiting spin and rebuild the entity lists (nodes or entities changed)."""
@@ -70,12 +75,16 @@ class LoopExecutor(SingleThreadedExecutor):
         wait_set.clear_entities()
         for sub in self._subscriptions:
             wait_set.add_subscription(sub.handle)
-        for srv in self._services:
-            wait_set.add_service(srv.handle)
-        for tmr in self._timers:
-            wait_set.add_timer(tmr.handle)
-        for cli in self._clients:
-            wait_set.add_client(cli.handle)
+        if now - self._services_at > SERVICE_PERIOD:
+            self._services_at = now
+            for srv in self._services:
+                wait_set.add_service(srv.handle)
+            for tmr in self._timers:
+                wait_set.add_timer(tmr.handle)
+            for cli in self._clients:
+                wait_set.add_client(cli.handle)
+        elif timeout_sec is None or timeout_sec < 0 or timeout_sec > SERVICE_PERIOD:
+            timeout_sec = SERVICE_PERIOD  # the next wait includes them
         for guard in self._guards:
             wait_set.add_guard_condition(guard.handle)
         limit = WAITABLE_PERIOD - (now - self._stock_at)

@@ -396,9 +396,10 @@ class PlantNode(Node):
             executor.spin_once(timeout_sec=0.05)
             now = time.monotonic()
             waited = now - start
-            if now - nudged > 0.5 and self.active not in self.replies:
-                # a peer that matched just after the publication missed it: send it again
-                # (controllers answer each stamp once, so this cannot double a command)
+            if now - nudged > 0.5:
+                # a peer that matched just after the publication missed it, or held it while
+                # it was not needed: send it again (controllers answer each stamp once, so
+                # this cannot double a command)
                 self._nudge(state_data)
                 nudged = now
             if waited > PEER_TIMEOUT:

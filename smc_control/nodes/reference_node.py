@@ -20,7 +20,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from . import wire
 from .endpoints import publisher, subscription
-from .ros_params import DeclaredParams, default_sim_time
+from .ros_params import DeclaredParams, honour_sim_time
 from .. import config as run_config
 from ..bag import contract
 from ..parameters import Param
@@ -35,7 +35,7 @@ class ReferenceNode(Node):
         """Declare the reference parameters and create the endpoints."""
         system = get_system(system_name)
         super().__init__(node_name, **node_kwargs)
-        default_sim_time(self)
+        honour_sim_time(self)
         self.names = list(system.joint_names)
         self.declared = DeclaredParams(self)
         shared = [p for p in run_config.run_params(system) if p.name in run_config.SHARED_RUN_KEYS]

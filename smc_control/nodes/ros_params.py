@@ -53,23 +53,18 @@ def command_line_value(node: Node, name: str) -> Tuple[bool, object]:
     return found, value
 
 
-def default_sim_time(node: Node) -> None:
+def honour_sim_time(node: Node) -> None:
     """
-    Give ``node`` sim time (/clock) unless the user set use_sim_time; honour what they set.
+    Apply a command-line ``-p use_sim_time:=...`` over the params files, as every ``-p``.
 
-    The nodes of this package run on message stamps, so either works; sim time
-    keeps their logs and ROS time on the plant's clock.
+    The package's nodes run on message stamps, so they work with sim time or
+    without: use_sim_time only decides what their logs and ROS time follow.
+    It is false unless the user sets it, as for any ROS node (sim time would add
+    a /clock callback per node and tick).
     """
     found, value = command_line_value(node, 'use_sim_time')
-    # rclpy keeps the params files' and the command line's values here (not a public API)
-    overrides = getattr(node, '_parameter_overrides', {})
     if found:
         node.set_parameters([Parameter('use_sim_time', value=bool(value))])
-    elif 'use_sim_time' not in overrides:
-        node.set_parameters([Parameter('use_sim_time', value=True)])
-    if not node.get_parameter('use_sim_time').value:
-        node.get_logger().info('use_sim_time is false: logs and ROS time follow the wall '
-                               'clock; the control loop runs on message stamps either way')
 
 
 def descriptor(param: Param, name: str) -> ParameterDescriptor:
