@@ -249,11 +249,11 @@ def _reproduce_parser(sub):
 def cmd_reproduce(args) -> int:
     """Run ``reproduce``."""
     from .outputs import writing
-    from .reproduce import main_progress, reproduce
+    from .reproduce import reproduce, ScenarioProgress
     if args.jobs < 1 or not 0 < args.duration <= 3600:
         raise UsageError('--jobs must be >= 1 and --duration in (0, 3600] s')
     with writing(args.out, 'directory', args.force) as path:
-        results = reproduce(path, args.jobs, args.duration, progress=main_progress)
+        results = reproduce(path, args.jobs, args.duration, progress=ScenarioProgress())
     print(f'{len(results)} scenarios; report: {args.out}/REPORT.md')
     return 0
 
@@ -289,6 +289,16 @@ def _tune_parser(sub):
     parser.set_defaults(func=cmd_tune)
 
 
+def _tune_progress():
+    clock = Progress('tuning', unit='generations')
+
+    def report(generation, total, best):
+        clock.total = total
+        print(f'generation {generation}/{total}: best objective {best:.4f}; '
+              f'{clock.line(generation / total)}', file=sys.stderr)
+    return report
+
+
 def cmd_tune(args) -> int:
     """Run ``tune``."""
     import yaml
@@ -304,8 +314,7 @@ def cmd_tune(args) -> int:
         result = tune(config, budget=args.budget, seed=args.seed, objective=args.objective,
                       duration=duration, samples=args.samples, spread=args.spread,
                       w_chattering=args.w_chattering, w_peak=args.w_peak,
-                      progress=lambda g, best: print(f'generation {g}: best objective '
-                                                     f'{best:.4f}', file=sys.stderr))
+                      progress=_tune_progress())
     except ValueError as error:
         raise UsageError(str(error)) from None
     print(f'objective before {result["before"]:.4f}, after {result["after"]:.4f} '

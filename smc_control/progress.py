@@ -26,8 +26,10 @@ class Progress:
         self._start = time.monotonic()
         self._tty = hasattr(self.stream, 'isatty') and self.stream.isatty()
 
-    def line(self, fraction: float, elapsed: float) -> str:
-        """Return the progress line for ``fraction`` done after ``elapsed`` seconds."""
+    def line(self, fraction: float, elapsed: float = None) -> str:
+        """Return the line for ``fraction`` done after ``elapsed`` seconds (default: so far)."""
+        if elapsed is None:
+            elapsed = time.monotonic() - self._start
         text = f'{self.label}: {100.0 * fraction:5.1f}% in {elapsed:.1f} s'
         if 0.0 < fraction < 1.0:
             text += f', {elapsed * (1.0 - fraction) / fraction:.1f} s left'

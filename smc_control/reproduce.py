@@ -307,9 +307,11 @@ def render_report(results: List[dict], duration: float, out: str) -> str:
         lines.append('')
     lines += _liu_sections(by_name)
     lines += ['## Every scenario', '',
-              '| scenario | section | joint | RMSE | max abs e | ITAE | settling [s] | '
-              'u0 peak | u0 chattering [1/s] | u0 hf share |', '|---|---|---|---|---|---|---|'
-              '---|---|---|']
+              'u is the unit of the joint (rad; m for the cart); efforts are in N m on the '
+              'arm and in N on the pendulum and the cart-pole.', '',
+              '| scenario | section | joint | RMSE [u] | max abs e [u] | ITAE [u s^2] | '
+              'settling [s] | u0 peak | u0 chattering [u0/s] | u0 hf share |',
+              '|---|---|---|---|---|---|---|---|---|---|']
     for result in results:
         if result['study']:
             continue
@@ -329,8 +331,8 @@ def render_report(results: List[dict], duration: float, out: str) -> str:
               'disturbance)', '',
               'Over the second half of each run (after the initial transient, which is the '
               'same for all). Whole-run high-frequency share of u0 (above 50 Hz).', '',
-              '| switching | RMSE joint1 | RMSE joint2 | chattering u0 [1/s] | '
-              'chattering u1 [1/s] | hf share u0 |', '|---|---|---|---|---|---|']
+              '| switching | RMSE joint1 [rad] | RMSE joint2 [rad] | chattering u0 [N m/s] | '
+              'chattering u1 [N m/s] | hf share u0 |', '|---|---|---|---|---|---|']
     for result in results:
         if not result['study']:
             continue
@@ -378,7 +380,7 @@ def _liu_sections(by_name) -> List[str]:
                          f'{_fmt(tracking["max_abs_error"])} | '
                          f'{_fmt(steady["max_error_after_transient"][j])} | '
                          f'{_fmt(tracking["settling_time"])} |')
-        lines += ['', '| input | min | max | chattering [1/s] |', '|---|---|---|---|']
+        lines += ['', '| input | min | max | chattering [input/s] |', '|---|---|---|---|']
         for i, (name, effort) in enumerate(segment['effort'].items()):
             lines.append(f'| {name} | {_fmt(steady["effort_min"][i])} | '
                          f'{_fmt(steady["effort_max"][i])} | {_fmt(effort["chattering"])} |')
@@ -403,7 +405,7 @@ def _comparisons(by_name) -> List[str]:
                 return data['actual'][key] if group == 'response' else data[key]
             lines.append(f'| {joint} {label} | {_fmt(value(smc))} | {_fmt(value(rbf))} |')
     for name in ('u0', 'u1'):
-        lines.append(f'| {name} chattering [1/s] | {_fmt(smc["effort"][name]["chattering"])} | '
+        lines.append(f'| {name} chattering [N m/s] | {_fmt(smc["effort"][name]["chattering"])} | '
                      f'{_fmt(rbf["effort"][name]["chattering"])} |')
     plain = by_name['cartpole_smc_disturbed']['segment']
     compensated = by_name['cartpole_rbf_smc_disturbed']['segment']
@@ -412,7 +414,7 @@ def _comparisons(by_name) -> List[str]:
     for joint in ('cart', 'pole'):
         lines.append(f'| {joint} RMSE | {_fmt(plain["joints"][joint]["tracking"]["rmse"])} | '
                      f'{_fmt(compensated["joints"][joint]["tracking"]["rmse"])} |')
-    lines.append(f'| u chattering [1/s] | {_fmt(plain["effort"]["u0"]["chattering"])} | '
+    lines.append(f'| u chattering [N/s] | {_fmt(plain["effort"]["u0"]["chattering"])} | '
                  f'{_fmt(compensated["effort"]["u0"]["chattering"])} |')
     return lines
 
@@ -441,6 +443,16 @@ def _chattering_plot(results, path):
     plt.close(fig)
 
 
-def main_progress(done, total, name):
-    """Print one progress line per finished scenario."""
-    print(f'[{done}/{total}] {name}', file=sys.stderr, flush=True)
+class ScenarioProgress:
+    """Print one line per finished scenario, with the rate and the time left."""
+
+    def __init__(self):
+        """Start the clock."""
+        from .progress import Progress
+        self.clock = Progress('reproduce', unit='scenarios')
+
+    def __call__(self, done, total, name):
+        """Report scenario ``name``, the ``done``-th of ``total``."""
+        self.clock.total = total
+        print(f'[{done}/{total}] {name}: {self.clock.line(done / total)}', file=sys.stderr,
+              flush=True)

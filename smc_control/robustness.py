@@ -16,6 +16,7 @@ from typing import List, Optional
 
 import numpy as np
 
+from .analysis.units import labelled
 from .batch import simulate_batch
 from .config import RunConfig
 
@@ -93,11 +94,11 @@ def format_table(summary: dict) -> str:
              f'+-{100 * summary["spread"]:g} % on {", ".join(summary["perturbed"])}; '
              f'metrics over the second half of {summary["duration"]:g} s',
              f'diverged: {100 * summary["diverged_fraction"]:.1f} %', '',
-             f'{"metric":18s} {"mean":>10s} {"p5":>10s} {"p50":>10s} {"p95":>10s} '
+             f'{"metric":24s} {"mean":>10s} {"p5":>10s} {"p50":>10s} {"p95":>10s} '
              f'{"max":>10s}']
     for name, stats in summary['metrics'].items():
         cells = ' '.join(f'{stats[k]:10.4g}' for k in ('mean', 'p5', 'p50', 'p95', 'max'))
-        lines.append(f'{name:18s} {cells}')
+        lines.append(f'{labelled(name, summary["system"]):24s} {cells}')
     worst = summary['worst']
     lines += ['', f'worst case: sample {worst["sample"]}'
               f'{" (diverged)" if worst["diverged"] else ""}, RMSE '

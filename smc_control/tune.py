@@ -118,8 +118,12 @@ class Tuner:
 
 
 def tune(config: RunConfig, budget: int = 200, popsize: int = 5, seed: int = 0,
-         progress: Optional[Callable[[int, float], None]] = None, **options) -> dict:
-    """Run differential evolution within ``budget`` simulations; return the result."""
+         progress: Optional[Callable[[int, int, float], None]] = None, **options) -> dict:
+    """
+    Run differential evolution within ``budget`` simulations; return the result.
+
+    ``progress(generation, generations, best objective)`` is called after each generation.
+    """
     tuner = Tuner(config, seed=seed, **options)
     before = float(tuner(tuner.vector(tuner.start)[:, None])[0])
     dims = len(tuner.layout)
@@ -130,7 +134,7 @@ def tune(config: RunConfig, budget: int = 200, popsize: int = 5, seed: int = 0,
     def callback(intermediate_result):
         generation[0] += 1
         if progress:
-            progress(generation[0], float(intermediate_result.fun))
+            progress(generation[0], maxiter, float(intermediate_result.fun))
 
     start = np.clip(tuner.vector(tuner.start), [b[0] for b in tuner.bounds],
                     [b[1] for b in tuner.bounds])

@@ -95,7 +95,8 @@ def test_compare_markdown_csv_json(bags, tmp_path):
     assert done.returncode == 0, done.stderr
     lines = done.stdout.splitlines()
     assert lines[0] == '| metric | smc (smc) | rbf_smc (rbf_smc) |'
-    assert any(line.startswith('| joint1 RMSE |') for line in lines)
+    assert any(line.startswith('| joint1 RMSE [rad] |') for line in lines)
+    assert any(line.startswith('| u0 chattering [N m/s] |') for line in lines)
     assert (tmp_path / 'cmp' / 'compare_joint1.png').exists()
     as_json = json.loads(cli('compare', str(bags['smc']), str(bags['rbf_smc']), '--format',
                              'json').stdout)

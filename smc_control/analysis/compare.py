@@ -7,6 +7,7 @@ import os
 from typing import List
 
 from . import report
+from .units import labelled
 from ..bag.reader import RunData
 
 
@@ -29,11 +30,13 @@ def key_metrics(runs: List[RunData]) -> dict:
         for name, data in segment['effort'].items():
             values[f'{name} RMS'] = data['effort_rms']
             values[f'{name} peak'] = data['effort_peak']
-            values[f'{name} chattering [1/s]'] = data['chattering']
+            values[f'{name} chattering'] = data['chattering']
         columns.append(values)
     metrics = list(dict.fromkeys(k for column in columns for k in column))
     rows = [(metric, [column.get(metric) for column in columns]) for metric in metrics]
-    return {'runs': names, 'rows': rows}
+    system = runs[0].system if runs else None
+    return {'runs': names, 'rows': rows,
+            'labels': {metric: labelled(metric, system) for metric in metrics}}
 
 
 def render(table: dict, fmt: str) -> str:
@@ -46,10 +49,11 @@ def render(table: dict, fmt: str) -> str:
         writer = csv.writer(out)
         writer.writerow(['metric'] + table['runs'])
         for metric, values in table['rows']:
-            writer.writerow([metric] + ['' if v is None else v for v in values])
+            writer.writerow([table['labels'][metric]] + ['' if v is None else v for v in values])
         return out.getvalue().rstrip('\n')
     lines = ['| metric | ' + ' | '.join(table['runs']) + ' |',
              '|---|' + '---|' * len(table['runs'])]
     for metric, values in table['rows']:
-        lines.append(f'| {metric} | ' + ' | '.join(report.format_value(v) for v in values) + ' |')
+        lines.append(f'| {table["labels"][metric]} | '
+                     + ' | '.join(report.format_value(v) for v in values) + ' |')
     return '\n'.join(lines)

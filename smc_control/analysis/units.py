@@ -20,6 +20,22 @@ METRIC_UNITS = {
 }
 
 
+#: the summary tables' labels ('joint1 RMSE', 'u0 peak'): the metric after the subject, and
+#: its unit as (the subject's unit: 'joint' or 'effort', what follows it)
+LABEL_UNITS = {'RMSE': ('joint', ''), 'max abs error': ('joint', ''), 'ITAE': ('joint', ' s^2'),
+               'RMS': ('effort', ''), 'peak': ('effort', ''), 'chattering': ('effort', '/s')}
+
+
+def labelled(label: str, system: str) -> str:
+    """Return a summary label with its unit, e.g. 'u0 chattering [N m/s]' for the arm."""
+    subject, _, metric = label.partition(' ')
+    if metric not in LABEL_UNITS:
+        return label
+    kind, rest = LABEL_UNITS[metric]
+    base = joint_unit(subject) if kind == 'joint' else EFFORT_UNITS.get(system, '')
+    return f'{label} [{base}{rest}]' if base else label
+
+
 def joint_unit(joint: str) -> str:
     """Return the unit of ``joint``'s position ('' if unknown)."""
     return JOINT_UNITS.get(joint, '')
