@@ -1,7 +1,6 @@
 """Bags as rosbag2 (Jazzy) writes them: offered QoS, type hashes, ros_distro."""
 
 from mcap.reader import make_reader
-import pytest
 from smc_control.bag import contract
 from smc_control.bag.writer import write_result
 from smc_control.config import build
@@ -50,22 +49,3 @@ def test_offline_bag_records_the_qos_its_topics_are_offered_with(tmp_path):
     assert len(topics['/run_config']['offered_qos_profiles']) == 1
     assert topics['/run_config']['offered_qos_profiles'][0]['durability'] == 'transient_local'
     assert topics['/joint_states']['offered_qos_profiles'][0]['durability'] == 'volatile'
-
-
-@pytest.mark.ros
-def test_ros_bags_record_latched_topics_as_latched(procs, tmp_path):
-    own, recorded = tmp_path / 'own', tmp_path / 'recorded'
-    recorder = procs.start('recorder', '--ros-args', '-p', f'bag:={recorded}')
-    sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=2.0',
-                      '-p', 'real_time_factor:=1.0', '-p', f'bag:={own}')
-    assert procs.wait(sim, timeout=120) == 0, procs.output(sim)
-    recorder.send_signal(2)
-    assert procs.wait(recorder, timeout=60) == 0, procs.output(recorder)
-    for bag in (own, recorded):
-        topics = check_format(bag)
-        assert topics['/arm_sim/active_controller']['offered_qos_profiles'][0][
-            'durability'] == 'transient_local'
-    # the recorder keeps one profile per publisher it found, as rosbag2 does
-    recorded_topics = check_format(recorded)
-    assert len(recorded_topics['/joint_states']['offered_qos_profiles']) == 1
-    assert len(recorded_topics['/smc/commands']['offered_qos_profiles']) == 1

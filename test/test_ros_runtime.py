@@ -20,6 +20,7 @@ from smc_control import config, simulation
 from smc_control.bag.reader import read_run
 from smc_control.nodes.endpoints import LATCHED_QOS
 from std_msgs.msg import Float64MultiArray, String
+from test_bag_format import check_format
 
 pytestmark = pytest.mark.ros
 
@@ -274,6 +275,14 @@ def test_standalone_recorder_writes_the_contract(procs, tmp_path):
     assert np.array_equal(run.effort[:-1], reference.effort[index][:-1])
     assert np.array_equal(run.position, reference.position[index])
     assert set(run.commands) == {'smc', 'rbf_smc', 'computed_torque', 'backstepping'}
+    # both bags keep the QoS their topics were offered with, as rosbag2 Jazzy does
+    for bag in (own, recorded):
+        topics = check_format(bag)
+        assert topics['/arm_sim/active_controller']['offered_qos_profiles'][0][
+            'durability'] == 'transient_local'
+    # the recorder keeps one profile per publisher it found
+    for topic in ('/joint_states', '/smc/commands'):
+        assert len(check_format(recorded)[topic]['offered_qos_profiles']) == 1
 
 
 def test_existing_bag_and_bad_parameters_are_refused(procs, tmp_path):

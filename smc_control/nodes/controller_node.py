@@ -135,17 +135,17 @@ class ControllerNode(Node):
             del table[next(iter(table))]
 
     def _on_state(self, data):
-        if self._dormant():
-            self._held_states.append(data)
-            return
-        self._take_state(data)
-        self._compute()
+        self._receive(data, self._held_states, self._take_state)
 
     def _on_reference(self, data):
+        self._receive(data, self._held_references, self._take_reference)
+
+    def _receive(self, data, held, take):
+        """Hold ``data`` while dormant; else take it and answer what is complete."""
         if self._dormant():
-            self._held_references.append(data)
+            held.append(data)
             return
-        self._take_reference(data)
+        take(data)
         self._compute()
 
     def _dormant(self) -> bool:
