@@ -2,6 +2,7 @@
 
 import signal
 import subprocess
+import time
 
 import numpy as np
 import pytest
@@ -32,7 +33,12 @@ def swap_in_pd(procs, watcher, sim, steps):
                      '-p', 'kd:=[100.0, 100.0]')
     watcher.spin_until(lambda: watcher.node.count_publishers('/pd/commands') > 0, sim,
                        what='the pd publisher')
-    done = switch(procs, 'pd')
+    # the plant discovers the publisher on its own time: until then it refuses the name
+    for _ in range(40):
+        done = switch(procs, 'pd')
+        if done.returncode == 0 or 'no publisher' not in done.stderr:
+            break
+        time.sleep(0.25)
     assert done.returncode == 0, done.stderr
     watcher.spin_until(lambda: active and active[-1].data == 'pd', sim, what='the swap')
     swapped_at = len(states)
