@@ -8,6 +8,7 @@ import sys
 
 import numpy as np
 import pytest
+from smc_control import config
 from smc_control.bag import contract
 from smc_control.bag.reader import read_run
 from smc_control.bag.writer import BagWriter
@@ -43,7 +44,22 @@ def test_analyze_prints_tables_and_writes_json_csv_plots(bags, tmp_path):
     assert report['schema'] == 1 and report['system'] == 'arm'
     segment = report['segments'][0]
     assert set(segment['joints']) == {'joint1', 'joint2'}
-    assert segment['approximation']['f']['rmse'] > 0
+    # f against f_hat, recomputed here from the bag's states and the true plant
+    from smc_control.controllers.arm_rbf_smc import ideal_output
+    from smc_control.trajectories import ReferencePoint
+    run = read_run(str(bags['rbf_smc']))
+    cfg = config.build('arm', 'rbf_smc', documents=[run.run_config['params']])
+    x = np.hstack((run.position, run.velocity))
+    f = ideal_output(cfg.system.build_model(cfg.plant), x, ReferencePoint(
+        run.ref_position, run.ref_velocity, run.ref_acceleration),
+        np.array(cfg.controllers.get('rbf_smc', {}).get('lambda', (5.0, 5.0))))
+    internals = run.states['rbf_smc']
+    f_hat = internals.sample_at(run.time)[:, [internals.labels.index('f_hat1'),
+                                              internals.labels.index('f_hat2')]]
+    error = np.linalg.norm(f - f_hat, axis=1)
+    approximation = segment['approximation']['f']
+    assert approximation['rmse'] == pytest.approx(np.sqrt(np.nanmean(error ** 2)), rel=1e-9)
+    assert 0 < approximation['rmse'] < approximation['reference_rms']
     rows = (tmp_path / 'r.csv').read_text().splitlines()
     assert rows[0] == 'segment,controller,item,group,metric,value'
     assert any(',joint1,tracking,rmse,' in row for row in rows)

@@ -75,8 +75,16 @@ def test_robustness_of_a_stable_tuning_has_no_divergence():
     cfg = config.build('arm', 'smc', overrides={'smc.switching': 'saturation'})
     summary = study(cfg, samples=50, spread=0.2, duration=2.0)
     assert summary['diverged_fraction'] == 0.0
-    assert summary['metrics']['joint1 RMSE']['max'] < 0.5
-    assert summary['metrics']['joint1 RMSE']['p95'] >= summary['metrics']['joint1 RMSE']['p5']
+    stats = summary['metrics']['joint1 RMSE']
+    assert stats['max'] < 0.5
+    # the table is the batch's own per-member numbers, and the spread makes them differ
+    rmse = summary['result'].rmse[:, 0]
+    assert stats['p95'] == pytest.approx(np.percentile(rmse, 95), rel=1e-12)
+    assert stats['max'] == pytest.approx(rmse.max(), rel=1e-12)
+    assert stats['p95'] > 1.01 * stats['p5']
+    # the controller's model is the unperturbed plant: on it, it tracks best
+    nominal = simulate_batch(cfg, plants=[{}], duration=2.0, metrics_from=1.0).rmse[0, 0]
+    assert nominal < rmse.min()
 
 
 def test_robustness_flags_an_unstable_one():

@@ -45,8 +45,17 @@ def test_other_layouts_are_left_to_the_full_deserializer():
     command = wire.float_array(2)
     three = bytes(contract.serialize(contract.float_array([1.0, 2.0, 3.0])))
     assert command.decode(three) is None
-    # whatever rclpy's serializer puts in the padding, a decoded message is read right
+    # rclpy's serializer leaves the 4 padding bytes before the doubles as they were in
+    # memory: with anything but zeros there the fast path declines, and the full
+    # deserializer reads the message right
+    ours = command.encode(None, (1.5, -2.5))
+    assert command.decode(ours) == (None, [(1.5, -2.5)])
+    junk = bytearray(ours)
+    junk[16:20] = b'ds_:'
+    assert command.decode(bytes(junk)) is None
+    assert list(wire.deserialize(bytes(junk), Float64MultiArray).data) == [1.5, -2.5]
     rclpy_bytes = serialize_message(Float64MultiArray(data=[1.5, -2.5]))
-    assert command.decode(rclpy_bytes) in (None, (None, [(1.5, -2.5)]))
+    expected = (None, [(1.5, -2.5)]) if rclpy_bytes[16:20] == bytes(4) else None
+    assert command.decode(rclpy_bytes) == expected
     assert list(wire.deserialize(rclpy_bytes, Float64MultiArray).data) == [1.5, -2.5]
     assert wire.deserialize(b'\x00\x01\x00\x00\x05\x00\x00\x00', Float64MultiArray) is None

@@ -47,9 +47,9 @@ def command_line_value(node: Node, name: str) -> Tuple[bool, object]:
     """Return (found, value) of the last ``-p`` for ``name`` that applies to ``node``."""
     found, value = False, None
     own = {node.get_name(), node.get_fully_qualified_name().lstrip('/')}
-    for target, key, text in _COMMAND_LINE:
+    for target, key, given in _COMMAND_LINE:
         if key == name and (target is None or target in own):
-            found, value = True, text
+            found, value = True, given
     return found, value
 
 
