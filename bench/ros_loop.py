@@ -49,7 +49,7 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 from smc_control.nodes.endpoints import publisher, subscription
 from smc_control.nodes.executor import LoopExecutor
-from smc_control.nodes.launch import apply_thread_priority, tighten_timer_slack
+from smc_control.nodes.process import apply_thread_priority, tighten_timer_slack
 
 role, tuned, count, period, priority = sys.argv[1], sys.argv[2] == 'tuned', \\
     int(sys.argv[3]), float(sys.argv[4]), int(sys.argv[5])
@@ -119,7 +119,7 @@ WAKE_UPS = """
 import os
 import sys
 import time
-from smc_control.nodes.launch import tighten_timer_slack
+from smc_control.nodes.process import tighten_timer_slack
 
 tighten_timer_slack()
 if int(sys.argv[1]):

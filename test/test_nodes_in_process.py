@@ -101,3 +101,35 @@ def test_controller_node_reads_other_layouts_and_joint_orders():
     finally:
         node.destroy_node()
         rclpy.shutdown(context=context)
+
+
+def test_loop_executor_falls_back_to_the_stock_one_on_another_rclpy(monkeypatch):
+    from smc_control.nodes import executor
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=new_domain())
+    warnings = []
+
+    class Log:
+        warning = warnings.append
+    try:
+        assert type(executor.loop_executor(Log, context=context)) is LoopExecutor
+        assert warnings == []
+        monkeypatch.setattr(executor, 'rclpy_version', lambda: '7.0.0')
+        stock = executor.loop_executor(Log, context=context)
+        assert type(stock) is SingleThreadedExecutor
+        assert len(warnings) == 1 and 'rclpy 7.0.0 is installed' in warnings[0]
+        monkeypatch.setattr(executor, 'rclpy_version', lambda: executor.WRITTEN_FOR)
+        monkeypatch.setattr(executor, '_MESSAGE_ONLY', None)
+        assert type(executor.loop_executor(Log, context=context)) is SingleThreadedExecutor
+        assert len(warnings) == 2 and 'lacks what LoopExecutor uses' in warnings[1]
+        # the nodes run on the fallback as they do on the loop executor
+        node = Node('fallback', context=context)
+        stock.add_node(node)
+        got = []
+        subscription(node, Float64MultiArray, '/fallback', lambda m: got.append(m.data[0]))
+        pub = publisher(node, Float64MultiArray, '/fallback')
+        spin_until(stock, lambda: pub.get_subscription_count() > 0)
+        pub.publish(Float64MultiArray(data=[3.0]))
+        spin_until(stock, lambda: got == [3.0])
+    finally:
+        rclpy.shutdown(context=context)

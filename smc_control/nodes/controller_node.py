@@ -26,6 +26,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from . import wire
 from .endpoints import LATCHED_QOS, publisher, subscription
+from .process import probe_params, spin_nodes
 from .ros_params import DeclaredParams, honour_sim_time
 from .. import config as run_config
 from ..bag import contract
@@ -245,25 +246,14 @@ class ControllerNode(Node):
 
 def controller_main(args=None) -> int:
     """Run the ``controller`` executable: one controller node of ``system`` and ``type``."""
-    from .launch import spin_nodes
     argv = sys.argv if args is None else args
 
-    def build(context_args):
-        probe = _probe_params(context_args, (
+    def build(_):
+        probe = probe_params((
             Param('system', 'arm', 'system: ' + ', '.join(SYSTEMS), choices=tuple(SYSTEMS)),
             Param('type', 'smc', 'controller type')))
         return [ControllerNode(probe['system'], probe['type'])]
     return spin_nodes(argv, build)
-
-
-def _probe_params(args, params):
-    """Read a few parameters (system, type) before the real node exists."""
-    node = Node('_smc_control_probe')
-    try:
-        values = DeclaredParams(node).declare(params)
-    finally:
-        node.destroy_node()
-    return values
 
 
 main = controller_main

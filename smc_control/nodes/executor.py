@@ -11,9 +11,13 @@ ready -- a parameter service request, a timer, a client's response -- is
 still ready after this wait (those are level-triggered) and is handed to the
 stock ``spin_once``; waitables (QoS event handlers) get a stock spin every
 ``WAITABLE_PERIOD`` seconds.  It relies on rclpy's wait-set binding, which
-rclpy's own executors use, and on the exact rclpy version in requirements.txt.
+rclpy's own executors use, and on the exact rclpy version in requirements.txt:
+:func:`loop_executor` gives it only for that version and when the internals it
+uses are there, and otherwise rclpy's own SingleThreadedExecutor, with one
+warning.
 """
 
+import importlib.metadata as metadata
 import time
 
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -28,7 +32,54 @@ WAITABLE_PERIOD = 1.0
 #: loop's own messages; a parameter request waits this long at most
 SERVICE_PERIOD = 0.01
 
-_MESSAGE_ONLY = Subscription.CallbackType.MessageOnly
+#: the rclpy release LoopExecutor was written against (requirements.txt pins it)
+WRITTEN_FOR = '7.1.6'
+
+_MESSAGE_ONLY = getattr(getattr(Subscription, 'CallbackType', None), 'MessageOnly', None)
+
+
+def rclpy_version():
+    """Return the installed rclpy's version (the PyPI wheel's, or a ROS install's), or None."""
+    try:
+        return metadata.version('ros-jazzy-rclpy')
+    except metadata.PackageNotFoundError:
+        pass
+    try:
+        import re
+        from ament_index_python.packages import get_package_share_directory
+        with open(f'{get_package_share_directory("rclpy")}/package.xml') as handle:
+            return re.search(r'<version>([^<]+)</version>', handle.read()).group(1)
+    except Exception:  # no ament index, no rclpy share: the version is unknown
+        return None
+
+
+def loop_executor(logger=None, **kwargs):
+    """
+    Return a LoopExecutor, or rclpy's SingleThreadedExecutor if it cannot be trusted here.
+
+    LoopExecutor uses rclpy internals (the executor's guard conditions, the
+    subscription's callback type, the positional WaitSet constructor); on any
+    rclpy but the one it was written against, or without them, the stock
+    executor runs the nodes instead (correct, slower), after one warning.
+    """
+    version = rclpy_version()
+    problem = None if version == WRITTEN_FOR else \
+        f'rclpy {version or "of unknown version"} is installed, LoopExecutor was written for ' \
+        f'{WRITTEN_FOR}'
+    if problem is None:
+        try:
+            executor = LoopExecutor(**kwargs)
+            executor._rebuild()  # builds a WaitSet and reads the guard conditions
+            executor._stale = True
+            if _MESSAGE_ONLY is None:
+                raise AttributeError('Subscription.CallbackType.MessageOnly')
+            return executor
+        except (AttributeError, TypeError) as error:
+            problem = f'rclpy lacks what LoopExecutor uses ({error})'
+    import rclpy.logging
+    (logger or rclpy.logging.get_logger('smc_control')).warning(
+        f'{problem}: running on the stock SingleThreadedExecutor (slower at 1 kHz)')
+    return SingleThreadedExecutor(**kwargs)
 
 
 class LoopExecutor(SingleThreadedExecutor):

@@ -32,6 +32,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from . import wire
 from .endpoints import LATCHED_QOS, STEP_QOS, subscription
+from .process import spin_nodes
 from .ros_params import DeclaredParams
 from ..bag import contract
 from ..bag.writer import BagWriter
@@ -164,5 +165,4 @@ def _problem(msgtype, msg):
 
 def main(args=None) -> int:
     """Run the ``recorder`` executable."""
-    from .launch import spin_nodes
     return spin_nodes(sys.argv if args is None else args, lambda _: [RecorderNode()])

@@ -20,6 +20,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from . import wire
 from .endpoints import publisher, subscription
+from .process import probe_params, spin_nodes
 from .ros_params import DeclaredParams, honour_sim_time
 from .. import config as run_config
 from ..bag import contract
@@ -85,11 +86,9 @@ class ReferenceNode(Node):
 
 def main(args=None) -> int:
     """Run the ``reference`` executable: ``reference --ros-args -p system:=pendulum``."""
-    from .controller_node import _probe_params
-    from .launch import spin_nodes
 
-    def build(context_args):
-        probe = _probe_params(context_args, (
+    def build(_):
+        probe = probe_params((
             Param('system', 'arm', 'system: ' + ', '.join(SYSTEMS), choices=tuple(SYSTEMS)),))
         return [ReferenceNode(probe['system'])]
     return spin_nodes(sys.argv if args is None else args, build)
