@@ -83,7 +83,9 @@ def simulate_batch(config: RunConfig, plants: Optional[Sequence[dict]] = None,
     Simulate B members of ``config``: member k uses plants[k] and gains[k] overrides.
 
     Metrics (per member): RMSE and ITAE per joint over t >= ``metrics_from``,
-    peak effort and chattering index (total variation of u per second) per input.
+    peak effort and chattering index (total variation of u per second) per input,
+    by the definitions of ``analysis.metrics`` (trapezoid rule over the samples),
+    so that they equal what ``analyze`` gives for the same run.
     """
     plants = list(plants or [])
     gains = list(gains or [])
@@ -112,6 +114,8 @@ def simulate_batch(config: RunConfig, plants: Optional[Sequence[dict]] = None,
     diverged_at = np.full(size, np.nan)
     previous = None
     counted = 0
+    t_first = None
+    first_sq = last_sq = last_weighted = None
     states = np.empty((steps, size, x.shape[1])) if record else None
     efforts = np.empty((steps, size, system.n_inputs)) if record else None
     envelope, envelope_time = [], []
@@ -133,8 +137,14 @@ def simulate_batch(config: RunConfig, plants: Optional[Sequence[dict]] = None,
                                 if not diverged.all() else np.full((3, n_joints), np.nan))
                 envelope_time.append(t)
             if t >= metrics_from:
-                squared += error ** 2
-                itae += (t - metrics_from) * np.abs(error) * dt
+                # sums of the samples; the trapezoid rule of ``analysis.metrics`` takes
+                # half of the first and last ones off at the end
+                t_first = t if t_first is None else t_first
+                last_sq = error ** 2
+                last_weighted = (t - t_first) * np.abs(error)
+                first_sq = last_sq if first_sq is None else first_sq
+                squared += last_sq
+                itae += last_weighted * dt
                 peak = np.maximum(peak, np.abs(effort))
                 if previous is not None:
                     variation += np.abs(effort - previous)
@@ -152,7 +162,11 @@ def simulate_batch(config: RunConfig, plants: Optional[Sequence[dict]] = None,
                 progress((k + 1) / steps)
     controller.close()
     span = max(counted - 1, 1) * dt
-    rmse = np.sqrt(squared / max(counted, 1))
+    if counted > 1:  # as analysis.metrics: sqrt(1/T integral e^2), integral of (t - t0)|e|
+        rmse = np.sqrt((squared - 0.5 * (first_sq + last_sq)) / (counted - 1))
+        itae = itae - 0.5 * last_weighted * dt
+    else:
+        rmse = np.sqrt(squared / max(counted, 1))
     chattering = variation / span
     for array in (rmse, itae, peak, chattering):
         array[diverged] = np.nan

@@ -110,3 +110,20 @@ def test_robustness_cli_table_and_plots(tmp_path, capsys):
     assert 'diverged: 0.0 %' in out and 'pole RMSE' in out and 'worst case' in out
     assert (tmp_path / 'plots' / 'robustness_histograms.png').is_file()
     assert (tmp_path / 'plots' / 'robustness_envelope.png').is_file()
+
+
+def test_batch_metrics_are_the_analysis_definitions():
+    """A member's RMSE, ITAE and chattering equal analyze's for the same run and window."""
+    from smc_control.analysis import metrics
+    cfg = config.build('arm', 'smc', overrides={'smc.switching': 'saturation'})
+    plants = [{}, {'m2': 1.3}]
+    batch = simulate_batch(cfg, plants=plants, duration=2.0, metrics_from=1.0)
+    for k, plant in enumerate(plants):
+        single = simulation.simulate(member_config(cfg, plant, {}), duration=2.0)
+        window = single.time >= 1.0
+        time, error = single.time[window], (single.ref_position - single.position())[window]
+        for j in range(2):
+            assert batch.rmse[k, j] == pytest.approx(metrics.rmse(error[:, j], time), rel=1e-12)
+            assert batch.itae[k, j] == pytest.approx(metrics.itae(error[:, j], time), rel=1e-12)
+            assert batch.chattering[k, j] == pytest.approx(metrics.total_variation_rate(
+                single.effort[window, j], time), rel=1e-12)
