@@ -22,6 +22,16 @@ def spin_until(executor, predicate, timeout=30.0):
         executor.spin_once(timeout_sec=0.05)
 
 
+def round_trip(executor, served, client, topic, value):
+    """Subscribe on ``served`` now, publish ``value`` from ``client``; spin until it is in."""
+    got = []
+    subscription(served, Float64MultiArray, topic, lambda m: got.append(m.data[0]))
+    pub = publisher(client, Float64MultiArray, topic)
+    spin_until(executor, lambda: pub.get_subscription_count() > 0)
+    pub.publish(Float64MultiArray(data=[value]))
+    spin_until(executor, lambda: got == [value])
+
+
 def test_loop_executor_serves_subscriptions_services_and_new_entities():
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=new_domain())
@@ -43,12 +53,7 @@ def test_loop_executor_serves_subscriptions_services_and_new_entities():
         assert got == [[float(k)] for k in range(50)]  # all of them, in order
 
         # a subscription created after the loop started spinning is picked up
-        later = []
-        subscription(served, Float64MultiArray, '/later', lambda m: later.append(m.data[0]))
-        pub_later = publisher(client, Float64MultiArray, '/later')
-        spin_until(loop, lambda: pub_later.get_subscription_count() > 0)
-        pub_later.publish(Float64MultiArray(data=[7.0]))
-        spin_until(loop, lambda: later == [7.0])
+        round_trip(loop, served, client, '/later', 7.0)
 
         # the parameter services are served while the loop spins
         from rcl_interfaces.srv import SetParameters
@@ -125,11 +130,6 @@ def test_loop_executor_falls_back_to_the_stock_one_on_another_rclpy(monkeypatch)
         # the nodes run on the fallback as they do on the loop executor
         node = Node('fallback', context=context)
         stock.add_node(node)
-        got = []
-        subscription(node, Float64MultiArray, '/fallback', lambda m: got.append(m.data[0]))
-        pub = publisher(node, Float64MultiArray, '/fallback')
-        spin_until(stock, lambda: pub.get_subscription_count() > 0)
-        pub.publish(Float64MultiArray(data=[3.0]))
-        spin_until(stock, lambda: got == [3.0])
+        round_trip(stock, node, node, '/fallback', 3.0)
     finally:
         rclpy.shutdown(context=context)
