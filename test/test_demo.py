@@ -37,7 +37,9 @@ def test_demo_writes_its_run_next_to_its_bag(demo):
                  'figures/effort_u0.png', 'figures/effort_u1.png'):
         assert (directory / name).is_file(), name
     verdict = (directory / 'verdict.txt').read_text().splitlines()
-    assert len(verdict) == 3 and verdict[0].startswith('smc -> rbf_smc at t = 5.0')
+    assert len(verdict) == 3 and verdict[0].startswith('smc -> rbf_smc at t = ')
+    # requested once simulated time passes 5 s; lockstep runs on while the request is served
+    assert 5.0 <= float(verdict[0].split('t = ')[1].split(' s')[0]) < 5.5
     assert '\n'.join(verdict) in stdout
 
 
