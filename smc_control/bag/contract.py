@@ -57,6 +57,21 @@ def stamp_ns(stamp) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
+def recorded_effort(applied, n_joints: int) -> list:
+    """
+    Return the effort a recorded JointState carries: the rule of the bag's effort field.
+
+    A JointState stamped t records the effort applied over the step that
+    starts at t, one value per joint (0 on an unactuated joint: the
+    cart-pole's pole).  The live message of that step cannot carry it yet
+    (the effort is decided after the state is published): it carries the
+    previous step's, which is what a recorder realigns.
+    """
+    padded = [0.0] * n_joints
+    padded[:len(applied)] = [float(v) for v in applied]
+    return padded
+
+
 def joint_state(t_ns: int, names: Sequence[str], position, velocity, effort):
     """Build a JointState."""
     header = _T['std_msgs/msg/Header'](stamp=stamp(t_ns), frame_id='')

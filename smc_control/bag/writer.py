@@ -180,7 +180,8 @@ def step_messages(config, labels, k, t_ns, state, effort, reference, command, in
     messages += [
         (contract.JOINT_STATES, contract.joint_state(t_ns, names, state[:n_joints],
                                                      state[n_joints:],
-                                                     _joint_effort(effort, n_joints))),
+                                                     contract.recorded_effort(effort,
+                                                                              n_joints))),
         (contract.REFERENCE, contract.trajectory(t_ns, names, *reference)),
         (contract.commands_topic(config.controller), contract.float_array(command)),
         (contract.state_topic(config.controller), contract.float_array(internals, labels))]
@@ -201,10 +202,3 @@ def bytes_per_step(config, labels) -> float:
     sizes = [len(contract.serialize(message)) + MESSAGE_OVERHEAD for _, message in ticked]
     clock = sizes[0] if ticked[0][0] == contract.CLOCK else 0
     return sum(sizes) - clock + clock / clock_interval(config.run)
-
-
-def _joint_effort(effort, n_joints: int):
-    """Pad the input vector to one effort per joint (the cart-pole's pole is unactuated)."""
-    padded = [0.0] * n_joints
-    padded[:len(effort)] = list(effort)
-    return padded

@@ -38,7 +38,6 @@ exit code 1 and a message naming it; the bag is closed.
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
-import numpy as np
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
@@ -113,7 +112,7 @@ class PlantNode(Node):
         self.rejects = wire.Rejects(self.get_logger())
         self.step = -1
         self.published_at = 0.0
-        self.previous_effort = np.zeros(self.n_joints)
+        self.previous_effort = contract.recorded_effort((), self.n_joints)
         self.stop_requested = False
         self.replies = {}
         self.silent_since = {}
@@ -306,7 +305,7 @@ class PlantNode(Node):
         return self.state_wire.encode(t_ns, x[:self.n_joints], x[self.n_joints:], effort)
 
     def _publish_state(self) -> bytes:
-        data = self._state_bytes(self.previous_effort.tolist())
+        data = self._state_bytes(self.previous_effort)
         self.replies = {}
         self.published_at = time.monotonic()
         self.state_pub.publish(data)  # first: it is on the loop's critical path, /clock is not
@@ -485,14 +484,13 @@ class PlantNode(Node):
                                            f'{self.supervisor.watchdog_periods} periods; '
                                            'applying zero effort')
                 applied = self.integrator.saturate(effort)
-                joint_effort = np.zeros(self.n_joints)
-                joint_effort[:applied.size] = applied
+                joint_effort = contract.recorded_effort(applied.tolist(), self.n_joints)
                 # a step is recorded when complete, so an interrupted one leaves no half
                 if self.bag is not None:
                     if self.tick_step == self.step:
                         self._record(contract.CLOCK, self._clock_message(self.step), self.step)
                     self._record_raw(contract.JOINT_STATES, contract.JOINT_STATE_TYPE,
-                                     self._state_bytes(joint_effort.tolist()), self.step)
+                                     self._state_bytes(joint_effort), self.step)
                 if self.bag is not None or self.stats_pub.get_subscription_count() > 0:
                     stats_msg = labelled_array(stats, STAT_LABELS)
                     self.stats_pub.publish(stats_msg)

@@ -98,7 +98,7 @@ class RecorderNode(Node):
             self.clock_ns = contract.stamp_ns(msg.clock)
             self.bag.write_raw(topic, msgtype, self.clock_ns, data)
         elif msgtype == contract.JOINT_STATE_TYPE:
-            if self.held is not None:
+            if self.held is not None:  # contract.recorded_effort: the next live one has it
                 self.held.effort = msg.effort
                 _write_state(self.bag, self.held)
             self.held = msg
