@@ -48,9 +48,15 @@ def test_a_node_prefixed_value_wins_too(tmp_path):
 def get_parameter(watcher, node, name):
     client = watcher.node.create_client(GetParameters, f'/{node}/get_parameters')
     assert client.wait_for_service(timeout_sec=30.0)
-    future = client.call_async(GetParameters.Request(names=[name]))
-    watcher.executor.spin_until_future_complete(future, timeout_sec=30.0)
-    return future.result().values[0].bool_value
+    # a service can be discovered before its response path is: a request sent that early
+    # may never be answered, so ask again
+    for _ in range(6):
+        future = client.call_async(GetParameters.Request(names=[name]))
+        watcher.executor.spin_until_future_complete(future, timeout_sec=5.0)
+        if future.done():
+            return future.result().values[0].bool_value
+        client.remove_pending_request(future)
+    pytest.fail(f'/{node} did not answer get_parameters')
 
 
 def test_use_sim_time_is_what_the_user_sets(procs, tmp_path):

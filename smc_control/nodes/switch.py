@@ -8,10 +8,15 @@ SetParameters service and prints the node's answer (the reason, if refused).
 
 import argparse
 import sys
+import time
 
 import rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+
+
+#: seconds a request waits for its answer before it is sent again
+RETRY_AFTER = 2.0
 
 
 def set_controller(node: Node, target: str, name: str, timeout: float = 10.0,
@@ -24,15 +29,22 @@ def set_controller(node: Node, target: str, name: str, timeout: float = 10.0,
         return False, f'no parameter service at {target} (is the plant running?)'
     request = SetParameters.Request(
         parameters=[Parameter('controller', value=name).to_parameter_msg()])
-    future = client.call_async(request)
     if executor is None:
         executor = SingleThreadedExecutor(context=node.context)
         executor.add_node(node)
-    executor.spin_until_future_complete(future, timeout_sec=timeout)
-    if not future.done():
-        return False, f'{target} did not answer'
-    result = future.result().results[0]
-    return result.successful, result.reason
+    deadline = time.monotonic() + timeout
+    while True:
+        # a service can be discovered before its response path is: a request sent that
+        # early may go unanswered, so it is sent again (setting a value twice is harmless)
+        future = client.call_async(request)
+        executor.spin_until_future_complete(
+            future, timeout_sec=max(0.1, min(RETRY_AFTER, deadline - time.monotonic())))
+        if future.done():
+            result = future.result().results[0]
+            return result.successful, result.reason
+        client.remove_pending_request(future)
+        if time.monotonic() >= deadline:
+            return False, f'{target} did not answer'
 
 
 def main(args=None) -> int:
