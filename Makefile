@@ -1,13 +1,14 @@
 # make install: .venv with the package and every pinned dependency (idempotent)
 # make test:    install, then the whole test suite
 # make demo:    install, then the main job
+# make config:  regenerate config/*.yaml from the declared parameters
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
-.PHONY: install test demo bench clean
+.PHONY: install test demo bench config clean
 
 install: $(STAMP)
 
@@ -23,6 +24,9 @@ test: install
 
 demo: install
 	$(BIN)/python -m smc_control.demo
+
+config: install
+	for s in arm pendulum cartpole; do $(BIN)/smc_control params --system $$s --out config/$$s.yaml --force || exit 1; done
 
 bench: install
 	for b in bench/*.py; do $(BIN)/python $$b || exit 1; done

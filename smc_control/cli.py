@@ -393,8 +393,28 @@ def cmd_recover(args) -> int:
     return 0
 
 
+def _params_parser(sub):
+    parser = sub.add_parser('params', help='print (or write) the params file of a system '
+                            'with every parameter at its default: config/<system>.yaml')
+    parser.add_argument('--system', default='arm', help='arm, pendulum or cartpole')
+    parser.add_argument('--out', help='write it to this file instead of printing it')
+    _add_force(parser)
+    parser.set_defaults(func=cmd_params)
+
+
+def cmd_params(args) -> int:
+    """Run ``params``."""
+    from .outputs import write_text
+    text = run_config.params_file_text(_system(args.system))
+    if args.out:
+        write_text(args.out, text, args.force)
+    else:
+        sys.stdout.write(text)
+    return 0
+
+
 _EXTRA_COMMANDS = [_analyze_parser, _compare_parser, _reproduce_parser, _tune_parser,
-                   _robustness_parser, _recover_parser]
+                   _robustness_parser, _recover_parser, _params_parser]
 
 
 def one_line(error: Exception, limit: int = 500) -> str:

@@ -172,6 +172,20 @@ def default_document(system: System) -> dict:
     return _plain(document)
 
 
+def params_file_text(system: System) -> str:
+    """Return the text of ``config/<system>.yaml``: :func:`default_document` with a header."""
+    import yaml
+    name = system.name
+    header = (f'# Every parameter of the {name} system at its default (thesis values where the '
+              'thesis\n# gives them). Load with: ros2 run smc_control '
+              f'{system.node_name} --ros-args --params-file\n# config/{name}.yaml, or '
+              f'smc_control simulate --system {name} --params config/{name}.yaml.\n'
+              '# Scenario defaults (e.g. the Liu arm for rbf_smc) apply only where this file '
+              'is not loaded.\n')
+    return header + yaml.safe_dump(default_document(system), sort_keys=False,
+                                   default_flow_style=None, width=99)
+
+
 def _plain(value):
     """Convert tuples to lists recursively, for YAML output."""
     if isinstance(value, dict):

@@ -132,6 +132,20 @@ def test_shipped_config_declares_every_parameter(system):
 
 
 @pytest.mark.parametrize('system', ['arm', 'pendulum', 'cartpole'])
+def test_shipped_config_is_what_params_generates(system, tmp_path, capsys):
+    """`make config` (smc_control params) writes config/*.yaml: the files are its output."""
+    with open(os.path.join(ROOT, 'config', f'{system}.yaml')) as stream:
+        shipped = stream.read()
+    assert main(['params', '--system', system]) == 0
+    assert capsys.readouterr().out == shipped
+    out = tmp_path / f'{system}.yaml'
+    assert main(['params', '--system', system, '--out', str(out)]) == 0
+    assert out.read_text() == shipped
+    assert main(['params', '--system', system, '--out', str(out)]) == 2  # never overwritten
+    assert 'exists already' in capsys.readouterr().err
+
+
+@pytest.mark.parametrize('system', ['arm', 'pendulum', 'cartpole'])
 def test_shipped_config_holds_the_defaults(system):
     path = os.path.join(ROOT, 'config', f'{system}.yaml')
     with open(path) as stream:
