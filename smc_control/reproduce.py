@@ -22,6 +22,9 @@ from typing import Dict, List
 import numpy as np
 
 from .analysis.report import format_value as _fmt
+from .analysis.units import EFFORT_UNITS, joint_unit, labelled
+
+ARM_TORQUE = EFFORT_UNITS['arm']
 
 #: published values: {table: {(joint, 'actual'|'desired'): {figure: value}}}
 THESIS_TABLES = {
@@ -331,8 +334,9 @@ def render_report(results: List[dict], duration: float, out: str) -> str:
               'disturbance)', '',
               'Over the second half of each run (after the initial transient, which is the '
               'same for all). Whole-run high-frequency share of u0 (above 50 Hz).', '',
-              '| switching | RMSE joint1 [rad] | RMSE joint2 [rad] | chattering u0 [N m/s] | '
-              'chattering u1 [N m/s] | hf share u0 |', '|---|---|---|---|---|---|']
+              f'| switching | RMSE joint1 [{joint_unit("joint1")}] | RMSE joint2 '
+              f'[{joint_unit("joint2")}] | chattering u0 [{ARM_TORQUE}/s] | chattering u1 '
+              f'[{ARM_TORQUE}/s] | hf share u0 |', '|---|---|---|---|---|---|']
     for result in results:
         if not result['study']:
             continue
@@ -405,7 +409,8 @@ def _comparisons(by_name) -> List[str]:
                 return data['actual'][key] if group == 'response' else data[key]
             lines.append(f'| {joint} {label} | {_fmt(value(smc))} | {_fmt(value(rbf))} |')
     for name in ('u0', 'u1'):
-        lines.append(f'| {name} chattering [N m/s] | {_fmt(smc["effort"][name]["chattering"])} | '
+        lines.append(f'| {labelled(f"{name} chattering", "arm")} | '
+                     f'{_fmt(smc["effort"][name]["chattering"])} | '
                      f'{_fmt(rbf["effort"][name]["chattering"])} |')
     plain = by_name['cartpole_smc_disturbed']['segment']
     compensated = by_name['cartpole_rbf_smc_disturbed']['segment']
@@ -414,7 +419,8 @@ def _comparisons(by_name) -> List[str]:
     for joint in ('cart', 'pole'):
         lines.append(f'| {joint} RMSE | {_fmt(plain["joints"][joint]["tracking"]["rmse"])} | '
                      f'{_fmt(compensated["joints"][joint]["tracking"]["rmse"])} |')
-    lines.append(f'| u chattering [N/s] | {_fmt(plain["effort"]["u0"]["chattering"])} | '
+    lines.append(f'| u chattering [{EFFORT_UNITS["cartpole"]}/s] | '
+                 f'{_fmt(plain["effort"]["u0"]["chattering"])} | '
                  f'{_fmt(compensated["effort"]["u0"]["chattering"])} |')
     return lines
 
@@ -434,8 +440,8 @@ def _chattering_plot(results, path):
         axes.loglog(chattering, rmse, next(markers, 'o'), linestyle='none',
                     label=result['name'].replace('chattering_', ''))
     axes.legend(fontsize=8, title='switching', title_fontsize=8)
-    axes.set(xlabel='chattering index of u0, second half [N m / s]',
-             ylabel='RMSE joint1, second half [rad]',
+    axes.set(xlabel=f'chattering index of u0, second half [{ARM_TORQUE} / s]',
+             ylabel=f'RMSE joint1, second half [{joint_unit("joint1")}]',
              title='Tracking error against chattering (arm SMC)')
     axes.grid(True, which='both', alpha=0.3)
     fig.tight_layout()

@@ -19,21 +19,21 @@ METRIC_UNITS = {
     'hf_share': '1',
 }
 
-
-#: the summary tables' labels ('joint1 RMSE', 'u0 peak'): the metric after the subject, and
-#: its unit as (the subject's unit: 'joint' or 'effort', what follows it)
-LABEL_UNITS = {'RMSE': ('joint', ''), 'max abs error': ('joint', ''), 'ITAE': ('joint', ' s^2'),
-               'RMS': ('effort', ''), 'peak': ('effort', ''), 'chattering': ('effort', '/s')}
+#: the metric each summary-table label names ('joint1 RMSE', 'u0 peak': after the subject)
+LABEL_METRICS = {'RMSE': 'rmse', 'max abs error': 'max_abs_error', 'ITAE': 'itae',
+                 'RMS': 'effort_rms', 'peak': 'effort_peak', 'chattering': 'chattering'}
 
 
 def labelled(label: str, system: str) -> str:
     """Return a summary label with its unit, e.g. 'u0 chattering [N m/s]' for the arm."""
-    subject, _, metric = label.partition(' ')
-    if metric not in LABEL_UNITS:
+    subject, _, name = label.partition(' ')
+    if name not in LABEL_METRICS:
         return label
-    kind, rest = LABEL_UNITS[metric]
-    base = joint_unit(subject) if kind == 'joint' else EFFORT_UNITS.get(system, '')
-    return f'{label} [{base}{rest}]' if base else label
+    # the subject is an input (u0, u1...) or a joint: u is its unit
+    base = EFFORT_UNITS.get(system, '') if subject[:1] == 'u' and subject[1:].isdigit() \
+        else joint_unit(subject)
+    return f'{label} [{METRIC_UNITS[LABEL_METRICS[name]].replace("u", base)}]' if base \
+        else label
 
 
 def joint_unit(joint: str) -> str:

@@ -209,8 +209,7 @@ def latched(topic: str) -> bool:
 _INFINITE = QosTime(sec=9223372036, nsec=854775807)
 
 
-def offered_qos(topic: str, reliable: bool = True, transient_local: Optional[bool] = None,
-                liveliness: QosLiveliness = QosLiveliness.AUTOMATIC) -> Qos:
+def offered_qos(topic: str) -> Qos:
     """
     Return the QoS a publisher of ``topic`` offers, as rosbag2 records it.
 
@@ -218,11 +217,9 @@ def offered_qos(topic: str, reliable: bool = True, transient_local: Optional[boo
     nothing of history and depth (``unknown``, 0).  The package's publishers are
     reliable, and transient local on the latched topics.
     """
-    durable = latched(topic) if transient_local is None else transient_local
-    return Qos(QosHistory.UNKNOWN, 0,
-               QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
-               QosDurability.TRANSIENT_LOCAL if durable else QosDurability.VOLATILE,
-               _INFINITE, _INFINITE, liveliness, _INFINITE, False)
+    durability = QosDurability.TRANSIENT_LOCAL if latched(topic) else QosDurability.VOLATILE
+    return Qos(QosHistory.UNKNOWN, 0, QosReliability.RELIABLE, durability, _INFINITE, _INFINITE,
+               QosLiveliness.AUTOMATIC, _INFINITE, False)
 
 
 def topic_type(topic: str) -> Optional[str]:
