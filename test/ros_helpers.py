@@ -84,6 +84,17 @@ def wait_until(predicate, timeout=60.0, interval=0.05, what='condition'):
     pytest.fail(f'timed out waiting for {what}')
 
 
+def record_until(procs, bag, states: int):
+    """Start an endless lockstep recording ``arm_sim``; return it after ``states`` steps."""
+    from sensor_msgs.msg import JointState
+    sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=0.0',
+                      '-p', 'real_time_factor:=0.0', '-p', f'bag:={bag}')
+    with Watcher(procs.domain) as watcher:
+        seen = watcher.watch(JointState, '/joint_states')
+        watcher.spin_until(lambda: len(seen) >= states, sim, what=f'{states} states')
+    return sim
+
+
 class Watcher:
     """A node of the test's own on the processes' domain, collecting what it subscribes to."""
 

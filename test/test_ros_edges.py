@@ -14,7 +14,7 @@ import pytest
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.node import Node
-from ros_helpers import wait_until, Watcher
+from ros_helpers import record_until, wait_until, Watcher
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from smc_control.bag.reader import read_run
@@ -193,11 +193,7 @@ def test_lockstep_without_its_controller_gives_up_at_start(procs, tmp_path):
 
 def test_recording_killed_by_sigkill_is_recovered(procs, tmp_path):
     bag = tmp_path / 'killed'
-    sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=0.0',
-                      '-p', 'real_time_factor:=0.0', '-p', f'bag:={bag}')
-    with Watcher(procs.domain) as watcher:
-        seen = watcher.watch(JointState, '/joint_states')
-        watcher.spin_until(lambda: len(seen) > 4000, sim, what='4000 states')
+    sim = record_until(procs, bag, 4001)
     sim.kill()
     sim.wait()
     partial = tmp_path / 'killed.partial'

@@ -13,7 +13,7 @@ import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from ros_helpers import BIN, ros_env, wait_until, Watcher
+from ros_helpers import BIN, record_until, ros_env, wait_until, Watcher
 from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
 from smc_control import config, simulation
@@ -237,12 +237,8 @@ def test_killed_controller_trips_the_watchdog(procs, tmp_path):
 
 def test_sigint_leaves_a_readable_bag(procs, tmp_path):
     bag = tmp_path / 'interrupted'
-    sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=0.0',
-                      '-p', 'real_time_factor:=0.0', '-p', f'bag:={bag}')
     # interrupt a recording that is well under way: after 300 published states
-    with Watcher(procs.domain) as watcher:
-        seen = watcher.watch(JointState, '/joint_states')
-        watcher.spin_until(lambda: len(seen) >= 300, sim, what='300 states')
+    sim = record_until(procs, bag, 300)
     sim.send_signal(signal.SIGINT)
     assert procs.wait(sim, timeout=60) == 0, procs.output(sim)
     topic_counts = counts(bag)
