@@ -12,6 +12,7 @@ from smc_control.analysis.report import analyze
 from smc_control.bag.reader import read_run
 from smc_control.nodes.endpoints import LATCHED_QOS
 from std_msgs.msg import String
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 pytestmark = pytest.mark.ros
 
@@ -33,6 +34,20 @@ def swap_in_pd(procs, watcher, sim, steps):
                      '-p', 'kd:=[100.0, 100.0]')
     watcher.spin_until(lambda: watcher.node.count_publishers('/pd/commands') > 0, sim,
                        what='the pd publisher')
+    # any node may publish on its topics: malformed messages are ignored, not fatal
+    bad_state = watcher.node.create_publisher(JointState, '/joint_states', 10)
+    bad_reference = watcher.node.create_publisher(JointTrajectory, '/reference', 10)
+
+    def ignored():
+        # sent until pd has them: it may match these publishers a while after the plant
+        bad_state.publish(JointState(name=['joint1', 'joint2'], position=[0.0],
+                                     velocity=[float('nan'), 0.0]))
+        bad_reference.publish(JointTrajectory(joint_names=['joint1'],
+                                              points=[JointTrajectoryPoint(positions=[])]))
+        log = procs.output(pd)
+        return ('ignored a malformed message on /joint_states' in log
+                and 'ignored a malformed message on /reference' in log)
+    watcher.spin_until(ignored, sim, what='pd to ignore the malformed messages')
     # the plant discovers the publisher on its own time: until then it refuses the name
     for _ in range(40):
         done = switch(procs, 'pd')
@@ -43,6 +58,7 @@ def swap_in_pd(procs, watcher, sim, steps):
     watcher.spin_until(lambda: active and active[-1].data == 'pd', sim, what='the swap')
     swapped_at = len(states)
     watcher.spin_until(lambda: len(states) > swapped_at + steps, sim, what=f'{steps} states')
+    assert pd.poll() is None
     return pd
 
 

@@ -36,6 +36,13 @@ from trajectory_msgs.msg import JointTrajectory
 KEEP = 100
 
 
+def well_formed(names, *arrays) -> bool:
+    """Whether each joint is named once and every array has one finite value per joint."""
+    return len(set(names)) == len(names) and all(
+        len(values) == len(names) and all(math.isfinite(v) for v in values)
+        for values in arrays)
+
+
 def stamp_ns(stamp) -> int:
     """Return a builtin_interfaces/Time in nanoseconds."""
     return stamp.sec * 1_000_000_000 + stamp.nanosec
@@ -50,15 +57,23 @@ class PDController(Node):
         self.kp = self.declare_parameter('kp', [400.0, 400.0]).value
         self.kd = self.declare_parameter('kd', [40.0, 40.0]).value
         self.references = {}  # stamp [ns] -> {joint: (position, velocity)}
+        self.rejected = 0
         self.commands = self.create_publisher(Float64MultiArray,
                                               f'/{self.get_name()}/commands', 10)
         self.create_subscription(JointTrajectory, '/reference', self.on_reference, 10)
         self.create_subscription(JointState, '/joint_states', self.on_state, 10)
 
+    def reject(self, topic):
+        """Count a malformed message and leave it unused."""
+        self.rejected += 1
+        self.get_logger().warn(f'ignored a malformed message on {topic} ({self.rejected} so '
+                               'far)', throttle_duration_sec=1.0)
+
     def on_reference(self, msg: JointTrajectory):
-        """Keep the reference point for its stamp."""
-        if not msg.points:
-            return
+        """Keep the reference point for its stamp (any node may publish: check it first)."""
+        if not msg.points or not well_formed(msg.joint_names, msg.points[0].positions,
+                                             msg.points[0].velocities):
+            return self.reject('/reference')
         point = msg.points[0]
         self.references[stamp_ns(msg.header.stamp)] = {
             name: (point.positions[i], point.velocities[i])
@@ -68,6 +83,8 @@ class PDController(Node):
 
     def on_state(self, msg: JointState):
         """Answer the state with one effort per joint."""
+        if not well_formed(msg.name, msg.position, msg.velocity):
+            return self.reject('/joint_states')
         t_ns = stamp_ns(msg.header.stamp)
         # the point for this stamp, or the newest one before it
         earlier = [t for t in self.references if t <= t_ns]
