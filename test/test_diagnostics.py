@@ -58,10 +58,13 @@ def test_realtime_diagnostics_arrive_at_one_hertz_and_warn(procs):
                       '-p', 'plant_only:=true')  # no controller: every command is missing
     with Watcher(procs.domain) as watcher:
         reports = watcher.watch(DiagnosticArray, '/diagnostics')
-        watcher.spin_until(lambda: len(reports) >= 1, sim, what='a first report')
-        first = time.monotonic()
         watcher.spin_until(lambda: len(reports) >= 4, sim, what='four reports')
-        assert 2.0 < time.monotonic() - first < 6.0  # three more in about three seconds
+    # realtime at 1 kHz: a report every wall second is one every 1000 steps or so, as the
+    # plant's own stamps and step counts say
+    stamps = [r.header.stamp.sec + r.header.stamp.nanosec * 1e-9 for r in reports[:4]]
+    steps = [int(values_of(r.status[0])['steps']) for r in reports[:4]]
+    for a, b, m, n in zip(stamps, stamps[1:], steps, steps[1:]):
+        assert 0.5 < b - a < 1.5 and 500 < n - m < 1500
     (status,) = reports[-1].status
     values = values_of(status)
     assert level_of(status) == WARN and values['mode'] == 'realtime'
