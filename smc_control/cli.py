@@ -33,9 +33,12 @@ class _HelpFormatter(argparse.HelpFormatter):
         return text
 
 
+SYSTEM_HELP = 'arm, pendulum, cartpole or urdf (any URDF arm: --set plant.urdf=FILE or name)'
+
+
 def _simulate_parser(sub):
     parser = sub.add_parser('simulate', help='run a closed loop offline and record it')
-    parser.add_argument('--system', default='arm', help='arm, pendulum or cartpole')
+    parser.add_argument('--system', default='arm', help=SYSTEM_HELP)
     parser.add_argument('--controller', help='controller name (default from params or smc)')
     parser.add_argument('--params', action='append', default=[], metavar='FILE',
                         help='ROS 2 params file (repeatable; later files win)')
@@ -259,7 +262,7 @@ def cmd_reproduce(args) -> int:
 
 
 def _add_run_options(parser):
-    parser.add_argument('--system', default='arm', help='arm, pendulum or cartpole')
+    parser.add_argument('--system', default='arm', help=SYSTEM_HELP)
     parser.add_argument('--controller', required=True, help='controller name')
     parser.add_argument('--params', action='append', default=[], metavar='FILE',
                         help='ROS 2 params file (repeatable; later files win)')
@@ -396,7 +399,7 @@ def cmd_recover(args) -> int:
 def _params_parser(sub):
     parser = sub.add_parser('params', help='print (or write) the params file of a system '
                             'with every parameter at its default: config/<system>.yaml')
-    parser.add_argument('--system', default='arm', help='arm, pendulum or cartpole')
+    parser.add_argument('--system', default='arm', help=SYSTEM_HELP)
     parser.add_argument('--out', help='write it to this file instead of printing it')
     _add_force(parser)
     parser.set_defaults(func=cmd_params)

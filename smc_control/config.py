@@ -319,8 +319,9 @@ def build(system_name: str, controller: Optional[str] = None,
             raise ConfigError(f'unknown key {safe_yaml.shown(key)}; valid keys: '
                               f'{", ".join(valid_keys(system))}')
     try:
-        run = resolve(run_params(system), sections['run'], 'run')
         plant = resolve(system.model_params, sections['plant'], 'plant')
+        system = system.specialize(plant)  # a URDF's joints decide the other sections' sizes
+        run = resolve(run_params(system), sections['run'], 'run')
         reference = resolve(system.reference_params, sections['reference'], 'reference')
         controllers = {}
         for name, values in per_controller.items():

@@ -28,6 +28,8 @@ class Param:
     length: Optional[int] = None
     #: a string parameter must match this regular expression whole
     pattern: Optional[str] = None
+    #: the range ``smc_control tune`` searches for this gain (per value of a list)
+    tune: Optional[Tuple[float, float]] = None
 
     @property
     def kind(self) -> str:

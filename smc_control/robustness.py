@@ -20,17 +20,10 @@ from .analysis.units import labelled
 from .batch import simulate_batch
 from .config import RunConfig
 
-PERTURBED = {
-    'arm': {'point_mass': ('m1', 'm2', 'l1', 'l2', 'friction_coeff', 'disturbance_amplitude'),
-            'p_vector': ('p', 'friction_coeff', 'disturbance_amplitude')},
-    'pendulum': ('mc', 'm', 'l', 'disturbance_amplitude'),
-    'cartpole': ('M', 'm', 'l', 'I', 'b'),
-}
-
 
 def perturbed_names(config: RunConfig) -> tuple:
-    """Return the plant parameters a robustness study perturbs for ``config``."""
-    names = PERTURBED[config.system.name]
+    """Return the plant parameters a robustness study perturbs for ``config`` (its System's)."""
+    names = config.system.perturbed
     return names[config.plant['model']] if isinstance(names, dict) else names
 
 

@@ -7,9 +7,9 @@ reference and initial state each controller is shown with.  Everything here is
 plain numpy; the simulator, the CLI and the ROS nodes all look systems up here.
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import math
-from typing import Dict, Tuple
+from typing import Callable, Dict, Optional, Tuple
 
 from . import trajectories
 from .controllers.arm_backstepping import ArmBackstepping
@@ -20,7 +20,7 @@ from .controllers.cartpole_smc import CartPoleRBFSMC, CartPoleSMC
 from .controllers.computed_torque import ComputedTorque
 from .controllers.pendulum_rbf import PendulumRBF
 from .controllers.pendulum_smc import PendulumSMC
-from .models import cartpole, pendulum, two_link_arm
+from .models import cartpole, pendulum, two_link_arm, urdf_arm
 from .parameters import Param
 
 
@@ -38,6 +38,19 @@ class System:
     #: per controller: overrides of 'plant', 'reference' and 'initial_state' defaults
     scenarios: Dict[str, dict] = field(default_factory=dict)
     effort_limit: float = 500.0
+    #: unit of each joint's position (state order) and of every effort
+    joint_units: Tuple[str, ...] = ()
+    effort_unit: str = 'N m'
+    #: plant parameters a robustness study perturbs (a dict: per value of plant.model)
+    perturbed: object = ()
+    #: joint names in state order (the model class's, unless a description gives them)
+    joints: Tuple[str, ...] = ()
+    #: for a family of plants (URDF arms): the system for a resolved plant dict
+    specialize_for: Optional[Callable[['System', dict], 'System']] = None
+
+    def specialize(self, plant: dict) -> 'System':
+        """Return the system that simulates ``plant`` (itself unless it is a family)."""
+        return self if self.specialize_for is None else self.specialize_for(self, plant)
 
     @property
     def node_name(self) -> str:
@@ -47,7 +60,7 @@ class System:
     @property
     def joint_names(self) -> Tuple[str, ...]:
         """Joint names in state order."""
-        return self.model_class.joint_names
+        return self.joints or self.model_class.joint_names
 
     def build_model(self, plant_params: dict, nominal: bool = False):
         """Return the plant model (``nominal`` drops friction and disturbance)."""
@@ -70,16 +83,21 @@ class System:
         return cls(model, dt, params, trajectory)
 
 
+#: the controllers of an arm of any number of joints (declared for two)
+ARM_CONTROLLERS = {'smc': ArmSMC, 'rbf_smc': ArmRBFSMC, 'computed_torque': ComputedTorque,
+                   'backstepping': ArmBackstepping, 'none': Passive}
+
 ARM = System(
     name='arm', model_class=two_link_arm.TwoLinkArm, model_params=two_link_arm.PARAMS,
     reference_params=trajectories.ARM_PARAMS, initial_state=(0.0, 0.0, 0.0, 0.0), n_inputs=2,
-    controllers={'smc': ArmSMC, 'rbf_smc': ArmRBFSMC, 'computed_torque': ComputedTorque,
-                 'backstepping': ArmBackstepping, 'none': Passive},
+    controllers=ARM_CONTROLLERS,
     scenarios={
         # Thesis 5.1.2: the RBF controller is shown on Liu's arm (3.81 to 3.85).
         'rbf_smc': {'plant': {'model': 'p_vector', 'friction': True, 'disturbance': True}},
     },
-    effort_limit=1000.0)
+    effort_limit=1000.0, joint_units=('rad', 'rad'),
+    perturbed={'point_mass': ('m1', 'm2', 'l1', 'l2', 'friction_coeff', 'disturbance_amplitude'),
+               'p_vector': ('p', 'friction_coeff', 'disturbance_amplitude')})
 
 PENDULUM = System(
     name='pendulum', model_class=pendulum.InvertedPendulum, model_params=pendulum.PARAMS,
@@ -89,7 +107,8 @@ PENDULUM = System(
     scenarios={
         # Thesis 4.4: desired 0.1 sin t from [pi/60, 0].
         'rbf_smc': {'reference': {'omega': (1.0,)}, 'initial_state': (math.pi / 60.0, 0.0)},
-    })
+    },
+    joint_units=('rad',), effort_unit='N', perturbed=('mc', 'm', 'l', 'disturbance_amplitude'))
 
 CARTPOLE = System(
     name='cartpole', model_class=cartpole.CartPole, model_params=cartpole.PARAMS,
@@ -97,9 +116,44 @@ CARTPOLE = System(
                                              (0.0, 0.0), kind='step'),
     initial_state=(0.0, 0.0, 0.0, 0.0), n_inputs=1,
     controllers={'smc': CartPoleSMC, 'rbf_smc': CartPoleRBFSMC, 'none': Passive},
-    effort_limit=100.0)
+    effort_limit=100.0, joint_units=('m', 'rad'), effort_unit='N',
+    perturbed=('M', 'm', 'l', 'I', 'b'))
 
-SYSTEMS = {s.name: s for s in (ARM, PENDULUM, CARTPOLE)}
+
+def _for_description(system: System, plant: dict) -> System:
+    """
+    Return the URDF system for ``plant['urdf']``: its joints, one input per joint.
+
+    The reference defaults extend thesis 3.55 to n joints: sin(pi t) on odd
+    joints and cos(pi t) on even ones.
+    """
+    description = urdf_arm.load(plant['urdf'])
+    n = description.n_joints
+    if n == len(system.joints) and description.joint_names == system.joints:
+        return system
+    return replace(
+        system, joints=description.joint_names, n_inputs=n,
+        joint_units=tuple('m' if kind == 'prismatic' else 'rad'
+                          for kind in description.joint_kinds), initial_state=(0.0,) * (2 * n),
+        reference_params=_arm_reference(n),
+        controllers={name: cls if cls is Passive else cls.for_joints(n)
+                     for name, cls in ARM_CONTROLLERS.items()})
+
+
+def _arm_reference(n: int) -> tuple:
+    return trajectories.params_for(n, (1.0,) * n, (math.pi,) * n,
+                                   tuple(math.pi / 2 * (i % 2) for i in range(n)), (0.0,) * n)
+
+
+URDF = System(
+    name='urdf', model_class=urdf_arm.UrdfArm, model_params=urdf_arm.PARAMS,
+    reference_params=_arm_reference(2), initial_state=(0.0,) * 4, n_inputs=2,
+    controllers=ARM_CONTROLLERS, effort_limit=1000.0, joints=('joint1', 'joint2'),
+    joint_units=('rad', 'rad'), effort_unit='N m (revolute) or N (prismatic)',
+    perturbed=('mass_scale', 'friction_coeff', 'disturbance_amplitude'),
+    specialize_for=_for_description)
+
+SYSTEMS = {s.name: s for s in (ARM, PENDULUM, CARTPOLE, URDF)}
 
 
 def get_system(name: str) -> System:

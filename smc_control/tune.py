@@ -27,18 +27,16 @@ from .robustness import sample_plants
 
 PENALTY = 1e6
 
-#: documented search bounds: (system, controller) -> {gain: (low, high)}
-BOUNDS: Dict[tuple, Dict[str, tuple]] = {
-    ('arm', 'smc'): {'lambda': (1.0, 50.0), 'k': (0.1, 50.0)},
-    ('arm', 'rbf_smc'): {'lambda': (1.0, 30.0), 'kv': (1.0, 200.0), 'gamma': (1.0, 500.0)},
-    ('arm', 'computed_torque'): {'kp': (1.0, 400.0), 'kd': (1.0, 60.0)},
-    ('arm', 'backstepping'): {'c1': (0.5, 50.0), 'c2': (0.5, 50.0), 'eta': (0.0, 20.0)},
-    ('pendulum', 'smc'): {'c1': (1.0, 100.0), 'c2': (1.0, 100.0), 'eta': (0.0, 5.0)},
-    ('pendulum', 'rbf_smc'): {'k1': (1.0, 100.0), 'k2': (1.0, 100.0),
-                              'gamma1': (1.0, 2000.0)},
-    ('cartpole', 'smc'): {'k': (0.1, 50.0), 'eta': (0.0, 5.0)},
-    ('cartpole', 'rbf_smc'): {'k': (0.1, 50.0), 'eta': (0.0, 5.0), 'gamma': (0.0, 200.0)},
-}
+
+def bounds(config: RunConfig) -> Dict[str, tuple]:
+    """Return {gain: (low, high)}: the ``tune`` ranges the run's controller declares."""
+    cls = config.system.controller_class(config.controller)
+    return {p.name: p.tune for p in cls.PARAMS if p.tune}
+
+
+def tunable(system) -> list:
+    """Return the names of ``system``'s controllers that declare tuning ranges."""
+    return [name for name, cls in system.controllers.items() if any(p.tune for p in cls.PARAMS)]
 
 
 class Tuner:
@@ -47,21 +45,22 @@ class Tuner:
     def __init__(self, config: RunConfig, objective: str = 'itae', duration: float = 3.0,
                  samples: int = 1, spread: float = 0.2, seed: int = 0,
                  w_chattering: float = 0.1, w_peak: float = 0.1):
-        """Set up the search space from ``BOUNDS`` and score the starting gains."""
-        key = (config.system.name, config.controller)
-        if key not in BOUNDS:
-            raise ValueError(f'no tuning bounds for {key[1]} on {key[0]}; tunable: '
-                             f'{", ".join(f"{s}/{c}" for s, c in BOUNDS)}')
+        """Set up the search space from the gains' ``tune`` ranges and score the start."""
+        ranges = bounds(config)
+        if not ranges:
+            raise ValueError(f'no tuning ranges for {config.controller} on '
+                             f'{config.system.name}; tunable: '
+                             f'{", ".join(tunable(config.system))}')
         self.config = config
         self.objective = objective
         self.duration = duration
         self.w_chattering, self.w_peak = w_chattering, w_peak
         self.plants = sample_plants(config, samples, spread, seed) if samples > 1 else [{}]
         controller = config.build_controller()
-        self.start = {name: controller.params[name] for name in BOUNDS[key]}
+        self.start = {name: controller.params[name] for name in ranges}
         self.layout = []  # (gain name, element index or None)
         self.bounds = []
-        for name, (low, high) in BOUNDS[key].items():
+        for name, (low, high) in ranges.items():
             value = self.start[name]
             if isinstance(value, tuple):
                 for index in range(len(value)):

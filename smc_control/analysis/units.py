@@ -7,8 +7,12 @@ signal's unit ``u``: the RMSE of a position in rad is in rad, its ISE in
 rad^2 s.
 """
 
-JOINT_UNITS = {'joint1': 'rad', 'joint2': 'rad', 'pole': 'rad', 'cart': 'm'}
-EFFORT_UNITS = {'arm': 'N m', 'pendulum': 'N', 'cartpole': 'N'}
+from ..systems import SYSTEMS
+
+#: from the systems' descriptors (a URDF arm's own joint names are not known here)
+JOINT_UNITS = {joint: unit for system in SYSTEMS.values()
+               for joint, unit in zip(system.joint_names, system.joint_units)}
+EFFORT_UNITS = {name: system.effort_unit for name, system in SYSTEMS.items()}
 
 #: unit of each metric, ``u`` standing for the unit of the signal it is taken of
 METRIC_UNITS = {

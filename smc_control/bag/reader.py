@@ -16,7 +16,12 @@ import numpy as np
 
 from . import cdr, contract
 
-KNOWN_JOINTS = {('joint1', 'joint2'): 'arm', ('pole',): 'pendulum', ('cart', 'pole'): 'cartpole'}
+
+def _known_joints() -> Dict[Tuple[str, ...], str]:
+    """Return {joint names: system} of the fixed systems, to name a bag without /run_config."""
+    from ..systems import SYSTEMS
+    return {system.joint_names: name for name, system in SYSTEMS.items()
+            if system.specialize_for is None}
 
 
 class BagError(Exception):
@@ -185,7 +190,8 @@ def _assemble(path, raw, t_from, t_to, require_reference) -> RunData:
                        f'(in {len(messages)} messages; a wrong length reads as not finite)')
     run_config = _run_config(path, raw)
     system = run_config.get('system') if run_config else None
-    system = system or KNOWN_JOINTS.get(tuple(sorted(bag_names)))
+    system = system or next((name for names, name in _known_joints().items()
+                             if sorted(names) == sorted(bag_names)), None)
     canonical = _canonical_order(system, bag_names)
     order = [bag_names.index(name) for name in canonical]
     time = stamps / 1e9
@@ -243,7 +249,7 @@ def _assemble(path, raw, t_from, t_to, require_reference) -> RunData:
 
 
 def _canonical_order(system, bag_names) -> Tuple[str, ...]:
-    for names, name in KNOWN_JOINTS.items():
+    for names, name in _known_joints().items():
         if name == system and sorted(names) == sorted(bag_names):
             return names
     return tuple(bag_names)

@@ -20,24 +20,26 @@ e^T s of step 1.
 """
 
 from . import switching
-from .base import SlidingModeController
+from .base import PerJoint, SlidingModeController
 from ..parameters import gain
 
 
-class ArmBackstepping(SlidingModeController):
+class ArmBackstepping(PerJoint, SlidingModeController):
     """Two-step backstepping sliding mode control."""
 
     name = 'backstepping'
     PARAMS = (
-        gain('c1', (5.0, 5.0), 'step-1 gain C1 per joint [1/s]'),
-        gain('c2', (5.0, 5.0), 'step-2 gain C2 per joint [1/s]'),
-        gain('eta', (1.0, 1.0), 'switching gain eta per joint [rad/s^2]'),
+        gain('c1', (5.0, 5.0), 'step-1 gain C1 per joint [1/s]',
+             tune=(0.5, 50.0)),
+        gain('c2', (5.0, 5.0), 'step-2 gain C2 per joint [1/s]',
+             tune=(0.5, 50.0)),
+        gain('eta', (1.0, 1.0), 'switching gain eta per joint [rad/s^2]',
+             tune=(0.0, 20.0)),
     ) + switching.params(2)
-    labels = ('s1', 's2')
 
     def update(self, t, x, reference):
         """Return the backstepping torque and the sliding variables."""
-        q, dq = x[..., :2], x[..., 2:]
+        q, dq = x[..., :self.n_joints], x[..., self.n_joints:]
         c1, c2 = self.gains('c1'), self.gains('c2')
         e = q - reference.position
         de = dq - reference.velocity
@@ -45,4 +47,4 @@ class ArmBackstepping(SlidingModeController):
         acc = (reference.acceleration - c1 * de - e - c2 * s
                - self.switching_term(s, self.gains('eta')))
         tau = self.model.inverse_dynamics(q, dq, acc)
-        return tau, {'s1': s[..., 0], 's2': s[..., 1]}
+        return tau, self.internals(s=s)

@@ -49,7 +49,7 @@ need not start cold.  A file saved for another layout is refused.
 import numpy as np
 
 from . import rbf_network, switching
-from .base import SlidingModeController
+from .base import PerJoint, SlidingModeController
 from .rbf_network import RBFNetwork, reference_centres
 from ..outputs import check_new
 from ..parameters import gain, Param
@@ -62,7 +62,8 @@ def ideal_output(model, x: np.ndarray, reference, lam) -> np.ndarray:
     f = H (ddq_d + Lambda de) + C (dq_d + Lambda e) + G + F, with e = q_d - q.
     Arrays may carry leading dimensions (e.g. one row per recorded sample).
     """
-    q, dq = x[..., :2], x[..., 2:]
+    n = model.n_joints
+    q, dq = x[..., :n], x[..., n:]
     lam = np.asarray(lam, dtype=float)
     e = reference.position - q
     de = reference.velocity - dq
@@ -71,16 +72,19 @@ def ideal_output(model, x: np.ndarray, reference, lam) -> np.ndarray:
     return mass + coriolis + model.gravity(q) + model.friction(dq)
 
 
-class ArmRBFSMC(SlidingModeController):
+class ArmRBFSMC(PerJoint, SlidingModeController):
     """Adaptive sliding mode control with an RBF estimate of the arm dynamics."""
 
     name = 'rbf_smc'
     PARAMS = (
-        gain('lambda', (5.0, 5.0), 'sliding surface slope Lambda per joint [1/s]'),
-        gain('kv', (50.0, 50.0), 'sliding variable feedback gain Kv per joint [N m s/rad]'),
+        gain('lambda', (5.0, 5.0), 'sliding surface slope Lambda per joint [1/s]',
+             tune=(1.0, 30.0)),
+        gain('kv', (50.0, 50.0), 'sliding variable feedback gain Kv per joint [N m s/rad]',
+             tune=(1.0, 200.0)),
         gain('eps_n', 0.2, 'bound eps_N of the network approximation error [N m]'),
         gain('b_d', 0.1, 'bound b_d of the disturbance [N m]'),
-        gain('gamma', 100.0, 'adaptation gain Gamma'),
+        gain('gamma', 100.0, 'adaptation gain Gamma',
+             tune=(1.0, 500.0)),
         Param('adapt', True, 'adapt the weights (false freezes them at their initial value)'),
         Param('network', 'shared', 'shared: one network over both joints (thesis 3.61); '
               'per_joint: one network per joint over [e_i, de_i, q_id, dq_id, ddq_id] '
@@ -105,7 +109,8 @@ class ArmRBFSMC(SlidingModeController):
         Param('save_weights', '', 'write the learned weights to this new file when the run '
               'ends', read_only=True),
     ) + switching.params(2)
-    labels = ('s1', 's2', 'f_hat1', 'f_hat2', 'w_norm')
+    joint_signals = ('s', 'f_hat')
+    other_signals = ('w_norm',)
 
     def __init__(self, model, dt, params=None, trajectory=None):
         """Build as every controller; refuse an existing ``save_weights`` file up front."""
@@ -116,14 +121,14 @@ class ArmRBFSMC(SlidingModeController):
     def reset(self):
         """Place the centres and set the weights to their initial (or saved) values."""
         super().reset()
-        n = self.params['n_nodes']
+        n, joints = self.params['n_nodes'], self.n_joints
         per_joint = self.params['network'] == 'per_joint'
-        amplitude = [np.ones(2)] * 3
+        amplitude = [np.ones(joints)] * 3
         if self.trajectory is not None:
             amplitude = [np.maximum(b, 1e-3) for b in self.trajectory.bounds()]
         # per joint i: [e_i, de_i, q_id, dq_id, ddq_id]
-        scale = np.column_stack([np.full(2, self.params['error_scale']),
-                                 np.full(2, self.params['error_rate_scale'])] + amplitude)
+        scale = np.column_stack([np.full(joints, self.params['error_scale']),
+                                 np.full(joints, self.params['error_rate_scale'])] + amplitude)
         if self.params['input_scaling'] == 'none':
             scale = np.ones_like(scale)
         # the shared network's input is [e, de, q_d, dq_d, ddq_d], joint by joint within each
@@ -133,14 +138,15 @@ class ArmRBFSMC(SlidingModeController):
             period = 2.0 * np.pi / np.min(self.trajectory.omega)
             on_reference = reference_centres(self.trajectory, n, period)
             if per_joint:
-                centres = np.stack([np.hstack((np.zeros((n, 2)), on_reference[:, i::2]))
-                                    for i in range(2)]) / self.scale[:, None, :]
+                centres = np.stack([np.hstack((np.zeros((n, 2)), on_reference[:, i::joints]))
+                                    for i in range(joints)]) / self.scale[:, None, :]
             else:
-                centres = np.hstack((np.zeros((n, 4)), on_reference)) / self.scale
+                centres = np.hstack((np.zeros((n, 2 * joints)), on_reference)) / self.scale
         else:
             spread = self.params['centre_range']
-            centres = np.outer(np.linspace(-spread, spread, n), np.ones(5 if per_joint else 10))
-        self.network = RBFNetwork(centres, self.params['width'], 2,
+            centres = np.outer(np.linspace(-spread, spread, n),
+                               np.ones(5 if per_joint else 5 * joints))
+        self.network = RBFNetwork(centres, self.params['width'], joints,
                                   self.params['initial_weight'], per_output=per_joint)
         if self.params['weights_file']:
             self.network.initial_weight = rbf_network.load(
@@ -154,7 +160,7 @@ class ArmRBFSMC(SlidingModeController):
 
     def network_input(self, x, reference):
         """Return the scaled network input [e, de, q_d, dq_d, ddq_d] (3.61), e and de."""
-        q, dq = x[..., :2], x[..., 2:]
+        q, dq = x[..., :self.n_joints], x[..., self.n_joints:]
         e = reference.position - q
         de = reference.velocity - dq
         signals = np.broadcast_arrays(e, de, reference.position, reference.velocity,
@@ -176,5 +182,4 @@ class ArmRBFSMC(SlidingModeController):
             if self.network.per_output:
                 gamma = gamma[..., None]
             self.network.adapt(self.dt * self.network.gradient(gamma * h, s))
-        return tau, {'s1': s[..., 0], 's2': s[..., 1], 'f_hat1': f_hat[..., 0],
-                     'f_hat2': f_hat[..., 1], 'w_norm': self.network.weight_norm()}
+        return tau, self.internals(s=s, f_hat=f_hat, w_norm=self.network.weight_norm())

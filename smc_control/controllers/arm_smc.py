@@ -18,23 +18,24 @@ in the nominal model: K must exceed their effect on d(sigma)/dt.
 """
 
 from . import switching
-from .base import SlidingModeController
+from .base import PerJoint, SlidingModeController
 from ..parameters import gain
 
 
-class ArmSMC(SlidingModeController):
+class ArmSMC(PerJoint, SlidingModeController):
     """Model-based sliding mode control with a selectable switching function."""
 
     name = 'smc'
     PARAMS = (
-        gain('lambda', (10.0, 10.0), 'sliding surface slope Lambda per joint [1/s]'),
-        gain('k', (5.0, 5.0), 'switching gain K per joint [rad/s^2]'),
+        gain('lambda', (10.0, 10.0), 'sliding surface slope Lambda per joint [1/s]',
+             tune=(1.0, 50.0)),
+        gain('k', (5.0, 5.0), 'switching gain K per joint [rad/s^2]',
+             tune=(0.1, 50.0)),
     ) + switching.params(2)
-    labels = ('s1', 's2')
 
     def update(self, t, x, reference):
         """Return the torque of the control law above and the sliding variables."""
-        q, dq = x[..., :2], x[..., 2:]
+        q, dq = x[..., :self.n_joints], x[..., self.n_joints:]
         lam = self.gains('lambda')
         e = reference.position - q
         de = reference.velocity - dq
@@ -42,4 +43,4 @@ class ArmSMC(SlidingModeController):
         switch = self.switching_term(sigma, self.gains('k'))
         acc = reference.acceleration + lam * de + switch
         tau = self.model.inverse_dynamics(q, dq, acc)
-        return tau, {'s1': sigma[..., 0], 's2': sigma[..., 1]}
+        return tau, self.internals(s=sigma)

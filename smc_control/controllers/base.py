@@ -11,6 +11,7 @@ array argument may carry leading batch dimensions (x of shape (..., n_states)),
 which the batched simulator uses.
 """
 
+from dataclasses import replace
 from typing import Dict, Sequence, Tuple
 
 import numpy as np
@@ -91,6 +92,47 @@ class SlidingModeController(Controller):
     def switching_term(self, s: np.ndarray, gain) -> np.ndarray:
         """Return the selected switching term for s (its integrator holds out of the loop)."""
         return self.switch(s, gain, self.params, self.in_loop)
+
+
+class PerJoint:
+    """
+    Mixin of the arm controllers: n joints, every list-valued parameter one value per joint.
+
+    ``joint_signals`` name the internals reported per joint (``s`` gives s1 ... sn),
+    ``other_signals`` the rest; :meth:`for_joints` declares the same law for
+    another number of joints (a URDF arm), each per-joint default repeated.
+    """
+
+    n_joints = 2
+    joint_signals: Tuple[str, ...] = ('s',)
+    other_signals: Tuple[str, ...] = ()
+
+    def __init_subclass__(cls, **kwargs):
+        """Derive the internals' labels from the signals and the joint count."""
+        super().__init_subclass__(**kwargs)
+        cls.labels = tuple(f'{name}{i + 1}' for name in cls.joint_signals
+                           for i in range(cls.n_joints)) + tuple(cls.other_signals)
+
+    @classmethod
+    def for_joints(cls, n: int) -> type:
+        """Return this controller declared for ``n`` joints (the class itself for its own n)."""
+        if n == cls.n_joints:
+            return cls
+        params = tuple(replace(p, default=(p.default[0],) * n, length=None)
+                       if p.kind == 'float_list' else p for p in cls.PARAMS)
+        return type(cls.__name__, (cls,), {'PARAMS': params, 'n_joints': n,
+                                           '__doc__': cls.__doc__})
+
+    def internals(self, **signals) -> Dict[str, np.ndarray]:
+        """Return the internals: per-joint signals split into their joints, the others as given."""
+        values = {}
+        for name in self.joint_signals:
+            signal = signals[name]
+            for i in range(self.n_joints):
+                values[f'{name}{i + 1}'] = signal[..., i]
+        for name in self.other_signals:
+            values[name] = signals[name]
+        return values
 
 
 class Passive(Controller):

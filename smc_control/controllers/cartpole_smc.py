@@ -62,8 +62,10 @@ class CartPoleSMC(SlidingModeController):
     PARAMS = (
         Param('poles', (-2.0, -3.0, -4.0), 'eigenvalues of the sliding dynamics [1/s]',
               high=-1e-6, length=3, read_only=True),
-        gain('k', 5.0, 'reaching gain k [1/s]'),
-        gain('eta', 0.5, 'switching gain eta [m/s^2 equivalent of s]'),
+        gain('k', 5.0, 'reaching gain k [1/s]',
+             tune=(0.1, 50.0)),
+        gain('eta', 0.5, 'switching gain eta [m/s^2 equivalent of s]',
+             tune=(0.0, 5.0)),
         gain('min_input_gain', 0.05, 'lower bound on |S beta| in the division', low=1e-9),
     ) + switching.params(1, alpha=2.0, beta=5.0)
     labels = ('s',)
@@ -113,7 +115,8 @@ class CartPoleRBFSMC(CartPoleSMC):
 
     name = 'rbf_smc'
     PARAMS = CartPoleSMC.PARAMS + (
-        gain('gamma', 20.0, 'adaptation gain Gamma'),
+        gain('gamma', 20.0, 'adaptation gain Gamma',
+             tune=(0.0, 200.0)),
         Param('adapt', True, 'adapt the weights'),
         Param('state_scale', (0.5, 0.2, 1.0, 1.0), 'range of each error used to normalize '
               'it [m, rad, m/s, rad/s]', low=1e-9, length=4, read_only=True),

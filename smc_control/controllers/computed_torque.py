@@ -8,26 +8,27 @@ dde + Kd de + Kp e = 0 on the nominal plant.  As a filtered error the
 internals report s = de + (Kp / Kd) e per joint.
 """
 
-from .base import Controller
+from .base import Controller, PerJoint
 from ..parameters import gain
 
 
-class ComputedTorque(Controller):
+class ComputedTorque(PerJoint, Controller):
     """Computed torque control with a PD outer loop."""
 
     name = 'computed_torque'
     PARAMS = (
-        gain('kp', (64.0, 64.0), 'outer-loop proportional gain per joint [1/s^2]'),
-        gain('kd', (16.0, 16.0), 'outer-loop derivative gain per joint [1/s]', low=1e-9),
+        gain('kp', (64.0, 64.0), 'outer-loop proportional gain per joint [1/s^2]',
+             tune=(1.0, 400.0)),
+        gain('kd', (16.0, 16.0), 'outer-loop derivative gain per joint [1/s]', low=1e-9,
+             tune=(1.0, 60.0)),
     )
-    labels = ('s1', 's2')
 
     def update(self, t, x, reference):
         """Return the computed torque and the filtered errors."""
-        q, dq = x[..., :2], x[..., 2:]
+        q, dq = x[..., :self.n_joints], x[..., self.n_joints:]
         kp, kd = self.gains('kp'), self.gains('kd')
         e = reference.position - q
         de = reference.velocity - dq
         tau = self.model.inverse_dynamics(q, dq, reference.acceleration + kd * de + kp * e)
         s = de + kp / kd * e
-        return tau, {'s1': s[..., 0], 's2': s[..., 1]}
+        return tau, self.internals(s=s)

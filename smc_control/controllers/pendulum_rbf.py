@@ -49,9 +49,12 @@ class PendulumRBF(Controller):
 
     name = 'rbf_smc'
     PARAMS = (
-        gain('k1', 35.0, 'step-1 gain k1 (thesis: 35) [1/s]'),
-        gain('k2', 35.0, 'step-2 gain k2 (thesis: 35) [1/s]'),
-        gain('gamma1', 500.0, 'adaptation gain of the f network (thesis: 500)'),
+        gain('k1', 35.0, 'step-1 gain k1 (thesis: 35) [1/s]',
+             tune=(1.0, 100.0)),
+        gain('k2', 35.0, 'step-2 gain k2 (thesis: 35) [1/s]',
+             tune=(1.0, 100.0)),
+        gain('gamma1', 500.0, 'adaptation gain of the f network (thesis: 500)',
+             tune=(1.0, 2000.0)),
         gain('gamma2', 0.5, 'adaptation gain of the g network (thesis: 0.5)'),
         gain('n', 0.1, 'sigma-modification factor n (thesis: 0.1)'),
         gain('g_min', 1.0, 'known lower bound of g, kept on g_hat by projection', low=1e-9),

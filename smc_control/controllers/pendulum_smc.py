@@ -27,9 +27,12 @@ class PendulumSMC(SlidingModeController):
 
     name = 'smc'
     PARAMS = (
-        gain('c1', 35.0, 'step-1 gain c1 (thesis: 35) [1/s]'),
-        gain('c2', 15.0, 'step-2 gain c2 (thesis: 15) [1/s]'),
-        gain('eta', 0.2, 'switching gain eta >= D [rad/s^2]'),
+        gain('c1', 35.0, 'step-1 gain c1 (thesis: 35) [1/s]',
+             tune=(1.0, 100.0)),
+        gain('c2', 15.0, 'step-2 gain c2 (thesis: 15) [1/s]',
+             tune=(1.0, 100.0)),
+        gain('eta', 0.2, 'switching gain eta >= D [rad/s^2]',
+             tune=(0.0, 5.0)),
         gain('gain_offset', 0.0, 'added to b(x) where the law divides by it (Liu chap6_1: '
              '0.001) [rad/(N s^2)]'),
     ) + switching.params(1, alpha=2.0, beta=5.0)
