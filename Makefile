@@ -26,7 +26,7 @@ demo: install
 	$(BIN)/python -m smc_control.demo
 
 config: install
-	for s in arm pendulum cartpole; do $(BIN)/smc_control params --system $$s --out config/$$s.yaml --force || exit 1; done
+	for s in arm pendulum cartpole urdf; do $(BIN)/smc_control params --system $$s --out config/$$s.yaml --force || exit 1; done
 
 bench: install
 	for b in bench/*.py; do $(BIN)/python $$b || exit 1; done

@@ -12,6 +12,7 @@ import math
 from typing import Callable, Dict, Optional, Tuple
 
 from . import trajectories
+from .descriptions import generate
 from .controllers.arm_backstepping import ArmBackstepping
 from .controllers.arm_rbf_smc import ArmRBFSMC
 from .controllers.arm_smc import ArmSMC
@@ -45,6 +46,10 @@ class System:
     perturbed: object = ()
     #: joint names in state order (the model class's, unless a description gives them)
     joints: Tuple[str, ...] = ()
+    #: the plant node's executable and node name, when not <name>_sim
+    executable: str = ''
+    #: the URDF text of a resolved plant dict, published on /robot_description
+    urdf: Optional[Callable[[dict], str]] = None
     #: for a family of plants (URDF arms): the system for a resolved plant dict
     specialize_for: Optional[Callable[['System', dict], 'System']] = None
 
@@ -54,8 +59,8 @@ class System:
 
     @property
     def node_name(self) -> str:
-        """Name of the plant-simulator node (and of its params-file section)."""
-        return f'{self.name}_sim'
+        """Name of the plant-simulator node and its executable (and its params-file section)."""
+        return self.executable or f'{self.name}_sim'
 
     @property
     def joint_names(self) -> Tuple[str, ...]:
@@ -95,7 +100,7 @@ ARM = System(
         # Thesis 5.1.2: the RBF controller is shown on Liu's arm (3.81 to 3.85).
         'rbf_smc': {'plant': {'model': 'p_vector', 'friction': True, 'disturbance': True}},
     },
-    effort_limit=1000.0, joint_units=('rad', 'rad'),
+    effort_limit=1000.0, joint_units=('rad', 'rad'), urdf=generate.arm,
     perturbed={'point_mass': ('m1', 'm2', 'l1', 'l2', 'friction_coeff', 'disturbance_amplitude'),
                'p_vector': ('p', 'friction_coeff', 'disturbance_amplitude')})
 
@@ -108,7 +113,7 @@ PENDULUM = System(
         # Thesis 4.4: desired 0.1 sin t from [pi/60, 0].
         'rbf_smc': {'reference': {'omega': (1.0,)}, 'initial_state': (math.pi / 60.0, 0.0)},
     },
-    joint_units=('rad',), effort_unit='N', perturbed=('mc', 'm', 'l', 'disturbance_amplitude'))
+    joint_units=('rad',), effort_unit='N', urdf=generate.pendulum, perturbed=('mc', 'm', 'l', 'disturbance_amplitude'))
 
 CARTPOLE = System(
     name='cartpole', model_class=cartpole.CartPole, model_params=cartpole.PARAMS,
@@ -116,7 +121,7 @@ CARTPOLE = System(
                                              (0.0, 0.0), kind='step'),
     initial_state=(0.0, 0.0, 0.0, 0.0), n_inputs=1,
     controllers={'smc': CartPoleSMC, 'rbf_smc': CartPoleRBFSMC, 'none': Passive},
-    effort_limit=100.0, joint_units=('m', 'rad'), effort_unit='N',
+    effort_limit=100.0, joint_units=('m', 'rad'), effort_unit='N', urdf=generate.cartpole,
     perturbed=('M', 'm', 'l', 'I', 'b'))
 
 
@@ -151,6 +156,7 @@ URDF = System(
     controllers=ARM_CONTROLLERS, effort_limit=1000.0, joints=('joint1', 'joint2'),
     joint_units=('rad', 'rad'), effort_unit='N m (revolute) or N (prismatic)',
     perturbed=('mass_scale', 'friction_coeff', 'disturbance_amplitude'),
+    executable='robot_sim', urdf=lambda plant: urdf_arm.load(plant['urdf']).text,
     specialize_for=_for_description)
 
 SYSTEMS = {s.name: s for s in (ARM, PENDULUM, CARTPOLE, URDF)}

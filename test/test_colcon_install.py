@@ -11,6 +11,8 @@ import xml.etree.ElementTree as ElementTree
 import pytest
 from ros_helpers import new_domain, ROOT, ros_env
 from smc_control.bag.reader import read_run
+from smc_control.descriptions import shipped
+from smc_control.systems import SYSTEMS
 
 SETUP = open(os.path.join(ROOT, 'setup.py')).read()
 EXECUTABLES = re.findall(r"'(\w+) = smc_control[\w.]*:\w+'", SETUP)
@@ -40,8 +42,10 @@ def test_colcon_build_installs_the_ros2_run_layout(workspace):
     # install/setup.bash puts the package where ros2 run and Python look
     assert f'AMENT_PREFIX_PATH={prefix}' in sourced
     assert str(prefix / 'lib' / SITE / 'site-packages') in sourced
-    assert {'arm_sim', 'pendulum_sim', 'cartpole_sim', 'controller', 'reference', 'recorder',
-            'switch_controller', 'smc_control', 'pd_controller'} <= set(EXECUTABLES)
+    assert {'arm_sim', 'pendulum_sim', 'cartpole_sim', 'robot_sim', 'controller', 'reference',
+            'recorder', 'switch_controller', 'smc_control', 'pd_controller'} <= set(EXECUTABLES)
+    # every system's plant executable is installed
+    assert {system.node_name for system in SYSTEMS.values()} <= set(EXECUTABLES)
     for name in EXECUTABLES:
         path = prefix / 'lib' / 'smc_control' / name
         assert path.is_file() and os.access(path, os.X_OK), name
@@ -50,6 +54,8 @@ def test_colcon_build_installs_the_ros2_run_layout(workspace):
     assert (prefix / 'share' / 'smc_control' / 'package.xml').is_file()
     for system in ('arm', 'pendulum', 'cartpole'):
         assert (prefix / 'share' / 'smc_control' / 'config' / f'{system}.yaml').is_file()
+    for name in shipped():
+        assert (prefix / 'share' / 'smc_control' / 'urdf' / f'{name}.urdf').is_file()
     for launch in os.listdir(os.path.join(ROOT, 'launch')):
         assert (prefix / 'share' / 'smc_control' / 'launch' / launch).is_file()
     probe = subprocess.run(
@@ -62,6 +68,13 @@ def test_colcon_build_installs_the_ros2_run_layout(workspace):
     helped = subprocess.run([str(prefix / 'lib' / 'smc_control' / 'smc_control'), '--help'],
                             capture_output=True, text=True, env=installed_env(prefix))
     assert helped.returncode == 0 and 'simulate' in helped.stdout
+    # the installed package finds its shipped descriptions by name
+    run = subprocess.run([str(prefix / 'lib' / 'smc_control' / 'smc_control'), 'simulate',
+                          '--system', 'urdf', '--set', 'plant.urdf=ur5e', '--duration', '0.01',
+                          '--quiet'], capture_output=True, text=True, env=installed_env(prefix),
+                         cwd=ws)
+    assert run.returncode == 0, run.stderr
+    assert 'wrist_3_joint' in run.stdout
 
 
 def installed_env(prefix, domain=None):

@@ -12,6 +12,7 @@ from rosbags.rosbag2 import Reader
 from rosbags.typesys import get_typestore, Stores
 from smc_control import config
 from smc_control.cli import main
+from smc_control.systems import SYSTEMS
 import yaml
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -123,7 +124,7 @@ def test_params_file_round_trip(tmp_path):
     assert again.run == cfg.run and again.controllers['rbf_smc'] == {'gamma': 42.0}
 
 
-@pytest.mark.parametrize('system', ['arm', 'pendulum', 'cartpole'])
+@pytest.mark.parametrize('system', sorted(SYSTEMS))
 def test_shipped_config_declares_every_parameter(system):
     path = os.path.join(ROOT, 'config', f'{system}.yaml')
     cfg = config.build(system, params_files=[path])
@@ -131,7 +132,7 @@ def test_shipped_config_declares_every_parameter(system):
     assert set(config.read_params_file(path, cfg.system)) == declared
 
 
-@pytest.mark.parametrize('system', ['arm', 'pendulum', 'cartpole'])
+@pytest.mark.parametrize('system', sorted(SYSTEMS))
 def test_shipped_config_is_what_params_generates(system, tmp_path, capsys):
     """`make config` (smc_control params) writes config/*.yaml: the files are its output."""
     with open(os.path.join(ROOT, 'config', f'{system}.yaml')) as stream:
@@ -145,7 +146,7 @@ def test_shipped_config_is_what_params_generates(system, tmp_path, capsys):
     assert 'exists already' in capsys.readouterr().err
 
 
-@pytest.mark.parametrize('system', ['arm', 'pendulum', 'cartpole'])
+@pytest.mark.parametrize('system', sorted(SYSTEMS))
 def test_shipped_config_holds_the_defaults(system):
     path = os.path.join(ROOT, 'config', f'{system}.yaml')
     with open(path) as stream:

@@ -20,6 +20,8 @@ REFERENCE = '/reference'
 CLOCK = '/clock'
 RUN_CONFIG = '/run_config'
 DIAGNOSTICS = '/diagnostics'
+#: the plant's URDF, latched (robot_state_publisher's input); not recorded
+ROBOT_DESCRIPTION = '/robot_description'
 
 JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
 TRAJECTORY_TYPE = 'trajectory_msgs/msg/JointTrajectory'

@@ -27,7 +27,7 @@ from trajectory_msgs.msg import JointTrajectory
 from . import wire
 from .endpoints import LATCHED_QOS, publisher, subscription
 from .process import probe_params, spin_nodes
-from .ros_params import DeclaredParams, honour_sim_time
+from .ros_params import declare_plant, DeclaredParams, honour_sim_time
 from .. import config as run_config
 from ..bag import contract
 from ..outputs import OutputError, WriteFailed
@@ -55,14 +55,14 @@ class ControllerNode(Node):
         system = get_system(system_name)
         super().__init__(node_name or controller, **node_kwargs)
         honour_sim_time(self)
-        cls = system.controller_class(controller)
-        self.system = system
         self.declared = DeclaredParams(self)
         shared = [p for p in run_config.run_params(system) if p.name in run_config.SHARED_RUN_KEYS]
         rate = self.declared.declare(shared)['rate']
         self.thread_priority = self.declared.declare(
             [run_config.THREAD_PRIORITY])['thread_priority']
-        plant = self.declared.declare(system.model_params, prefix='plant.')
+        system, plant = declare_plant(self.declared, system)
+        cls = system.controller_class(controller)
+        self.system = system
         reference = self.declared.declare(system.reference_params, prefix='reference.')
         gains = self.declared.declare(cls.PARAMS, on_change=self._on_gain)
         self.controller = system.build_controller(controller, plant, 1.0 / rate, gains,

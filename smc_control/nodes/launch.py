@@ -16,6 +16,7 @@ from .executor import loop_executor
 from .plant_node import PlantNode
 from .process import apply_thread_priority, fail, init, on_signals, SETUP_ERRORS, shutdown
 from .reference_node import ReferenceNode
+from ..systems import get_system
 
 
 def run_system(system_name, argv) -> int:
@@ -33,7 +34,7 @@ def run_system(system_name, argv) -> int:
                     nodes.append(ControllerNode(system_name, name))
     except SETUP_ERRORS as error:
         shutdown(executor, nodes)
-        return fail(f'{system_name}_sim', error)
+        return fail(get_system(system_name).node_name, error)
     for node in nodes:
         executor.add_node(node)
     apply_thread_priority(plant.config.run['thread_priority'], plant.get_logger())
@@ -60,3 +61,8 @@ def pendulum_sim() -> int:
 def cartpole_sim() -> int:
     """``cartpole_sim``: the cart-pole loop."""
     return run_system('cartpole', sys.argv)
+
+
+def robot_sim() -> int:
+    """``robot_sim``: the loop of any URDF arm (``-p plant.urdf:=FILE``)."""
+    return run_system('urdf', sys.argv)

@@ -48,7 +48,7 @@ from trajectory_msgs.msg import JointTrajectory
 from . import wire
 from .diagnostics import LoopDiagnostics
 from .endpoints import LATCHED_QOS, publisher, subscription
-from .ros_params import DeclaredParams
+from .ros_params import declare_plant, DeclaredParams
 from .. import config as run_config
 from ..bag import contract
 from ..bag.writer import BagWriteError, BagWriter, run_config_text
@@ -91,8 +91,9 @@ class PlantNode(Node):
         super().__init__(node_name or system.node_name, **node_kwargs)
         self.system = system
         self.declared = DeclaredParams(self)
+        system, plant = declare_plant(self.declared, system)  # a URDF's joints size the rest
+        self.system = system
         run = self.declared.declare(run_config.run_params(system), on_change=self._on_change)
-        plant = self.declared.declare(system.model_params, prefix='plant.')
         reference = self.declared.declare(system.reference_params, prefix='reference.')
         model = system.build_model(plant)  # rejects a non-physical plant before anything runs
         self.config = run_config.RunConfig(system, run['controller'], run, plant, reference)
@@ -134,6 +135,7 @@ class PlantNode(Node):
         self.active_pub = publisher(self, String, contract.active_controller_topic(
             self.get_name()), LATCHED_QOS)
         self.config_pub = publisher(self, String, contract.RUN_CONFIG, LATCHED_QOS)
+        self.description_pub = publisher(self, String, contract.ROBOT_DESCRIPTION, LATCHED_QOS)
         self.diagnostics_pub = publisher(self, DiagnosticArray, contract.DIAGNOSTICS)
         self.diagnostics = LoopDiagnostics(self.get_name(), run['rate'], run['mode'])
         self.builtin_names = [c for c in system.controllers if c != 'none']
@@ -146,6 +148,7 @@ class PlantNode(Node):
                          raw=True)
         self._publish_latched(self.config_pub, contract.RUN_CONFIG,
                               String(data=run_config_text(self.config)))
+        self.description_pub.publish(String(data=system.urdf(plant)))
         self._announce_controller()
 
     @property

@@ -21,7 +21,7 @@ from trajectory_msgs.msg import JointTrajectory
 from . import wire
 from .endpoints import publisher, subscription
 from .process import probe_params, spin_nodes
-from .ros_params import DeclaredParams, honour_sim_time
+from .ros_params import declare_plant, DeclaredParams, honour_sim_time
 from .. import config as run_config
 from ..bag import contract
 from ..parameters import Param
@@ -37,8 +37,10 @@ class ReferenceNode(Node):
         system = get_system(system_name)
         super().__init__(node_name, **node_kwargs)
         honour_sim_time(self)
-        self.names = list(system.joint_names)
         self.declared = DeclaredParams(self)
+        if system.specialize_for is not None:  # a URDF arm: its joints come from the plant
+            system, _ = declare_plant(self.declared, system)
+        self.names = list(system.joint_names)
         shared = [p for p in run_config.run_params(system) if p.name in run_config.SHARED_RUN_KEYS]
         shared = self.declared.declare(shared)
         self.thread_priority = self.declared.declare(

@@ -67,6 +67,12 @@ def honour_sim_time(node: Node) -> None:
         node.set_parameters([Parameter('use_sim_time', value=bool(value))])
 
 
+def declare_plant(declared: 'DeclaredParams', system) -> tuple:
+    """Declare the plant parameters; return (the system for that plant, their values)."""
+    plant = declared.declare(system.model_params, prefix='plant.')
+    return system.specialize(plant), plant
+
+
 def descriptor(param: Param, name: str) -> ParameterDescriptor:
     """Return the descriptor of ``param``: description, range, read-only flag."""
     text = param.description
