@@ -1,0 +1,65 @@
+"""
+Benchmark (not a test): the closed loop through Pinocchio, and the UR5e's tracking figures.
+
+1. Loop speed: the thesis arm (SMC, 1 kHz, 3 s) through the analytic model and
+   through ``thesis_arm.urdf`` and Pinocchio, in alternating rounds; prints
+   control steps per second of each and their ratio, plus the UR5e's rate.
+2. The UR5e of ``config/ur5e.yaml`` (20 % heavier than the controllers' model,
+   Coulomb friction) under SMC and RBF-SMC, 10 s offline: tracking RMSE over
+   t >= 2 s, peak torque and chattering (total variation of the torque per
+   second) per joint.
+"""
+
+import os
+import time
+
+import numpy as np
+
+from smc_control import config, simulation
+from smc_control.analysis import metrics
+
+ROUNDS = 5
+UR5E = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'config',
+                    'ur5e.yaml')
+
+
+def rate(cfg, duration):
+    start = time.perf_counter()
+    result = simulation.simulate(cfg, duration=duration)
+    return len(result.time) / (time.perf_counter() - start)
+
+
+def loop_speed():
+    analytic = config.build('arm', 'smc')
+    through_urdf = config.build('urdf', 'smc', overrides={'plant.urdf': 'thesis_arm'})
+    ur5e = config.build('urdf', 'smc', params_files=[UR5E])
+    rates = {'analytic arm': [], 'thesis_arm.urdf (Pinocchio)': [], 'ur5e.urdf (Pinocchio)': []}
+    for _ in range(ROUNDS):
+        for (name, values), cfg in zip(rates.items(), (analytic, through_urdf, ur5e)):
+            values.append(rate(cfg, 3.0))
+    base = np.median(rates['analytic arm'])
+    print(f'loop speed, SMC at 1 kHz, median of {ROUNDS} alternating rounds:')
+    for name, values in rates.items():
+        print(f'  {name:30s} {np.median(values):9,.0f} steps/s  ({np.median(values) / base:.2f}x '
+              'the analytic arm)')
+
+
+def ur5e_figures():
+    for controller in ('smc', 'rbf_smc'):
+        cfg = config.build('urdf', controller, params_files=[UR5E])
+        result = simulation.simulate(cfg, duration=10.0)
+        late = result.time >= 2.0
+        error = result.ref_position - result.position()
+        print(f'\nUR5e, {controller}, 10 s (RMSE over t >= 2 s):')
+        print(f'  {"joint":20s} {"RMSE [rad]":>11s} {"peak [N m]":>11s} '
+              f'{"chattering [N m/s]":>19s}')
+        for j, joint in enumerate(cfg.system.joint_names):
+            rmse = metrics.rmse(error[late, j], result.time[late])
+            peak = np.abs(result.effort[:, j]).max()
+            chattering = metrics.total_variation_rate(result.effort[:, j], result.time)
+            print(f'  {joint:20s} {rmse:11.3e} {peak:11.2f} {chattering:19.4g}')
+
+
+if __name__ == '__main__':
+    loop_speed()
+    ur5e_figures()

@@ -1,0 +1,86 @@
+"""robot_sim over real DDS: a UR5e tracked at 1 kHz in realtime, and /robot_description."""
+
+import os
+import xml.etree.ElementTree as ElementTree
+
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+import numpy as np
+import pytest
+from ros_helpers import ROOT, Watcher
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from smc_control.descriptions import generate
+from smc_control.models import two_link_arm
+from smc_control.parameters import defaults
+from std_msgs.msg import String
+
+pytestmark = pytest.mark.ros
+
+UR5E = os.path.join(ROOT, 'config', 'ur5e.yaml')
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def movable_joints(urdf: str) -> list:
+    robot = ElementTree.fromstring(urdf)
+    return [j.get('name') for j in robot.findall('joint') if j.get('type') != 'fixed']
+
+
+def read_bag(bag) -> dict:
+    """Decode the bag with the mcap library (not the package's reader)."""
+    (name,) = [n for n in os.listdir(bag) if n.endswith('.mcap')]
+    topics = {}
+    with open(os.path.join(bag, name), 'rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        for _, channel, message, decoded in reader.iter_decoded_messages():
+            topics.setdefault(channel.topic, []).append((message.log_time, decoded))
+    return topics
+
+
+@pytest.mark.parametrize('controller', ['smc', 'rbf_smc'])
+def test_ur5e_is_tracked_in_realtime_at_1khz(procs, tmp_path, controller):
+    bag = tmp_path / 'ur5e'
+    sim = procs.start('robot_sim', '--ros-args', '--params-file', UR5E, '-p', 'mode:=realtime',
+                      '-p', 'duration:=4.0', '-p', f'controller:={controller}',
+                      '-p', f'bag:={bag}')
+    with Watcher(procs.domain) as watcher:
+        descriptions = watcher.watch(String, '/robot_description', LATCHED)
+        states = watcher.watch(JointState, '/joint_states')
+        watcher.spin_until(lambda: descriptions and states, sim, what='description and states')
+        # robot_state_publisher's contract: the URDF names the joints of /joint_states
+        assert movable_joints(descriptions[0].data) == list(states[-1].name) \
+            == list(generate.UR5E_JOINTS)
+    assert procs.wait(sim, timeout=120) == 0, procs.output(sim)
+    topics = read_bag(bag)
+    rows = [m for _, m in topics['/joint_states']]
+    references = [m for _, m in topics['/reference']]
+    assert len(rows) == 4000 and all(list(m.name) == list(generate.UR5E_JOINTS) for m in rows)
+    position = np.array([m.position for m in rows])
+    stamps = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in rows])
+    desired = {r.header.stamp.sec * 10**9 + r.header.stamp.nanosec: r.points[0].positions
+               for r in references}
+    late = stamps >= 2.0
+    wanted = np.array([desired[round(t * 1e9)] for t in stamps[late]])
+    rmse = np.sqrt(np.mean((wanted - position[late]) ** 2, axis=0))
+    assert np.all(rmse < (0.01 if controller == 'smc' else 0.06)), rmse
+    effort = np.array([m.effort for m in rows])
+    assert np.all(np.isfinite(effort)) and np.abs(effort[:, 1]).max() > 10.0  # it holds the arm
+    (status, *_), *_ = [m.status for _, m in topics['/diagnostics']]
+    assert status.name == 'robot_sim: control loop'
+
+
+def test_every_plant_publishes_its_urdf_latched(procs):
+    sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=0.0', '-p', 'plant_only:=true',
+                      '-p', 'mode:=realtime', '-p', 'plant.model:=p_vector')
+    with Watcher(procs.domain) as watcher:
+        states = watcher.watch(JointState, '/joint_states')
+        watcher.spin_until(lambda: states, sim, what='the plant running')
+        # a late subscriber still gets it: transient local, as robot_state_publisher expects
+        descriptions = watcher.watch(String, '/robot_description', LATCHED)
+        watcher.spin_until(lambda: descriptions, sim, what='/robot_description')
+    urdf = descriptions[0].data
+    assert movable_joints(urdf) == ['joint1', 'joint2'] == list(states[-1].name)
+    # the plant it simulates: Liu's p-vector realized as links
+    assert urdf == generate.arm(dict(defaults(two_link_arm.PARAMS), model='p_vector'))
+    assert 'p=[2.9, 0.76, 0.87, 3.04, 0.87]' in urdf
