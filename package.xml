@@ -15,7 +15,7 @@
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
-  <!-- URDF arms (robot_sim, --system urdf); rosdep key of the ros-jazzy-pinocchio package -->
+  <!-- URDF arms (robot_sim and the urdf system): rosdep key of ros-jazzy-pinocchio -->
   <exec_depend>pinocchio</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>

@@ -12,7 +12,6 @@ import math
 from typing import Callable, Dict, Optional, Tuple
 
 from . import trajectories
-from .descriptions import generate
 from .controllers.arm_backstepping import ArmBackstepping
 from .controllers.arm_rbf_smc import ArmRBFSMC
 from .controllers.arm_smc import ArmSMC
@@ -21,6 +20,7 @@ from .controllers.cartpole_smc import CartPoleRBFSMC, CartPoleSMC
 from .controllers.computed_torque import ComputedTorque
 from .controllers.pendulum_rbf import PendulumRBF
 from .controllers.pendulum_smc import PendulumSMC
+from .descriptions import generate
 from .models import cartpole, pendulum, two_link_arm, urdf_arm
 from .parameters import Param
 
@@ -113,7 +113,8 @@ PENDULUM = System(
         # Thesis 4.4: desired 0.1 sin t from [pi/60, 0].
         'rbf_smc': {'reference': {'omega': (1.0,)}, 'initial_state': (math.pi / 60.0, 0.0)},
     },
-    joint_units=('rad',), effort_unit='N', urdf=generate.pendulum, perturbed=('mc', 'm', 'l', 'disturbance_amplitude'))
+    joint_units=('rad',), effort_unit='N', urdf=generate.pendulum,
+    perturbed=('mc', 'm', 'l', 'disturbance_amplitude'))
 
 CARTPOLE = System(
     name='cartpole', model_class=cartpole.CartPole, model_params=cartpole.PARAMS,

@@ -7,8 +7,8 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import numpy as np
 import pytest
-from ros_helpers import ROOT, Watcher
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from ros_helpers import ROOT, Watcher
 from sensor_msgs.msg import JointState
 from smc_control.descriptions import generate
 from smc_control.models import two_link_arm

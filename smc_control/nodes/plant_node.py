@@ -2,7 +2,9 @@
 Plant-simulator node: integrates a system, owns time, applies effort commands.
 
 Publishes ``/joint_states`` (sensor_msgs/JointState) each control step,
-``/diagnostics`` once a wall second (``nodes.diagnostics``) and
+``/diagnostics`` once a wall second (``nodes.diagnostics``), its URDF latched on
+``/robot_description`` (``System.urdf``: a URDF arm's file, the analytic systems' written
+from their parameters) and
 ``/clock`` (in lockstep at ``clock_rate``, see ``config.clock_interval``; in
 realtime every step, after the step's command), and applies the
 std_msgs/Float64MultiArray commands on ``/<controller>/commands`` of the
@@ -89,7 +91,6 @@ class PlantNode(Node):
         """Declare and validate every parameter, open the bag, create the endpoints."""
         system = get_system(system_name)
         super().__init__(node_name or system.node_name, **node_kwargs)
-        self.system = system
         self.declared = DeclaredParams(self)
         system, plant = declare_plant(self.declared, system)  # a URDF's joints size the rest
         self.system = system
@@ -148,7 +149,10 @@ class PlantNode(Node):
                          raw=True)
         self._publish_latched(self.config_pub, contract.RUN_CONFIG,
                               String(data=run_config_text(self.config)))
-        self.description_pub.publish(String(data=system.urdf(plant)))
+        try:  # a p-vector need not be realizable as links; the run does not need a drawing
+            self.description_pub.publish(String(data=system.urdf(plant)))
+        except ValueError as error:
+            self.get_logger().warning(f'no {contract.ROBOT_DESCRIPTION}: {error}')
         self._announce_controller()
 
     @property
