@@ -130,30 +130,22 @@ def _for_description(system: System, plant: dict) -> System:
     """
     Return the URDF system for ``plant['urdf']``: its joints, one input per joint.
 
-    The reference defaults extend thesis 3.55 to n joints: sin(pi t) on odd
-    joints and cos(pi t) on even ones.
+    The reference defaults extend thesis 3.55 to n joints (``trajectories.arm_params``).
     """
     description = urdf_arm.load(plant['urdf'])
     n = description.n_joints
-    if n == len(system.joints) and description.joint_names == system.joints:
-        return system
     return replace(
         system, joints=description.joint_names, n_inputs=n,
         joint_units=tuple('m' if kind == 'prismatic' else 'rad'
                           for kind in description.joint_kinds), initial_state=(0.0,) * (2 * n),
-        reference_params=_arm_reference(n),
+        reference_params=trajectories.arm_params(n),
         controllers={name: cls if cls is Passive else cls.for_joints(n)
                      for name, cls in ARM_CONTROLLERS.items()})
 
 
-def _arm_reference(n: int) -> tuple:
-    return trajectories.params_for(n, (1.0,) * n, (math.pi,) * n,
-                                   tuple(math.pi / 2 * (i % 2) for i in range(n)), (0.0,) * n)
-
-
 URDF = System(
     name='urdf', model_class=urdf_arm.UrdfArm, model_params=urdf_arm.PARAMS,
-    reference_params=_arm_reference(2), initial_state=(0.0,) * 4, n_inputs=2,
+    reference_params=trajectories.ARM_PARAMS, initial_state=(0.0,) * 4, n_inputs=2,
     controllers=ARM_CONTROLLERS, effort_limit=1000.0, joints=('joint1', 'joint2'),
     joint_units=('rad', 'rad'), effort_unit='N m (revolute) or N (prismatic)',
     perturbed=('mass_scale', 'friction_coeff', 'disturbance_amplitude'),

@@ -29,8 +29,15 @@ def params_for(n_joints: int, amplitude, omega, phase, offset, kind: str = 'sine
     )
 
 
+def arm_params(n_joints: int) -> tuple:
+    """Return the arm reference of thesis 3.55 for n joints: sin(pi t) on odd, cos on even."""
+    return params_for(n_joints, (1.0,) * n_joints, (math.pi,) * n_joints,
+                      tuple(math.pi / 2 * (i % 2) for i in range(n_joints)),
+                      (0.0,) * n_joints)
+
+
 #: sin(pi t) and cos(pi t) = sin(pi t + pi/2) for the two arm joints (thesis 3.55).
-ARM_PARAMS = params_for(2, (1.0, 1.0), (math.pi, math.pi), (0.0, math.pi / 2), (0.0, 0.0))
+ARM_PARAMS = arm_params(2)
 
 
 class ReferencePoint(NamedTuple):

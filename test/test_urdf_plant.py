@@ -8,6 +8,7 @@ import sys
 import numpy as np
 import pinocchio
 import pytest
+from ros_helpers import ROOT
 from smc_control.batch import member_config, simulate_batch
 from smc_control.config import build, ConfigError
 from smc_control.descriptions import DIRECTORY, generate, shipped
@@ -137,7 +138,7 @@ def test_closed_loop_through_the_urdf_plant_equals_the_analytic_run(name, contro
     assert np.abs(u.state).max() > 0.5  # the runs move: the comparison is not of two rests
 
 
-UR5E_PARAMS = os.path.join(os.path.dirname(DIRECTORY), '..', 'config', 'ur5e.yaml')
+UR5E_PARAMS = os.path.join(ROOT, 'config', 'ur5e.yaml')
 
 
 @pytest.mark.parametrize('controller', ['smc', 'rbf_smc'])

@@ -17,7 +17,6 @@ from typing import Optional, Sequence, Tuple
 
 import numpy as np
 
-from ..models.two_link_arm import point_mass_p
 
 Vector = Tuple[float, float, float]
 #: ixx, ixy, ixz, iyy, iyz, izz about the centre of mass [kg m^2]
@@ -145,13 +144,6 @@ def arm(plant: dict, robot: str = 'two_link_arm') -> str:
                     _planar_inertia(inertia2), xyz=(l1, 0.0, 0.0), axis=PLANAR_AXIS,
                     visual=(reach2, 0.02, 'x')))
     return chain(robot, 'base_link', joints, comment=comment)
-
-
-def arm_p(plant: dict) -> np.ndarray:
-    """Return the p-vector the arm of :func:`arm` is built from (point-mass or given)."""
-    if plant['model'] == 'point_mass':
-        return point_mass_p(plant['m1'], plant['m2'], plant['l1'], plant['l2'])
-    return np.array(plant['p'], dtype=float)
 
 
 def cartpole(plant: dict) -> str:

@@ -153,11 +153,17 @@ def parse(text: str, name: str) -> Description:
     if tuple(model.names)[1:] != names or model.nq != model.nv:
         raise ValueError(f'{name}: Pinocchio orders the joints {tuple(model.names)[1:]}; '
                          'expected one serial chain')
-    import pinocchio
-    inertia = pinocchio.crba(model, model.createData(), np.zeros(model.nq))
-    if not np.all(np.linalg.eigvalsh(np.triu(inertia) + np.triu(inertia, 1).T) > 0.0):
+    inertia = _crba(model, model.createData(), np.zeros(model.nq))
+    if not np.all(np.linalg.eigvalsh(inertia) > 0.0):
         raise ValueError(f'{name}: the joint-space inertia is singular (a joint moves no mass)')
     return description
+
+
+def _crba(model, data, q: np.ndarray) -> np.ndarray:
+    """Return M(q) by CRBA, symmetric (Pinocchio fills the upper triangle)."""
+    import pinocchio
+    upper = pinocchio.crba(model, data, q)
+    return np.triu(upper) + np.triu(upper, 1).T
 
 
 @functools.lru_cache(maxsize=16)
@@ -190,6 +196,8 @@ class UrdfArm:
     def __init__(self, description: Description, g=9.8, mass_scale=1.0, friction_coeff=0.0,
                  disturbance_amplitude=0.0, coulomb: bool = True):
         """Build one Pinocchio model, or one per member when g or mass_scale are arrays."""
+        import pinocchio
+        self._pinocchio = pinocchio  # imported once the model is built, not at package import
         self.description = description
         self.joint_names = description.joint_names
         self.n_joints = description.n_joints
@@ -197,9 +205,8 @@ class UrdfArm:
         self.coulomb = (np.array(description.friction) if coulomb else 0.0) \
             + np.asarray(friction_coeff, dtype=float)[..., None]
         self.disturbance_amplitude = np.asarray(disturbance_amplitude, dtype=float)
-        members = np.broadcast(np.asarray(g), np.asarray(mass_scale))
-        g_values = np.broadcast_to(np.asarray(g, dtype=float), members.shape).reshape(-1)
-        scales = np.broadcast_to(np.asarray(mass_scale, dtype=float), members.shape).reshape(-1)
+        g_values, scales = (np.ravel(v) for v in np.broadcast_arrays(
+            np.asarray(g, dtype=float), np.asarray(mass_scale, dtype=float)))
         self.models = [description.pinocchio_model(gi, si) for gi, si in zip(g_values, scales)]
         self.datas = [model.createData() for model in self.models]
         self._has_damping = bool(np.any(self.damping))
@@ -234,29 +241,21 @@ class UrdfArm:
         return result.reshape(lead + result.shape[1:])
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        """M(q) by CRBA (symmetric; Pinocchio fills the upper triangle)."""
-        import pinocchio
-
-        def crba(model, data, qk):
-            upper = pinocchio.crba(model, data, qk)
-            return np.triu(upper) + np.triu(upper, 1).T
-        return self._each(crba, np.asarray(q, dtype=float),
+        """M(q) by CRBA."""
+        return self._each(_crba, np.asarray(q, dtype=float),
                           out_shape=(self.n_joints, self.n_joints))
 
     def coriolis(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """Pinocchio's Coriolis matrix C(q, dq), with dM/dt - 2C skew."""
-        import pinocchio
-
         def coriolis(model, data, qk, vk):
-            return pinocchio.computeCoriolisMatrix(model, data, qk, vk).copy()
+            return self._pinocchio.computeCoriolisMatrix(model, data, qk, vk).copy()
         return self._each(coriolis, np.asarray(q, dtype=float), np.asarray(dq, dtype=float),
                           out_shape=(self.n_joints, self.n_joints))
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """Generalized gravity g(q)."""
-        import pinocchio
-        return self._each(lambda m, d, qk: pinocchio.computeGeneralizedGravity(m, d, qk).copy(),
-                          np.asarray(q, dtype=float))
+        gravity = self._pinocchio.computeGeneralizedGravity
+        return self._each(lambda m, d, qk: gravity(m, d, qk).copy(), np.asarray(q, dtype=float))
 
     def friction(self, dq: np.ndarray) -> np.ndarray:
         """F(dq) = damping dq + c sgn(dq)."""
@@ -268,35 +267,27 @@ class UrdfArm:
 
     def _resisting(self, t, dq) -> np.ndarray:
         """Return F(dq) + tau_d(t), skipping the terms this arm does not have."""
-        total = 0.0
-        if self._has_damping:
-            total = total + self.damping * dq
-        if self._has_coulomb:
-            total = total + self.coulomb * np.sign(dq)
+        total = self.friction(dq) if self._has_damping or self._has_coulomb else 0.0
         if self._has_disturbance:
             total = total + self.disturbance(t)
         return total
 
     def derivative(self, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Return dx/dt = [dq, ABA(q, dq, tau - F - tau_d)] for x = [q, dq]."""
-        import pinocchio
         n = self.n_joints
         q, dq = x[..., :n], x[..., n:]
         tau = np.asarray(u, dtype=float) - self._resisting(t, dq)
         if x.ndim == 1 and np.ndim(tau) == 1:
-            ddq = pinocchio.aba(self.models[0], self.datas[0], q, dq, tau)
+            ddq = self._pinocchio.aba(self.models[0], self.datas[0], q, dq, tau)
         else:
-            ddq = self._each(lambda m, d, qk, vk, uk: pinocchio.aba(m, d, qk, vk, uk),
-                             q, dq, tau)
+            ddq = self._each(self._pinocchio.aba, q, dq, tau)
         return np.concatenate((dq, ddq), axis=-1)
 
     def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """Return M ddq + C dq + g (RNEA) plus the damping the URDF declares (no Coulomb)."""
-        import pinocchio
         q, dq, ddq = (np.asarray(v, dtype=float) for v in (q, dq, ddq))
         if q.ndim == 1 and dq.ndim == 1 and ddq.ndim == 1:
-            tau = pinocchio.rnea(self.models[0], self.datas[0], q, dq, ddq).copy()
+            tau = self._pinocchio.rnea(self.models[0], self.datas[0], q, dq, ddq).copy()
         else:
-            tau = self._each(lambda m, d, qk, vk, ak: pinocchio.rnea(m, d, qk, vk, ak),
-                             q, dq, ddq)
+            tau = self._each(self._pinocchio.rnea, q, dq, ddq)
         return tau + self.damping * dq if self._has_damping else tau
