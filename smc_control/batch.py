@@ -23,7 +23,7 @@ from typing import Callable, Optional, Sequence
 import numpy as np
 
 from .config import RunConfig
-from .simulation import rk4_step, saturate
+from .simulation import closed_loop_step, PlantIntegrator
 
 
 @dataclass
@@ -100,42 +100,39 @@ def simulate_batch(config: RunConfig, plants: Optional[Sequence[dict]] = None,
     controller = config.build_controller()
     _batch_gains(controller, gains)
     trajectory = config.trajectory()
-    dt, substeps = config.dt, config.run['substeps']
-    limit, state_limit = config.run['effort_limit'], config.run['state_limit']
+    plant = PlantIntegrator(model, config.dt, config.run['substeps'],
+                            np.tile(np.array(config.run['initial_state'], dtype=float),
+                                    (size, 1)),
+                            config.run['effort_limit'], config.run['state_limit'])
     n_joints = len(system.joint_names)
-    x = np.tile(np.array(config.run['initial_state'], dtype=float), (size, 1))
     steps = int(round(duration * config.run['rate']))
-    time = np.arange(steps) * dt
+    time = np.arange(steps) * config.dt
     squared = np.zeros((size, n_joints))
     itae = np.zeros((size, n_joints))
     peak = np.zeros((size, system.n_inputs))
     variation = np.zeros((size, system.n_inputs))
-    diverged = np.zeros(size, dtype=bool)
-    diverged_at = np.full(size, np.nan)
     previous = None
     counted = 0
     t_first = None
     first_sq = last_sq = last_weighted = None
-    states = np.empty((steps, size, x.shape[1])) if record else None
+    states = np.empty((steps, size, plant.state.shape[1])) if record else None
     efforts = np.empty((steps, size, system.n_inputs)) if record else None
     envelope, envelope_time = [], []
-    h = dt / substeps
     report_every = max(1, steps // 100)
     with np.errstate(all='ignore'):
         for k in range(steps):
-            t = k * dt
+            t = plant.time
             reference = trajectory(t)
-            raw, _ = controller.update(t, x, reference)
-            effort = saturate(raw, limit)
-            effort[diverged] = 0.0
+            x = plant.state
             error = reference.position - x[:, :n_joints]
+            if envelope_every and k % envelope_every == 0:
+                envelope.append(np.percentile(np.where(plant.retired[:, None], np.nan, error),
+                                              [0, 50, 100], axis=0)
+                                if not plant.retired.all() else np.full((3, n_joints), np.nan))
+                envelope_time.append(t)
+            _, _, effort = closed_loop_step(controller, plant, reference)
             if record:
                 states[k], efforts[k] = x, effort
-            if envelope_every and k % envelope_every == 0:
-                envelope.append(np.percentile(np.where(diverged[:, None], np.nan, error),
-                                              [0, 50, 100], axis=0)
-                                if not diverged.all() else np.full((3, n_joints), np.nan))
-                envelope_time.append(t)
             if t >= metrics_from:
                 # sums of the samples; the trapezoid rule of ``analysis.metrics`` takes
                 # half of the first and last ones off at the end
@@ -144,27 +141,21 @@ def simulate_batch(config: RunConfig, plants: Optional[Sequence[dict]] = None,
                 last_weighted = (t - t_first) * np.abs(error)
                 first_sq = last_sq if first_sq is None else first_sq
                 squared += last_sq
-                itae += last_weighted * dt
+                itae += last_weighted * config.dt
                 peak = np.maximum(peak, np.abs(effort))
                 if previous is not None:
                     variation += np.abs(effort - previous)
                 previous = effort
                 counted += 1
-            for i in range(substeps):
-                x = rk4_step(model.derivative, t + i * h, x, effort, h)
-            bad = (~np.all(np.isfinite(x), axis=1) | np.any(np.abs(x) > state_limit, axis=1)
-                   | np.any(np.abs(error) > divergence_error, axis=1)) & ~diverged
-            if bad.any():
-                diverged_at[bad] = t
-                diverged |= bad
-                x[bad] = 0.0  # frozen at a harmless value; its metrics are NaN below
+            plant.retire(np.any(np.abs(error) > divergence_error, axis=1), t)
             if progress and (k + 1) % report_every == 0:
                 progress((k + 1) / steps)
     controller.close()
-    span = max(counted - 1, 1) * dt
+    span = max(counted - 1, 1) * config.dt
+    diverged, diverged_at = plant.retired, plant.retired_at
     if counted > 1:  # as analysis.metrics: sqrt(1/T integral e^2), integral of (t - t0)|e|
         rmse = np.sqrt((squared - 0.5 * (first_sq + last_sq)) / (counted - 1))
-        itae = itae - 0.5 * last_weighted * dt
+        itae = itae - 0.5 * last_weighted * config.dt
     else:
         rmse = np.sqrt(squared / max(counted, 1))
     chattering = variation / span

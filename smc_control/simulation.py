@@ -65,7 +65,13 @@ def saturate(effort: np.ndarray, limit: float) -> np.ndarray:
 
 
 class PlantIntegrator:
-    """The plant's state and clock, advanced one control period at a time."""
+    """
+    The plant's state and clock, advanced one control period at a time.
+
+    The state may hold a batch of members, shape (B, n): a member that
+    diverges is retired (frozen at zero, with zero effort) instead of
+    stopping the others; a single run raises :class:`SimulationDiverged`.
+    """
 
     def __init__(self, model, dt: float, substeps: int, initial_state,
                  effort_limit: float, state_limit: float = np.inf):
@@ -77,7 +83,10 @@ class PlantIntegrator:
         self.state_limit = state_limit
         self.step_index = 0
         self.state = np.array(initial_state, dtype=float)
-        self._derivative = float_derivative(model) if self.state.ndim == 1 else None
+        batch = self.state.ndim > 1
+        self._derivative = None if batch else float_derivative(model)
+        self.retired = np.zeros(len(self.state), dtype=bool) if batch else None
+        self.retired_at = np.full(len(self.state), np.nan) if batch else None
 
     @property
     def time(self) -> float:
@@ -87,6 +96,18 @@ class PlantIntegrator:
     def saturate(self, effort: np.ndarray) -> np.ndarray:
         """Clip the effort to +-effort_limit."""
         return saturate(effort, self.effort_limit)
+
+    def apply(self, effort: np.ndarray) -> np.ndarray:
+        """Saturate ``effort``, hold it over one period and return it as applied."""
+        if self.retired is None:
+            efforts = effort.tolist()  # checks on a few floats cost less than numpy reductions
+            if max(map(abs, efforts)) > self.effort_limit:
+                effort = self.saturate(effort)
+        else:
+            effort = self.saturate(effort)
+            effort[self.retired] = 0.0
+        self.step(effort)
+        return effort
 
     def step(self, effort: np.ndarray) -> np.ndarray:
         """Hold the (already validated) effort over one period; return the new state."""
@@ -106,8 +127,18 @@ class PlantIntegrator:
         self.step_index += 1
         self.state = x
         if not within:  # also taken for NaN, which fails every comparison
-            self.check()
+            if self.retired is None:
+                self.check()
+            else:
+                self.retire(~np.all(np.abs(x) <= self.state_limit, axis=1), t0)
         return x
+
+    def retire(self, members: np.ndarray, t: float) -> None:
+        """Mark batch ``members`` diverged at time ``t`` and freeze them at zero."""
+        new = members & ~self.retired
+        self.retired_at[new] = t
+        self.retired |= new
+        self.state[new] = 0.0
 
     def check(self) -> None:
         """Raise SimulationDiverged when the state is non-finite or out of bounds."""
@@ -119,6 +150,21 @@ class PlantIntegrator:
         raise SimulationDiverged(
             f'plant state left |x| <= {self.state_limit:g} at t = {self.time:.4f} s: '
             f'{np.array2string(x, precision=3)}')
+
+
+def closed_loop_step(controller, plant: PlantIntegrator, reference: ReferencePoint):
+    """
+    Close the loop for one control period: return (command, internals, applied effort).
+
+    The controller computes the effort from the sampled state and the
+    reference; the plant saturates it and holds it over the period.  A single
+    run stops on a non-finite command; in a batch that member diverges.
+    """
+    command, internals = controller.update(plant.time, plant.state, reference)
+    if plant.retired is None and not math.isfinite(sum(command.tolist())):
+        raise SimulationDiverged(f'controller {controller.name} returned a non-finite '
+                                 f'effort at t = {plant.time:.4f} s')
+    return command, internals, plant.apply(command)
 
 
 @dataclass
@@ -224,19 +270,10 @@ def simulate(config: RunConfig, duration: Optional[float] = None,
     internals = np.empty((steps, len(labels)))
     report_every = max(1, steps // 100)
     for k in range(steps):
-        t = plant.time
         reference = ReferencePoint(refs.position[k], refs.velocity[k], refs.acceleration[k])
-        raw, values = controller.update(t, plant.state, reference)
         state[k] = plant.state
-        command[k] = raw
+        command[k], values, effort[k] = closed_loop_step(controller, plant, reference)
         internals[k] = [values[label] for label in labels]
-        efforts = raw.tolist()  # checks on a few floats cost less than numpy reductions
-        if not math.isfinite(sum(efforts)):
-            raise SimulationDiverged(f'controller {config.controller} returned a non-finite '
-                                     f'effort at t = {t:.4f} s')
-        within = max(map(abs, efforts)) <= plant.effort_limit
-        effort[k] = raw if within else plant.saturate(raw)
-        plant.step(effort[k])
         if progress and (k + 1) % report_every == 0:
             progress((k + 1) / steps)
     controller.close()
