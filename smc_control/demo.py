@@ -72,6 +72,7 @@ def _wait_for_half_time(domain: int, plant, half: float) -> float:
     import rclpy
     from rclpy.node import Node
     from rosgraph_msgs.msg import Clock
+    from .bag import contract
     from .nodes.switch import set_controller
     from .progress import Progress
     context = rclpy.Context()
@@ -79,7 +80,7 @@ def _wait_for_half_time(domain: int, plant, half: float) -> float:
     node = Node('demo_switcher', context=context)
     now = [0.0]
     node.create_subscription(Clock, '/clock', lambda m: now.__setitem__(
-        0, m.clock.sec + m.clock.nanosec * 1e-9), 10)
+        0, contract.seconds(contract.stamp_ns(m.clock))), 10)
     try:
         from rclpy.executors import SingleThreadedExecutor
         executor = SingleThreadedExecutor(context=context)

@@ -17,6 +17,8 @@ from typing import Dict, List, Sequence, Tuple
 
 import numpy as np
 
+from . import contract
+
 # Field kinds of the walker: 'time', 'string', 'strings', 'doubles', 'uint32',
 # and ('structs', [fields]) for a sequence of structures.
 HEADER = [('stamp', 'time'), ('frame_id', 'string')]
@@ -163,7 +165,7 @@ def decode(raw: Sequence[bytes], msgtype: str, fallback) -> Tuple[np.ndarray, Di
             raw_stamp = np.ascontiguousarray(block[:, 4 + main_stamp:4 + main_stamp + 8])
             sec = raw_stamp[:, :4].copy().view('<i4')[:, 0].astype(np.int64)
             nsec = raw_stamp[:, 4:].copy().view('<u4')[:, 0].astype(np.int64)
-            stamps[good] = sec * 1_000_000_000 + nsec
+            stamps[good] = contract.ns_of(sec, nsec)
     for index in np.flatnonzero(~done):
         stamp_ns, values, strings = fallback(raw[index])
         stamps[index] = stamp_ns

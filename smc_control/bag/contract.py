@@ -6,7 +6,7 @@ and serialized to CDR, the same bytes an rclpy publisher puts on the wire.
 """
 
 import math
-from typing import Optional, Sequence
+from typing import Optional, Sequence, Tuple
 
 import numpy as np
 from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
@@ -48,15 +48,43 @@ def active_controller_topic(plant_node: str) -> str:
     return f'/{plant_node}/active_controller'
 
 
+NS_PER_S = 1_000_000_000
+
+
+def step_ns(step: int, dt: float) -> int:
+    """Return the stamp of control step ``step`` [ns]: its simulation time k dt, rounded."""
+    return int(round(step * dt * 1e9))
+
+
+def step_of(t_ns: int, dt: float) -> int:
+    """Return the control step whose stamp is nearest ``t_ns``."""
+    return int(round(t_ns / (dt * 1e9)))
+
+
+def seconds(t_ns):
+    """Convert nanoseconds, an int or an array, to seconds."""
+    return t_ns / 1e9
+
+
+def split_ns(t_ns: int) -> Tuple[int, int]:
+    """Return ``t_ns`` as the (sec, nanosec) of a builtin_interfaces/Time."""
+    return int(t_ns // NS_PER_S), int(t_ns % NS_PER_S)
+
+
+def ns_of(sec, nanosec):
+    """Return a (sec, nanosec) pair (ints or integer arrays) in nanoseconds."""
+    return sec * NS_PER_S + nanosec
+
+
 def stamp(t_ns: int):
     """Return a builtin_interfaces/Time for ``t_ns`` nanoseconds."""
-    return _T['builtin_interfaces/msg/Time'](sec=int(t_ns // 1_000_000_000),
-                                             nanosec=int(t_ns % 1_000_000_000))
+    sec, nanosec = split_ns(t_ns)
+    return _T['builtin_interfaces/msg/Time'](sec=sec, nanosec=nanosec)
 
 
 def stamp_ns(stamp) -> int:
     """Return a builtin_interfaces/Time (rclpy's or the typestore's) in nanoseconds."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+    return ns_of(int(stamp.sec), int(stamp.nanosec))
 
 
 def recorded_effort(applied, n_joints: int) -> list:
@@ -183,7 +211,7 @@ def array_problem(values, length: Optional[int] = None,
 
 def stamp_problem(stamp) -> Optional[str]:
     """Check a simulation-time stamp: not before zero, nanoseconds below one second."""
-    if stamp.sec < 0 or not 0 <= stamp.nanosec < 1_000_000_000:
+    if stamp.sec < 0 or not 0 <= stamp.nanosec < NS_PER_S:
         return f'stamp {stamp.sec} s {stamp.nanosec} ns is not a simulation time'
     return None
 

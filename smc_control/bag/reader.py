@@ -194,7 +194,7 @@ def _assemble(path, raw, t_from, t_to, require_reference) -> RunData:
                              if sorted(names) == sorted(bag_names)), None)
     canonical = _canonical_order(system, bag_names)
     order = [bag_names.index(name) for name in canonical]
-    time = stamps / 1e9
+    time = contract.seconds(stamps)
     keep = np.ones(len(time), dtype=bool)
     if t_from is not None:
         keep &= time >= t_from
@@ -227,14 +227,14 @@ def _assemble(path, raw, t_from, t_to, require_reference) -> RunData:
                 except Exception as error:
                     raise BagError(f'{topic} of bag {path} does not decode: '
                                    f'{_reason(error)}') from None
-                switches.append((t_ns / 1e9, text))
+                switches.append((contract.seconds(t_ns), text))
         elif msgtype == contract.ARRAY_TYPE and topic.endswith(('/commands', '/state',
                                                                 '/loop_stats')):
             _, cols, strs = _decode(messages, msgtype)
             labels = tuple(strs[f'dim.{i}.label'][0] for i in range(len(strs))
                            if f'dim.{i}.label' in strs)
-            series = Series(np.asarray(times) / 1e9, cols.get('data', np.zeros((len(times), 0))),
-                            labels)
+            series = Series(contract.seconds(np.asarray(times)),
+                            cols.get('data', np.zeros((len(times), 0))), labels)
             name = topic.strip('/').rsplit('/', 1)[0]
             if topic.endswith('/commands'):
                 commands[name] = series
@@ -303,7 +303,7 @@ def _reference(raw, names, time):
                        f'{len(messages)} messages; a wrong length reads as not finite)')
     order = [ref_names.index(n) for n in names]
     sort = np.argsort(stamps, kind='stable')
-    ref_time = stamps[sort] / 1e9
+    ref_time = contract.seconds(stamps[sort])
     out = []
     for key in _REFERENCE_FIELDS:
         series = Series(ref_time, columns[key][sort][:, order])

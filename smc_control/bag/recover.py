@@ -42,7 +42,7 @@ class Recovery:
     def summary(self) -> str:
         """One paragraph: messages and time span kept, bytes and chunks lost."""
         kept = sum(self.counts.values())
-        span = 0.0 if self.first_ns is None else (self.last_ns - self.first_ns) / 1e9
+        span = 0.0 if self.first_ns is None else contract.seconds(self.last_ns - self.first_ns)
         text = (f'recovered {kept} messages on {len(self.counts)} topics, {span:.3f} s of '
                 f'log time, from {self.source} into {self.out}')
         if self.complete:

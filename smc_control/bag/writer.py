@@ -159,7 +159,7 @@ def write_result(result: SimulationResult, bag,
         steps = len(result.time)
         report_every = max(1, steps // 100)
         for k in range(steps):
-            t_ns = int(round(result.time[k] * 1e9))
+            t_ns = contract.step_ns(k, config.dt)
             for topic, message in step_messages(
                     config, result.labels, k, t_ns, result.state[k], result.effort[k],
                     (result.ref_position[k], result.ref_velocity[k],

@@ -233,7 +233,8 @@ class ControllerNode(Node):
         for t_ns in ready:
             if t_ns > self.last_done:
                 x = self.states[t_ns]
-                effort, internals = self.controller.update(t_ns / 1e9, x, self.references[t_ns])
+                effort, internals = self.controller.update(contract.seconds(t_ns), x,
+                                                           self.references[t_ns])
                 self.commands_pub.publish(self.command_wire.encode(None, effort.tolist()))
                 if self.state_pub.get_subscription_count() > 0:  # a publish costs a step's worth
                     self.state_pub.publish(self.internals_wire.encode(

@@ -45,7 +45,7 @@ class ReferenceNode(Node):
         shared = self.declared.declare(shared)
         self.thread_priority = self.declared.declare(
             [run_config.THREAD_PRIORITY])['thread_priority']
-        self.period_ns = int(round(1e9 / shared['rate']))
+        self.period_ns = contract.step_ns(1, 1.0 / shared['rate'])
         self.lead_ns = run_config.clock_interval(shared) * self.period_ns
         self.published_ns = -1
         self.clock_ns = -1
@@ -80,7 +80,7 @@ class ReferenceNode(Node):
         self.published_ns = max(self.published_ns, now_ns + self.lead_ns)
 
     def _publish(self, t_ns):
-        point = self.trajectory(t_ns / 1e9)
+        point = self.trajectory(contract.seconds(t_ns))
         self.publisher.publish(self.wire.encode(t_ns, point.position.tolist(),
                                                 point.velocity.tolist(),
                                                 point.acceleration.tolist()))

@@ -57,7 +57,7 @@ class FixedMessage:
         """Return the CDR bytes of the template with this stamp and these arrays."""
         buffer = bytearray(self.template)
         if self.stamp_at is not None:
-            _STAMP.pack_into(buffer, self.stamp_at, t_ns // 1_000_000_000, t_ns % 1_000_000_000)
+            _STAMP.pack_into(buffer, self.stamp_at, *contract.split_ns(t_ns))
         for (offset, layout), values in zip(self.arrays, arrays):
             layout.pack_into(buffer, offset, *values)
         return bytes(buffer)
@@ -73,7 +73,7 @@ class FixedMessage:
         stamp = None
         if self.stamp_at is not None:
             sec, nanosec = _STAMP.unpack_from(data, self.stamp_at)
-            stamp = sec * 1_000_000_000 + nanosec
+            stamp = contract.ns_of(sec, nanosec)
         return stamp, [layout.unpack_from(data, offset) for offset, layout in self.arrays]
 
 
