@@ -311,14 +311,16 @@ def test_thread_priority_puts_every_thread_under_sched_fifo(procs, executable):
 
 def test_unrecorded_controllers_out_of_the_loop_stay_dormant_until_swapped_in(procs):
     """Not recorded, only the controller in the loop answers; a swap wakes the next one."""
+    # paced at 250 steps/s: faster, this watcher (a Python executor serving three topics)
+    # fell behind the publishers' 100-deep queues on a loaded machine and lost messages
     sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=0.0',
-                      '-p', 'real_time_factor:=0.0')
+                      '-p', 'real_time_factor:=0.25')
     with Watcher(procs.domain) as watcher:
         states = watcher.watch(JointState, '/joint_states')
         smc = watcher.watch(Float64MultiArray, '/smc/commands')
         rbf = watcher.watch(Float64MultiArray, '/rbf_smc/commands')
         active = watcher.watch(String, '/arm_sim/active_controller', LATCHED_QOS)
-        watcher.spin_until(lambda: len(smc) > 1000, sim, what='1000 smc commands')
+        watcher.spin_until(lambda: len(smc) > 500, sim, what='500 smc commands')
         assert rbf == []  # dormant: it holds the states instead of answering them
         done = subprocess.run([f'{BIN}/switch_controller', '--node', '/arm_sim', 'rbf_smc'],
                               capture_output=True, text=True, env=procs_env(procs), timeout=60)
@@ -326,10 +328,10 @@ def test_unrecorded_controllers_out_of_the_loop_stay_dormant_until_swapped_in(pr
         watcher.spin_until(lambda: active and active[-1].data == 'rbf_smc', sim, what='swap')
         swapped = len(states)
         # what smc sent before the swap may still be queued here: let it drain first
-        watcher.spin_until(lambda: len(states) > swapped + 2000, sim, what='2000 more steps')
+        watcher.spin_until(lambda: len(states) > swapped + 1000, sim, what='1000 more steps')
         smc_after, rbf_after = len(smc), len(rbf)
-        watcher.spin_until(lambda: len(states) > swapped + 3000, sim, what='1000 more steps')
+        watcher.spin_until(lambda: len(states) > swapped + 1500, sim, what='500 more steps')
         # the lockstep loop went on: rbf_smc answered every step, smc fell dormant
-        assert len(rbf) - rbf_after >= 900 and len(smc) == smc_after
+        assert len(rbf) - rbf_after >= 450 and len(smc) == smc_after
     sim.send_signal(signal.SIGINT)
     assert procs.wait(sim, timeout=60) == 0, procs.output(sim)

@@ -39,49 +39,36 @@ exit code 1 and a message naming it; the bag is closed.
 
 import time
 
+from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
-from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
+from std_msgs.msg import Float64MultiArray, String
 from trajectory_msgs.msg import JointTrajectory
 
 from . import wire
+from .barrier import PeerTimeout, StepBarrier
 from .diagnostics import LoopDiagnostics
 from .endpoints import LATCHED_QOS, publisher, subscription
+from .live_bag import LiveBag
+from .pacer import Pacer
 from .ros_params import declare_plant, DeclaredParams
 from .. import config as run_config
 from ..bag import contract
-from ..bag.writer import BagWriteError, BagWriter, run_config_text
+from ..bag.writer import BagWriteError, run_config_text
 from ..simulation import PlantIntegrator, SimulationDiverged
 from ..supervisor import EffortSupervisor, STAT_LABELS
 from ..systems import get_system
 
-#: a live controller that has not answered for this long (wall s) is no longer waited for
-PEER_TIMEOUT = 2.0
 #: wall seconds between checks of the command topic's publishers
 GRAPH_CHECK_PERIOD = 1.0
-#: wall seconds between flushes of a live recording (what a killed process can lose)
-BAG_FLUSH_INTERVAL = 1.0
 
 
-class PeerTimeout(RuntimeError):
-    """In lockstep, a peer the loop needs stayed silent for ``peer_timeout``."""
-
-
-def stamp_of(t_ns: int):
-    """Return a builtin_interfaces/Time for ``t_ns``."""
-    from builtin_interfaces.msg import Time
-    return Time(sec=int(t_ns // 1_000_000_000), nanosec=int(t_ns % 1_000_000_000))
-
-
-def labelled_array(values, labels=()) -> Float64MultiArray:
-    """Build a Float64MultiArray whose layout names each value."""
-    msg = Float64MultiArray()
-    msg.layout.dim = [MultiArrayDimension(label=label, size=1, stride=1) for label in labels]
-    msg.data = [float(v) for v in values]
-    return msg
+def stamp_of(t_ns: int) -> Time:
+    """Return an rclpy builtin_interfaces/Time for ``t_ns``."""
+    sec, nanosec = contract.split_ns(t_ns)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 class PlantNode(Node):
@@ -110,25 +97,23 @@ class PlantNode(Node):
         self.state_wire = wire.joint_states(self.names)
         self.command_wire = wire.float_array(system.n_inputs)
         self.reference_wire = wire.reference(self.names)
+        self.stats_wire = wire.float_array(len(STAT_LABELS), STAT_LABELS)
         self.internals_wires = {}  # per controller, learnt from its first valid message
         self.rejects = wire.Rejects(self.get_logger())
         self.step = -1
         self.published_at = 0.0
         self.previous_effort = contract.recorded_effort((), self.n_joints)
         self.stop_requested = False
-        self.replies = {}
-        self.silent_since = {}
-        self.reference_seen = -1
         self.clock_every = run_config.clock_interval(run)
         self.tick_step = 0
         self.tick_due = False
         self.callbacks_served = 0
-        self._graph_checked = -1.0
         self._publishers_checked = -1.0
-        self._live, self._reference_live = set(), False
         self.started_at = None
-        self.bag = (BagWriter(run['bag'], flush_interval=BAG_FLUSH_INTERVAL)
-                    if run['bag'] else None)
+        self.bag = LiveBag(run['bag'], self.get_logger()) if run['bag'] else None
+        rtf = run['real_time_factor']
+        self.pacer = Pacer(self.config.dt / rtf if rtf > 0 else 0.0, self.get_logger(),
+                           skip_ahead=not self.lockstep)
 
         self.clock_pub = publisher(self, Clock, contract.CLOCK)
         self.state_pub = publisher(self, JointState, contract.JOINT_STATES)
@@ -141,7 +126,8 @@ class PlantNode(Node):
         self.diagnostics = LoopDiagnostics(self.get_name(), run['rate'], run['mode'])
         self.builtin_names = [c for c in system.controllers if c != 'none']
         self.controller_names = []  # every controller subscribed to, built-in or not
-        self._stateful = set(self.builtin_names)  # controllers that publish internals
+        self.barrier = StepBarrier(self, self.controller_names, self.builtin_names,
+                                   recording=self.bag is not None, run=run)
         for name in self.builtin_names + [self.active]:
             self._subscribe(name)
         if self.bag is not None:  # only a recording needs the reference
@@ -212,8 +198,7 @@ class PlantNode(Node):
             self.rejects(contract.commands_topic(name), reason)
             if values is None:
                 return  # bytes that are no message are no answer either
-        self.replies.setdefault(name, set()).add('commands')
-        self.silent_since.pop(name, None)
+        self.barrier.heard(name, 'commands')
         if self.tick_due and name == self.active:
             self._tick()  # the step's answer is in: the loop is idle until the next step
         if reason is None:  # only valid commands reach the bag, as the integrator
@@ -237,7 +222,7 @@ class PlantNode(Node):
                 self.internals_wires[name] = wire.float_array(len(msg.data), labels)
         if problem:
             return self.rejects(topic, problem)
-        self.replies.setdefault(name, set()).add('state')
+        self.barrier.heard(name, 'state')
         self._record_raw(topic, contract.ARRAY_TYPE, data, self.step)
 
     def _on_reference(self, data):
@@ -258,42 +243,47 @@ class PlantNode(Node):
         if problem:
             return self.rejects(contract.REFERENCE, problem)
         # the reference node publishes a step ahead: its stamp, not our step, places it
-        step = int(round(t_ns / (self.config.dt * 1e9)))
+        step = contract.step_of(t_ns, self.config.dt)
         # a nudged step may bring a second copy; points past the run's end are not part of it
-        if self.reference_seen < step < self._total_steps():
+        if self.barrier.reference_seen < step < self._total_steps():
             self._record_raw(contract.REFERENCE, contract.TRAJECTORY_TYPE, data, step)
-            self.reference_seen = step
+            self.barrier.reference_seen = step
 
     # recording ----------------------------------------------------------------------------
     def _t_ns(self, step):
-        return int(round(step * self.config.dt * 1e9))
+        return contract.step_ns(step, self.config.dt)
 
     def _clock_message(self, step) -> Clock:
         return Clock(clock=stamp_of(self._t_ns(step)))
 
     def _record(self, topic, msg, step):
         if self.bag is not None:
-            self._record_raw(topic, _msgtype(msg), serialize_message(msg), step)
+            self.bag.write(topic, msg, self._t_ns(step))
 
     def _record_raw(self, topic, msgtype, data, step):
         if self.bag is not None and step >= 0:
-            self.bag.write_raw(topic, msgtype, self._t_ns(step), bytes(data))
+            self.bag.write_raw(topic, msgtype, self._t_ns(step), data)
+
+    def _record_step(self, applied, stats) -> list:
+        """
+        Record the current step (its /clock tick, state and stats); return its effort.
+
+        A step is recorded when complete, so an interrupted one leaves no half;
+        its JointState carries the effort applied over it (``contract.recorded_effort``).
+        """
+        joint_effort = contract.recorded_effort(applied.tolist(), self.n_joints)
+        if self.bag is not None:
+            if self.tick_step == self.step:
+                self._record(contract.CLOCK, self._clock_message(self.step), self.step)
+            self._record_raw(contract.JOINT_STATES, contract.JOINT_STATE_TYPE,
+                             self._state_bytes(joint_effort), self.step)
+        if self.bag is not None or self.stats_pub.get_subscription_count() > 0:
+            data = self.stats_wire.encode(None, stats)
+            self.stats_pub.publish(data)
+            self._record_raw(self.stats_topic, contract.ARRAY_TYPE, data, self.step)
+        return joint_effort
 
     # stepping -----------------------------------------------------------------------------
-    def _expected_peers(self):
-        """Return the controllers the lockstep barrier waits for: the active and the live ones."""
-        now = time.monotonic()
-        if now - self._graph_checked > 0.25:  # graph queries cost more than a whole step
-            self._live = {name for name in self.controller_names
-                          if self.count_publishers(contract.commands_topic(name)) > 0}
-            self._stateful.update(name for name in self._live if name not in self._stateful
-                                  and self.count_publishers(contract.state_topic(name)) > 0)
-            self._reference_live = self.count_publishers(contract.REFERENCE) > 0
-            self._graph_checked = now
-        peers = {name for name in self._live if name not in self.silent_since}
-        peers.add(self.active)
-        return peers
-
     def _check_publishers(self):
         """Once per GRAPH_CHECK_PERIOD, count the publishers of the active command topic."""
         now = time.monotonic()
@@ -307,13 +297,13 @@ class PlantNode(Node):
                                    'all of them are applied', throttle_duration_sec=10.0)
 
     def _state_bytes(self, effort) -> bytes:
-        t_ns = self._t_ns(self.step)
         x = self.integrator.state.tolist()
-        return self.state_wire.encode(t_ns, x[:self.n_joints], x[self.n_joints:], effort)
+        return self.state_wire.encode(self._t_ns(self.step), x[:self.n_joints],
+                                      x[self.n_joints:], effort)
 
     def _publish_state(self) -> bytes:
         data = self._state_bytes(self.previous_effort)
-        self.replies = {}
+        self.barrier.new_step()
         self.published_at = time.monotonic()
         self.state_pub.publish(data)  # first: it is on the loop's critical path, /clock is not
         if self.lockstep:
@@ -343,120 +333,46 @@ class PlantNode(Node):
         # a repeated tick makes the reference node send its points from that tick on again
         self.clock_pub.publish(self._clock_message(self.tick_step))
 
+    def _stopped(self) -> bool:
+        return self.stop_requested
+
     def wait_for_peers(self, executor):
-        """
-        In lockstep, wait until the active controller and the reference are discovered.
+        """In lockstep, wait until the loop's peers are discovered (``StepBarrier``)."""
+        if self.lockstep and self.active != 'none':
+            self.barrier.wait_for_discovery(executor, self.active, self.builtin_names,
+                                            self.active_pub, self._stopped)
 
-        Also until every controller has matched the latched active-controller topic,
-        so that each knows from the first step whether it is in the loop.
-        """
-        if not self.lockstep or self.active == 'none':
-            return
-        start = time.monotonic()
-        while not self.stop_requested:
-            # the package's controllers follow the active-controller topic; others need not
-            controllers = sum(self.count_publishers(contract.commands_topic(name)) > 0
-                              for name in self.builtin_names)
-            missing = [what for what, ready in (
-                (f'a publisher of {contract.commands_topic(self.active)}',
-                 self.count_publishers(contract.commands_topic(self.active)) > 0),
-                (f'a publisher of {contract.REFERENCE}',
-                 self.count_publishers(contract.REFERENCE) > 0),
-                (f'a subscriber of {contract.JOINT_STATES}',
-                 self.count_subscribers(contract.JOINT_STATES) > 0),
-                (f'a subscriber of {contract.CLOCK}', self.count_subscribers(contract.CLOCK) > 0),
-                ('every controller on the active-controller topic',
-                 self.active_pub.get_subscription_count() >= controllers)) if not ready]
-            if not missing:
-                return
-            waited = time.monotonic() - start
-            if waited > self.config.run['peer_timeout']:
-                raise PeerTimeout(f'no peers after {waited:.1f} s (peer_timeout): missing '
-                                  f'{", ".join(missing)}')
-            if waited > 5.0:
-                self.get_logger().info(f'waiting for {", ".join(missing)}',
-                                       throttle_duration_sec=10.0)
-            executor.spin_once(timeout_sec=0.05)
+    def _serve_step(self, executor, state_data):
+        """Serve callbacks until the step may end: answered in lockstep, its deadline if paced."""
+        if self.lockstep:
+            self.barrier.wait(executor, self.step, self.active,
+                              lambda: self._nudge(state_data), self._stopped)
+        if not self.lockstep or self.pacer.period:
+            self.pacer.spin_until_deadline(executor, self._stopped,
+                                           lambda: self.callbacks_served)
+        if self.tick_due:
+            self._tick()
 
-    def _answered(self, name) -> bool:
-        """Whether ``name`` answered this step: command, and internals it sends if recording."""
-        needed = {'commands', 'state'} if self.bag is not None and name in self._stateful \
-            else {'commands'}
-        return needed <= self.replies.get(name, set())
-
-    def _barrier_done(self, peers, wait_reference):
-        if wait_reference and self.reference_seen < self.step:
-            return False
-        # peers other than the active controller are waited for only when recording
-        return all(self._answered(name) for name in peers)
-
-    def _wait_lockstep(self, executor, state_data):
-        # without a recording only the active controller's answer matters
-        peers = self._expected_peers() if self.bag is not None else {self.active}
-        peers.discard('none')
-        wait_reference = self.bag is not None and self._reference_live
-        start = time.monotonic()
-        warned = False
-        nudged = start
-        while not self.stop_requested and not self._barrier_done(peers, wait_reference):
-            executor.spin_once(timeout_sec=0.05)
-            now = time.monotonic()
-            waited = now - start
-            if now - nudged > 0.5:
-                # a peer that matched just after the publication missed it, or held it while
-                # it was not needed: send it again (controllers answer each stamp once, so
-                # this cannot double a command)
-                self._nudge(state_data)
-                nudged = now
-            if waited > PEER_TIMEOUT:
-                for name in list(peers):
-                    if name != self.active and not self._answered(name):
-                        self.silent_since[name] = self.step
-                        peers.discard(name)
-                        self.get_logger().warn(f'{name} stopped answering; no longer waited for')
-                if wait_reference and self.reference_seen < self.step:
-                    wait_reference = False
-                    self.get_logger().warn('no reference for this step; not waiting for it')
-                if not warned and not self._answered(self.active):
-                    self.get_logger().warn(f'waiting for {self.active} to answer step '
-                                           f'{self.step}', throttle_duration_sec=5.0)
-                    warned = True
-            # a controller killed between its command and its internals answered half
-            if waited > self.config.run['peer_timeout'] and not self._answered(self.active):
-                silent = '' if self.reference_seen >= self.step or not wait_reference else \
-                    '; no reference for this step either'
-                raise PeerTimeout(f'{self.active} has not answered step {self.step} for '
-                                  f'{waited:.1f} s (peer_timeout){silent}')
-
-    def _spin_until(self, executor, deadline):
-        """Serve callbacks until ``deadline``, and at least everything already waiting."""
-        waited = False
-        while not self.stop_requested:
-            remaining = deadline - time.monotonic()
-            if remaining <= 0:
-                break
-            executor.spin_once(timeout_sec=remaining)
-            waited = True
-        # behind schedule the loop above does nothing: still take what has arrived (a
-        # zero-timeout wait costs a step's worth, so not when the loop above has waited)
-        while not self.stop_requested and not waited:
-            before = self.callbacks_served
-            executor.spin_once(timeout_sec=0.0)
-            if self.callbacks_served == before:
-                break
+    def _decide_effort(self):
+        """Return the step's effort and loop statistics (``EffortSupervisor.decide``)."""
+        controller = None if self.active == 'none' else self.active
+        trips = self.supervisor.watchdog_trips
+        effort, stats = self.supervisor.decide(controller, self.step, self.published_at)
+        if self.supervisor.watchdog_trips > trips:
+            self.get_logger().warn(f'watchdog: no command from {controller} for '
+                                   f'{self.supervisor.watchdog_periods} periods; '
+                                   'applying zero effort')
+        return effort, stats
 
     def run(self, executor) -> int:
         """Step until ``duration`` (0: until stopped); return the process exit code."""
-        run = self.config.run
-        rtf = run['real_time_factor']
-        period = self.config.dt / rtf if rtf > 0 else 0.0
-        if not self.lockstep and period == 0.0:
+        if not self.lockstep and self.pacer.period == 0.0:
             self.get_logger().error('realtime mode needs real_time_factor > 0')
             return 2
         code = 0
         try:
             self.wait_for_peers(executor)
-            next_tick = self.started_at = time.monotonic()
+            self.started_at = self.pacer.start()
             while not self.stop_requested:
                 if self.integrator.step_index >= self._total_steps():
                     break
@@ -468,41 +384,14 @@ class PlantNode(Node):
                 self._check_publishers()
                 self.step = self.integrator.step_index
                 state_data = self._publish_state()
-                next_tick += period
-                if not self.lockstep and time.monotonic() > next_tick + 10 * period:
-                    self.get_logger().warn('falling behind real time; skipping ahead',
-                                           throttle_duration_sec=5.0)
-                    next_tick = time.monotonic() + period
-                if self.lockstep:
-                    self._wait_lockstep(executor, state_data)
-                    if period:
-                        self._spin_until(executor, next_tick)
-                else:
-                    self._spin_until(executor, next_tick)
-                if self.tick_due:
-                    self._tick()
+                self.pacer.next_step()
+                self._serve_step(executor, state_data)
                 if self.stop_requested:
                     break
-                controller = None if self.active == 'none' else self.active
-                trips = self.supervisor.watchdog_trips
-                effort, stats = self.supervisor.decide(controller, self.step, self.published_at)
-                if self.supervisor.watchdog_trips > trips:
-                    self.get_logger().warn(f'watchdog: no command from {controller} for '
-                                           f'{self.supervisor.watchdog_periods} periods; '
-                                           'applying zero effort')
+                effort, stats = self._decide_effort()
                 applied = self.integrator.saturate(effort)
-                joint_effort = contract.recorded_effort(applied.tolist(), self.n_joints)
-                # a step is recorded when complete, so an interrupted one leaves no half
-                if self.bag is not None:
-                    if self.tick_step == self.step:
-                        self._record(contract.CLOCK, self._clock_message(self.step), self.step)
-                    self._record_raw(contract.JOINT_STATES, contract.JOINT_STATE_TYPE,
-                                     self._state_bytes(joint_effort), self.step)
-                if self.bag is not None or self.stats_pub.get_subscription_count() > 0:
-                    stats_msg = labelled_array(stats, STAT_LABELS)
-                    self.stats_pub.publish(stats_msg)
-                    self._record(self.stats_topic, stats_msg, self.step)
-                self.previous_effort = joint_effort
+                # recorded before it is integrated: a step that diverges is still in the bag
+                self.previous_effort = self._record_step(applied, stats)
                 self.integrator.step(applied)
                 now = time.monotonic()
                 if self.diagnostics.due(now):
@@ -555,16 +444,4 @@ class PlantNode(Node):
         """Close the bag (idempotent), so an interrupted run leaves a readable one."""
         bag, self.bag = self.bag, None
         if bag is not None:
-            try:
-                if not bag.close():
-                    return  # dropped after a failed write, which was reported
-            except BagWriteError as error:
-                self.get_logger().error(str(error))
-                return
-            self.get_logger().info(f'bag closed: {bag.path} '
-                                   f'({sum(bag.counts.values())} messages)')
-
-
-def _msgtype(msg) -> str:
-    module = type(msg).__module__.split('.')[0]
-    return f'{module}/msg/{type(msg).__name__}'
+            bag.close()

@@ -22,7 +22,6 @@ import sys
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
-from rclpy.serialization import serialize_message
 from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
                                 QosTime)
 from rosgraph_msgs.msg import Clock
@@ -32,10 +31,10 @@ from trajectory_msgs.msg import JointTrajectory
 
 from . import wire
 from .endpoints import LATCHED_QOS, STEP_QOS, subscription
+from .live_bag import LiveBag
 from .process import spin_nodes
 from .ros_params import DeclaredParams
 from ..bag import contract
-from ..bag.writer import BagWriter
 from ..outputs import WriteFailed
 from ..parameters import Param
 
@@ -45,8 +44,6 @@ TYPES = {contract.JOINT_STATE_TYPE: JointState, contract.TRAJECTORY_TYPE: JointT
 SUFFIXES = ('/commands', '/state', '/active_controller', '/loop_stats')
 FIXED = (contract.JOINT_STATES, contract.REFERENCE, contract.CLOCK, contract.RUN_CONFIG,
          contract.DIAGNOSTICS)
-#: wall seconds between flushes of the recording (what a killed recorder can lose)
-FLUSH_INTERVAL = 1.0
 
 
 class RecorderNode(Node):
@@ -59,7 +56,7 @@ class RecorderNode(Node):
             Param('bag', '', 'new bag directory to record to', read_only=True),))
         if not values['bag']:
             raise ValueError('set the bag directory: recorder --ros-args -p bag:=DIR')
-        self.bag = BagWriter(values['bag'], flush_interval=FLUSH_INTERVAL)
+        self.bag = LiveBag(values['bag'], self.get_logger())
         self.rejects = wire.Rejects(self.get_logger())
         self.clock_ns = 0
         self.held = None
@@ -100,7 +97,7 @@ class RecorderNode(Node):
         elif msgtype == contract.JOINT_STATE_TYPE:
             if self.held is not None:  # contract.recorded_effort: the next live one has it
                 self.held.effort = msg.effort
-                _write_state(self.bag, self.held)
+                self.bag.write(topic, self.held, contract.stamp_ns(self.held.header.stamp))
             self.held = msg
         elif msgtype == contract.TRAJECTORY_TYPE:
             self.bag.write_raw(topic, msgtype, contract.stamp_ns(msg.header.stamp), data)
@@ -112,16 +109,13 @@ class RecorderNode(Node):
         bag, self.bag = self.bag, None
         if bag is None:
             return
-        try:
-            if self.held is not None:
-                _write_state(bag, self.held)
-                self.held = None
-            if not bag.close():
-                return  # dropped after a failed write, which was reported
-        except WriteFailed as error:
-            self.get_logger().error(str(error))
-            return
-        self.get_logger().info(f'bag closed: {bag.path} ({sum(bag.counts.values())} messages)')
+        held, self.held = self.held, None
+        if held is not None:
+            try:
+                bag.write(contract.JOINT_STATES, held, contract.stamp_ns(held.header.stamp))
+            except WriteFailed as error:  # the partial bag is gone; close says nothing more
+                self.get_logger().error(str(error))
+        bag.close()
 
 
 def bag_qos(profile) -> Qos:
@@ -135,11 +129,6 @@ def bag_qos(profile) -> Qos:
                QosLiveliness(int(profile.liveliness)),
                duration(profile.liveliness_lease_duration),
                bool(profile.avoid_ros_namespace_conventions))
-
-
-def _write_state(bag, msg):
-    bag.write_raw(contract.JOINT_STATES, contract.JOINT_STATE_TYPE,
-                  contract.stamp_ns(msg.header.stamp), serialize_message(msg))
 
 
 def _problem(msgtype, msg):
