@@ -1,7 +1,7 @@
 # make install: .venv with the package and every pinned dependency (idempotent)
 # make test:    install, then the whole test suite
 # make demo:    install, then the main job
-# make config:  regenerate config/*.yaml from the declared parameters
+# make config:  regenerate config/<system>.yaml and the shipped URDFs from the descriptors
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
@@ -12,7 +12,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
 install: $(STAMP)
 
-$(STAMP): requirements.txt setup.py setup.cfg package.xml
+$(STAMP): requirements.txt setup.py setup.cfg package.xml smc_control/systems.py
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -r requirements.txt
@@ -26,7 +26,9 @@ demo: install
 	$(BIN)/python -m smc_control.demo
 
 config: install
-	for s in arm pendulum cartpole urdf; do $(BIN)/smc_control params --system $$s --out config/$$s.yaml --force || exit 1; done
+	for s in $$($(BIN)/python -c 'from smc_control.systems import SYSTEMS; print(*SYSTEMS)'); do \
+		$(BIN)/smc_control params --system $$s --out config/$$s.yaml --force || exit 1; done
+	$(BIN)/python -c 'from smc_control.descriptions import DIRECTORY, generate; generate.write_shipped(DIRECTORY)'
 
 bench: install
 	for b in bench/*.py; do $(BIN)/python $$b || exit 1; done

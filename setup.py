@@ -1,10 +1,23 @@
 """ament_python package setup: installs for colcon (ros2 run) and for pip alike."""
 
+import ast
 from glob import glob
+import os
 
 from setuptools import find_packages, setup
 
 package_name = 'smc_control'
+
+
+def plant_executables():
+    """Return every ``System(executable=...)`` in systems.py (read: importing needs numpy)."""
+    path = os.path.join(os.path.dirname(os.path.abspath(__file__)), package_name, 'systems.py')
+    with open(path) as stream:
+        tree = ast.parse(stream.read())
+    return [keyword.value.value for node in ast.walk(tree)
+            if isinstance(node, ast.Call) and getattr(node.func, 'id', '') == 'System'
+            for keyword in node.keywords if keyword.arg == 'executable']
+
 
 setup(
     name=package_name,
@@ -28,15 +41,11 @@ setup(
     entry_points={
         'console_scripts': [
             'smc_control = smc_control.cli:main',
-            'arm_sim = smc_control.nodes.launch:arm_sim',
-            'pendulum_sim = smc_control.nodes.launch:pendulum_sim',
-            'cartpole_sim = smc_control.nodes.launch:cartpole_sim',
-            'robot_sim = smc_control.nodes.launch:robot_sim',
             'controller = smc_control.nodes.controller_node:main',
             'reference = smc_control.nodes.reference_node:main',
             'recorder = smc_control.nodes.recorder_node:main',
             'switch_controller = smc_control.nodes.switch:main',
             'pd_controller = smc_control.examples.pd_controller:main',
-        ],
+        ] + [f'{name} = smc_control.nodes.launch:{name}' for name in plant_executables()],
     },
 )

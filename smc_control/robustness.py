@@ -75,7 +75,7 @@ def study(config: RunConfig, samples: int = 200, spread: float = 0.2, seed: int 
             'samples': samples, 'spread': spread, 'seed': seed, 'duration': duration,
             'perturbed': list(perturbed_names(config)),
             'diverged_fraction': float(result.diverged.mean()),
-            'metrics': table,
+            'metrics': table, 'labels': {name: labelled(name, config.system) for name in table},
             'worst': {'sample': worst, 'diverged': bool(result.diverged[worst]),
                       'rmse': result.rmse[worst].tolist(), 'plant': plants[worst]},
             'result': result}
@@ -91,7 +91,7 @@ def format_table(summary: dict) -> str:
              f'{"max":>10s}']
     for name, stats in summary['metrics'].items():
         cells = ' '.join(f'{stats[k]:10.4g}' for k in ('mean', 'p5', 'p50', 'p95', 'max'))
-        lines.append(f'{labelled(name, summary["system"]):24s} {cells}')
+        lines.append(f'{summary["labels"][name]:24s} {cells}')
     worst = summary['worst']
     lines += ['', f'worst case: sample {worst["sample"]}'
               f'{" (diverged)" if worst["diverged"] else ""}, RMSE '

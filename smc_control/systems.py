@@ -36,18 +36,20 @@ class System:
     initial_state: Tuple[float, ...]
     n_inputs: int
     controllers: Dict[str, type]
+    #: the plant node's executable and node name (setup.py reads it from this file)
+    executable: str
     #: per controller: overrides of 'plant', 'reference' and 'initial_state' defaults
     scenarios: Dict[str, dict] = field(default_factory=dict)
     effort_limit: float = 500.0
     #: unit of each joint's position (state order) and of every effort
     joint_units: Tuple[str, ...] = ()
     effort_unit: str = 'N m'
+    #: what each input is, in command order (default: a torque per joint)
+    input_labels: Tuple[str, ...] = ()
     #: plant parameters a robustness study perturbs (a dict: per value of plant.model)
     perturbed: object = ()
     #: joint names in state order (the model class's, unless a description gives them)
     joints: Tuple[str, ...] = ()
-    #: the plant node's executable and node name, when not <name>_sim
-    executable: str = ''
     #: the URDF text of a resolved plant dict, published on /robot_description
     urdf: Optional[Callable[[dict], str]] = None
     #: for a family of plants (URDF arms): the system for a resolved plant dict
@@ -60,7 +62,18 @@ class System:
     @property
     def node_name(self) -> str:
         """Name of the plant-simulator node and its executable (and its params-file section)."""
-        return self.executable or f'{self.name}_sim'
+        return self.executable
+
+    @property
+    def inputs(self) -> Tuple[str, ...]:
+        """Name each input, in command order: ``input_labels`` or 'torque <joint>'."""
+        return self.input_labels or tuple(f'torque {joint}'
+                                          for joint in self.joint_names[:self.n_inputs])
+
+    @property
+    def units(self) -> Dict[str, str]:
+        """Return {joint: unit of its position}."""
+        return dict(zip(self.joint_names, self.joint_units))
 
     @property
     def joint_names(self) -> Tuple[str, ...]:
@@ -95,7 +108,7 @@ ARM_CONTROLLERS = {'smc': ArmSMC, 'rbf_smc': ArmRBFSMC, 'computed_torque': Compu
 ARM = System(
     name='arm', model_class=two_link_arm.TwoLinkArm, model_params=two_link_arm.PARAMS,
     reference_params=trajectories.ARM_PARAMS, initial_state=(0.0, 0.0, 0.0, 0.0), n_inputs=2,
-    controllers=ARM_CONTROLLERS,
+    controllers=ARM_CONTROLLERS, executable='arm_sim',
     scenarios={
         # Thesis 5.1.2: the RBF controller is shown on Liu's arm (3.81 to 3.85).
         'rbf_smc': {'plant': {'model': 'p_vector', 'friction': True, 'disturbance': True}},
@@ -109,11 +122,13 @@ PENDULUM = System(
     reference_params=trajectories.params_for(1, (0.1,), (math.pi,), (0.0,), (0.0,)),
     initial_state=(-math.pi / 60.0, 0.0), n_inputs=1,
     controllers={'smc': PendulumSMC, 'rbf_smc': PendulumRBF, 'none': Passive},
+    executable='pendulum_sim',
     scenarios={
         # Thesis 4.4: desired 0.1 sin t from [pi/60, 0].
         'rbf_smc': {'reference': {'omega': (1.0,)}, 'initial_state': (math.pi / 60.0, 0.0)},
     },
-    joint_units=('rad',), effort_unit='N', urdf=generate.pendulum,
+    joint_units=('rad',), effort_unit='N', input_labels=('cart force',),
+    urdf=generate.pendulum,
     perturbed=('mc', 'm', 'l', 'disturbance_amplitude'))
 
 CARTPOLE = System(
@@ -122,7 +137,9 @@ CARTPOLE = System(
                                              (0.0, 0.0), kind='step'),
     initial_state=(0.0, 0.0, 0.0, 0.0), n_inputs=1,
     controllers={'smc': CartPoleSMC, 'rbf_smc': CartPoleRBFSMC, 'none': Passive},
-    effort_limit=100.0, joint_units=('m', 'rad'), effort_unit='N', urdf=generate.cartpole,
+    executable='cartpole_sim',
+    effort_limit=100.0, joint_units=('m', 'rad'), effort_unit='N', input_labels=('cart force',),
+    urdf=generate.cartpole,
     perturbed=('M', 'm', 'l', 'I', 'b'))
 
 
@@ -134,10 +151,14 @@ def _for_description(system: System, plant: dict) -> System:
     """
     description = urdf_arm.load(plant['urdf'])
     n = description.n_joints
+    units = tuple('m' if kind == 'prismatic' else 'rad' for kind in description.joint_kinds)
+    efforts = {'m': 'N', 'rad': 'N m'}
     return replace(
-        system, joints=description.joint_names, n_inputs=n,
-        joint_units=tuple('m' if kind == 'prismatic' else 'rad'
-                          for kind in description.joint_kinds), initial_state=(0.0,) * (2 * n),
+        system, joints=description.joint_names, n_inputs=n, joint_units=units,
+        effort_unit=efforts[units[0]] if len(set(units)) == 1 else system.effort_unit,
+        input_labels=tuple(f'{"force" if unit == "m" else "torque"} {joint}'
+                           for joint, unit in zip(description.joint_names, units)),
+        initial_state=(0.0,) * (2 * n),
         reference_params=trajectories.arm_params(n),
         controllers={name: cls if cls is Passive else cls.for_joints(n)
                      for name, cls in ARM_CONTROLLERS.items()})

@@ -13,6 +13,7 @@ from smc_control.bag import contract
 from smc_control.bag.reader import read_run
 from smc_control.bag.writer import BagWriter
 from smc_control.cli import main
+from smc_control.systems import SYSTEMS
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -219,5 +220,5 @@ def test_text_tables_and_figures_carry_units(tmp_path):
     assert PLAIN_TICKS(0.896536, None) == '0.896536' and PLAIN_TICKS(-100.0, None) == '-100'
 
     class Arm:
-        system = 'arm'
+        system, descriptor = 'arm', SYSTEMS['arm']
     assert _estimate_label(Arm, {'||f_hat||': None}) == '||f||, ||f_hat|| [N m]'

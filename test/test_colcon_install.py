@@ -15,7 +15,9 @@ from smc_control.descriptions import shipped
 from smc_control.systems import SYSTEMS
 
 SETUP = open(os.path.join(ROOT, 'setup.py')).read()
-EXECUTABLES = re.findall(r"'(\w+) = smc_control[\w.]*:\w+'", SETUP)
+#: the console scripts setup.py lists, and one per system (setup.py reads them from systems.py)
+EXECUTABLES = re.findall(r"'(\w+) = smc_control[\w.]*:\w+'", SETUP) + [
+    system.executable for system in SYSTEMS.values()]
 SITE = f'python{sys.version_info[0]}.{sys.version_info[1]}'
 
 

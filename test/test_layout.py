@@ -60,3 +60,18 @@ def test_the_nodes_import_no_circle():
         return any(t == goal or (t not in seen and reaches(t, goal, seen | {t}))
                    for t in graph[start])
     assert [name for name in nodes if reaches(name, name, {name})] == []
+
+
+def test_every_system_has_its_plant_executable_and_nothing_else_does():
+    """setup.py reads the executables from systems.py: each resolves to its system's loop."""
+    from importlib.metadata import entry_points
+    from smc_control.nodes import launch
+    from smc_control.systems import SYSTEMS
+    plants = {entry.name: entry for entry in entry_points(group='console_scripts')
+              if entry.value.startswith('smc_control.nodes.launch:')}
+    assert set(plants) == {system.executable for system in SYSTEMS.values()}
+    for system in SYSTEMS.values():
+        main = plants[system.executable].load()
+        assert callable(main) and system.name in main.__doc__
+    with pytest.raises(AttributeError):
+        launch.no_such_sim

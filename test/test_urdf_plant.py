@@ -1,5 +1,6 @@
 """URDF arms through Pinocchio: the thesis physics checked by the field's reference library."""
 
+import json
 import math
 import os
 import subprocess
@@ -10,11 +11,13 @@ import pinocchio
 import pytest
 from ros_helpers import ROOT
 from smc_control.batch import member_config, simulate_batch
+from smc_control.cli import main
 from smc_control.config import build, ConfigError
 from smc_control.descriptions import DIRECTORY, generate, shipped
 from smc_control.models import cartpole, two_link_arm, urdf_arm
 from smc_control.parameters import defaults
 from smc_control.simulation import simulate
+from smc_control.systems import SYSTEMS
 
 ARM = defaults(two_link_arm.PARAMS)
 ARMS = {'thesis_arm': dict(ARM, model='point_mass'), 'liu_arm': dict(ARM, model='p_vector')}
@@ -211,3 +214,22 @@ def test_unknown_names_and_missing_files_are_refused():
     # sizes follow the description: a 2-joint gain list does not fit the UR5e
     with pytest.raises(ConfigError, match='needs 6 values'):
         build('urdf', 'smc', overrides={'plant.urdf': 'ur5e', 'smc.lambda': [1.0, 2.0]})
+
+
+def test_analysis_takes_units_and_inputs_from_the_urdf(tmp_path, capsys):
+    """A URDF arm's joints are not known in advance: the bag's plant gives their units."""
+    bag = tmp_path / 'bag'
+    assert main(['simulate', '--system', 'urdf', '--set', 'plant.urdf=cartpole', '--duration',
+                 '0.2', '--quiet', '--bag', str(bag)]) == 0
+    out = tmp_path / 'report.json'
+    assert main(['analyze', str(bag), '--json', str(out)]) == 0
+    report = json.loads(out.read_text())
+    # the cart is prismatic (m, a force), the pole revolute (rad, a torque): no common unit
+    assert report['units']['joints'] == {'cart': 'm', 'pole': 'rad'}
+    assert report['units']['effort'] == SYSTEMS['urdf'].effort_unit
+    assert list(report['segments'][0]['effort']) == ['u0', 'u1']
+    assert 'cart (u = m)' in capsys.readouterr().out
+    assert SYSTEMS['urdf'].specialize({'urdf': 'cartpole'}).inputs == ('force cart',
+                                                                          'torque pole')
+    six = SYSTEMS['urdf'].specialize({'urdf': 'ur5e'})
+    assert six.effort_unit == 'N m' and set(six.units.values()) == {'rad'}

@@ -34,7 +34,7 @@ def key_metrics(runs: List[RunData]) -> dict:
         columns.append(values)
     metrics = list(dict.fromkeys(k for column in columns for k in column))
     rows = [(metric, [column.get(metric) for column in columns]) for metric in metrics]
-    system = runs[0].system if runs else None
+    system = runs[0].descriptor if runs else None
     return {'runs': names, 'rows': rows,
             'labels': {metric: labelled(metric, system) for metric in metrics}}
 

@@ -15,7 +15,7 @@ import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first
 from matplotlib.ticker import FuncFormatter  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .units import EFFORT_UNITS, joint_unit  # noqa: E402
+from .units import effort_unit, input_names, joint_unit  # noqa: E402
 from ..bag.reader import RunData  # noqa: E402
 
 #: plain tick labels (0.01, -100) where symlog's default prints 8.96536x10^-1
@@ -42,7 +42,7 @@ def plot_run(run: RunData, directory: str) -> List[str]:
     os.makedirs(directory, exist_ok=True)
     written = []
     for j, joint in enumerate(run.joint_names):
-        unit = joint_unit(joint)
+        unit = joint_unit(joint, run.descriptor)
         fig, axes = plt.subplots(figsize=(7, 3.2))
         axes.plot(run.time, run.ref_position[:, j], label='desired', linewidth=1.5)
         axes.plot(run.time, run.position[:, j], '--', label='actual', linewidth=1.2)
@@ -64,20 +64,18 @@ def plot_run(run: RunData, directory: str) -> List[str]:
 
     fig, axes = plt.subplots(figsize=(7, 3.2))
     for j, joint in enumerate(run.joint_names):
-        axes.plot(run.time, run.error[:, j], label=f'{joint} [{joint_unit(joint)}]')
+        axes.plot(run.time, run.error[:, j],
+                  label=f'{joint} [{joint_unit(joint, run.descriptor)}]')
     axes.set(xlabel='time [s]', ylabel='tracking error e = desired - actual',
              title='Tracking error')
     axes.legend()
     _mark_switches(axes, run)
     written.append(_save(fig, directory, 'tracking_error.png'))
 
-    unit = EFFORT_UNITS.get(run.system, '')
-    inputs = 1 if run.system == 'cartpole' else run.effort.shape[1]
-    for i in range(inputs):
+    unit = effort_unit(run.descriptor)
+    for i, name in enumerate(input_names(run)):
         fig, axes = plt.subplots(figsize=(7, 3.2))
         axes.plot(run.time, run.effort[:, i], linewidth=0.8)
-        name = 'cart force' if run.system in ('pendulum', 'cartpole') else \
-            f'torque {run.joint_names[i]}'
         axes.set(xlabel='time [s]', ylabel=f'{name} [{unit}]', title=f'Control input: {name}')
         _mark_switches(axes, run)
         written.append(_save(fig, directory, f'effort_u{i}.png'))
@@ -137,7 +135,7 @@ def _estimates(run: RunData, controller: str, series) -> Dict[str, tuple]:
 def _estimate_label(run: RunData, estimates) -> str:
     """Return the y label of an approximation plot, with the units of what it shows."""
     if '||f_hat||' in estimates:  # the arm's f is a torque (thesis 3.60)
-        return f'||f||, ||f_hat|| [{EFFORT_UNITS.get(run.system, "")}]'
+        return f'||f||, ||f_hat|| [{effort_unit(run.descriptor)}]'
     # the pendulum's f is an acceleration, g an acceleration per unit force (thesis 4.2)
     return 'f [rad/s^2], g [rad/(N s^2)]'
 
@@ -158,16 +156,16 @@ def plot_compare(runs: List[RunData], names: List[str], directory: str) -> List[
         for run, name in zip(runs, names):
             axes[0].plot(run.time, run.position[:, j], '--', label=name, linewidth=1.0)
             axes[1].plot(run.time, run.error[:, j], label=name, linewidth=1.0)
-        axes[0].set(ylabel=f'{joint} [{joint_unit(joint)}]', title=f'{joint}: comparison')
-        axes[1].set(xlabel='time [s]', ylabel=f'error [{joint_unit(joint)}]')
+        unit = joint_unit(joint, first.descriptor)
+        axes[0].set(ylabel=f'{joint} [{unit}]', title=f'{joint}: comparison')
+        axes[1].set(xlabel='time [s]', ylabel=f'error [{unit}]')
         axes[0].legend(fontsize=8)
         written.append(_save(fig, directory, f'compare_{joint}.png'))
-    inputs = 1 if first.system == 'cartpole' else first.effort.shape[1]
-    for i in range(inputs):
+    for i in range(len(input_names(first))):
         fig, axes = plt.subplots(figsize=(7, 3.2))
         for run, name in zip(runs, names):
             axes.plot(run.time, run.effort[:, i], label=name, linewidth=0.8)
-        axes.set(xlabel='time [s]', ylabel=f'u{i} [{EFFORT_UNITS.get(first.system, "")}]',
+        axes.set(xlabel='time [s]', ylabel=f'u{i} [{effort_unit(first.descriptor)}]',
                  title=f'Control input u{i}: comparison')
         axes.legend(fontsize=8)
         written.append(_save(fig, directory, f'compare_effort_u{i}.png'))

@@ -35,7 +35,7 @@ from typing import List, Optional
 import numpy as np
 
 from . import metrics, response
-from .units import EFFORT_UNITS, joint_unit, metric_header
+from .units import effort_unit, input_names, joint_unit, metric_header
 from ..bag.reader import RunData
 
 SCHEMA = 1
@@ -172,17 +172,16 @@ def analyze(run: RunData, cutoff_hz: float = 50.0) -> dict:
                                                     target),
                 'desired': response.response_figures(time[:end], desired[:end], initial,
                                                      target)}}
-        n_inputs = run.effort.shape[1]
-        if run.system == 'cartpole':
-            n_inputs = 1
         effort = {f'u{i}': metrics.control_metrics(run.effort[mask, i], time, cutoff_hz)
-                  for i in range(n_inputs)}
+                  for i in range(len(input_names(run)))}
         segments.append({'controller': controller, 't_start': float(time[0]),
                          't_end': float(time[-1]), 'joints': joints, 'effort': effort,
                          'approximation': _approximation(run, controller, mask),
                          'loop': _loop(run, a, b)})
+    units = {'joints': {joint: joint_unit(joint, run.descriptor) for joint in run.joint_names},
+             'effort': effort_unit(run.descriptor)}
     return _clean({'schema': SCHEMA, 'bag': run.path, 'system': run.system,
-                   'joints': list(run.joint_names), 'definitions': DEFINITIONS,
+                   'joints': list(run.joint_names), 'units': units, 'definitions': DEFINITIONS,
                    'segments': segments})
 
 
@@ -213,11 +212,12 @@ def _table(header, rows) -> List[str]:
 def format_text(report: dict) -> str:
     """Render the report as readable tables, one block per segment."""
     lines = [f'bag: {report["bag"]}  system: {report["system"]}']
+    units = report['units']
     for seg in report['segments']:
         lines.append('')
         lines.append(f'segment {seg["controller"]}: t = {seg["t_start"]:.3f} .. '
                      f'{seg["t_end"]:.3f} s')
-        rows = [[f'{joint} (u = {joint_unit(joint)})']
+        rows = [[f'{joint} (u = {units["joints"].get(joint, "")})']
                 + [format_value(v['tracking'][c]) for c in TRACKING_COLUMNS]
                 for joint, v in seg['joints'].items()]
         lines += _table(['tracking'] + [metric_header(c) for c in TRACKING_COLUMNS], rows)
@@ -228,7 +228,7 @@ def format_text(report: dict) -> str:
                                                     for c in RESPONSE_COLUMNS])
         lines += [''] + _table(['response'] + [metric_header(c) for c in RESPONSE_COLUMNS],
                                rows)
-        unit = EFFORT_UNITS.get(report['system'], '')
+        unit = units['effort']
         rows = [[f'{name} (u = {unit})'] + [format_value(values[c]) for c in EFFORT_COLUMNS]
                 for name, values in seg['effort'].items()]
         lines += [''] + _table(['effort'] + [metric_header(c) for c in EFFORT_COLUMNS], rows)

@@ -68,6 +68,8 @@ class RunData:
     switches: List[Tuple[float, str]] = field(default_factory=list)
     run_config: Optional[dict] = None
     loop_stats: Optional[Series] = None
+    #: the ``systems.System`` the run was recorded from, resolved for its plant (None: unknown)
+    descriptor: Optional[object] = None
 
     @property
     def error(self) -> np.ndarray:
@@ -188,10 +190,14 @@ def _assemble(path, raw, t_from, t_to, require_reference) -> RunData:
     if problem:
         raise BagError(f'bag {path}: {contract.JOINT_STATES} breaks the contract: {problem} '
                        f'(in {len(messages)} messages; a wrong length reads as not finite)')
-    run_config = _run_config(path, raw)
+    run_config, descriptor = _run_config(path, raw)
     system = run_config.get('system') if run_config else None
-    system = system or next((name for names, name in _known_joints().items()
-                             if sorted(names) == sorted(bag_names)), None)
+    if system is None:
+        system = next((name for names, name in _known_joints().items()
+                       if sorted(names) == sorted(bag_names)), None)
+        if system is not None:
+            from ..systems import SYSTEMS
+            descriptor = SYSTEMS[system]
     canonical = _canonical_order(system, bag_names)
     order = [bag_names.index(name) for name in canonical]
     time = contract.seconds(stamps)
@@ -245,7 +251,7 @@ def _assemble(path, raw, t_from, t_to, require_reference) -> RunData:
     switches.sort()
     return RunData(path, system, canonical, time, position, velocity, effort, *ref,
                    commands=commands, states=states, switches=switches,
-                   run_config=run_config, loop_stats=loop_stats)
+                   run_config=run_config, loop_stats=loop_stats, descriptor=descriptor)
 
 
 def _canonical_order(system, bag_names) -> Tuple[str, ...]:
@@ -255,10 +261,14 @@ def _canonical_order(system, bag_names) -> Tuple[str, ...]:
     return tuple(bag_names)
 
 
-def _run_config(path, raw) -> Optional[dict]:
-    """Return the bag's /run_config document, checked against the declared parameters."""
+def _run_config(path, raw) -> tuple:
+    """
+    Return the bag's /run_config document and the system it resolves to ((None, None) without).
+
+    The document is checked against the declared parameters.
+    """
     if contract.RUN_CONFIG not in raw or not raw[contract.RUN_CONFIG][2]:
-        return None
+        return None, None
     from .. import config, safe_yaml
     from ..systems import SYSTEMS
     msgtype, _, messages = raw[contract.RUN_CONFIG]
@@ -276,11 +286,11 @@ def _run_config(path, raw) -> Optional[dict]:
                        f'({safe_yaml.shown(system)}; known: {", ".join(SYSTEMS)})')
     params = document.get('params', {})
     try:
-        config.build(system, documents=[params])
+        resolved = config.build(system, documents=[params])
     except config.ConfigError as error:
         raise BagError(f'{contract.RUN_CONFIG} of bag {path} is not a valid configuration: '
                        f'{error}') from None
-    return document
+    return document, resolved.system
 
 
 _REFERENCE_FIELDS = ('points.0.positions', 'points.0.velocities', 'points.0.accelerations')

@@ -4,8 +4,9 @@ Robot descriptions (URDF) shipped with the package, found by name.
 ``thesis_arm`` (the point-mass arm of thesis 3.55), ``liu_arm`` (the p-vector
 arm of 3.85), ``cartpole`` and ``pendulum`` are written from the analytic
 models' parameters by :mod:`.generate`; ``ur5e`` from Universal Robots'
-published kinematic and inertial data.  ``smc_control urdf`` regenerates them
-(``make config``) and a test keeps the files equal to its output.
+published kinematic and inertial data.  ``make config`` rewrites them
+(:func:`.generate.write_shipped`) and a test keeps the files equal to what
+the generator writes.
 """
 
 import os

@@ -13,6 +13,7 @@ cart-pole's phi, ``models.cartpole``).
 
 from dataclasses import dataclass
 import math
+import os
 from typing import Optional, Sequence, Tuple
 
 import numpy as np
@@ -250,3 +251,10 @@ def shipped_texts() -> dict:
         'pendulum': pendulum(defaults(pendulum_model.PARAMS)),
         'ur5e': ur5e(),
     }
+
+
+def write_shipped(directory: str) -> None:
+    """Write every shipped description into ``directory``, replacing the files there."""
+    from ..outputs import write_text
+    for name, text in shipped_texts().items():
+        write_text(os.path.join(directory, f'{name}.urdf'), text, force=True)

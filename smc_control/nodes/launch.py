@@ -1,10 +1,11 @@
 """
 The loop in one process: a system's plant, reference and controllers as separate nodes.
 
-``arm_sim`` (and ``pendulum_sim``, ``cartpole_sim``) starts the plant node
-``/<system>_sim``, the reference node and one node per controller of the
-system, all as separate nodes on one executor; ``-p plant_only:=true`` starts
-the plant alone so that the others can run in other processes.  SIGINT and
+Each system's executable (``System.executable``: ``arm_sim``,
+``pendulum_sim``, ``cartpole_sim``, ``robot_sim``) starts its plant node, the
+reference node and one node per controller of the system, all as separate
+nodes on one executor; ``-p plant_only:=true`` starts the plant alone so that
+the others can run in other processes.  SIGINT and
 SIGTERM stop the run cleanly (the bag is closed).  Exit codes: 0 done,
 1 the run failed (the plant diverged), 2 bad parameters.
 """
@@ -16,7 +17,7 @@ from .executor import loop_executor
 from .plant_node import PlantNode
 from .process import apply_thread_priority, fail, init, on_signals, SETUP_ERRORS, shutdown
 from .reference_node import ReferenceNode
-from ..systems import get_system
+from ..systems import get_system, SYSTEMS
 
 
 def run_system(system_name, argv) -> int:
@@ -48,21 +49,17 @@ def run_system(system_name, argv) -> int:
         shutdown(executor, nodes)
 
 
-def arm_sim() -> int:
-    """``arm_sim``: the two-link arm loop."""
-    return run_system('arm', sys.argv)
+def __getattr__(executable: str):
+    """
+    Return the entry point of the plant executable ``executable`` (``arm_sim``, ...).
 
-
-def pendulum_sim() -> int:
-    """``pendulum_sim``: the inverted pendulum loop."""
-    return run_system('pendulum', sys.argv)
-
-
-def cartpole_sim() -> int:
-    """``cartpole_sim``: the cart-pole loop."""
-    return run_system('cartpole', sys.argv)
-
-
-def robot_sim() -> int:
-    """``robot_sim``: the loop of any URDF arm (``-p plant.urdf:=FILE``)."""
-    return run_system('urdf', sys.argv)
+    setup.py installs one console script per ``System.executable``, each
+    naming its own attribute of this module; this resolves them.
+    """
+    for system in SYSTEMS.values():
+        if system.executable == executable:
+            def main() -> int:
+                return run_system(system.name, sys.argv)
+            main.__doc__ = f'``{executable}``: the {system.name} loop.'
+            return main
+    raise AttributeError(f'module {__name__!r} has no attribute {executable!r}')

@@ -136,6 +136,8 @@ class PlantNode(Node):
         self._publish_latched(self.config_pub, contract.RUN_CONFIG,
                               String(data=run_config_text(self.config)))
         try:  # a p-vector need not be realizable as links; the run does not need a drawing
+            if system.urdf is None:
+                raise ValueError(f'the {system.name} system has no URDF')
             self.description_pub.publish(String(data=system.urdf(plant)))
         except ValueError as error:
             self.get_logger().warning(f'no {contract.ROBOT_DESCRIPTION}: {error}')
