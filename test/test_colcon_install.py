@@ -1,6 +1,7 @@
 """Build the package with colcon as the README says; check what ros2 run and launch rely on."""
 
 import os
+from pathlib import Path
 import re
 import shutil
 import signal
@@ -58,6 +59,11 @@ def test_colcon_build_installs_the_ros2_run_layout(workspace):
         assert (prefix / 'share' / 'smc_control' / 'config' / f'{system}.yaml').is_file()
     for name in shipped():
         assert (prefix / 'share' / 'smc_control' / 'urdf' / f'{name}.urdf').is_file()
+    # every module is installed (a directory without __init__.py was left out, and the
+    # editable install of the development tree hid it)
+    site = prefix / 'lib' / SITE / 'site-packages'
+    modules = {path.relative_to(ROOT) for path in (Path(ROOT) / 'smc_control').rglob('*.py')}
+    assert modules <= {path.relative_to(site) for path in site.rglob('*.py')}
     for launch in os.listdir(os.path.join(ROOT, 'launch')):
         assert (prefix / 'share' / 'smc_control' / 'launch' / launch).is_file()
     probe = subprocess.run(
