@@ -39,8 +39,55 @@ class BatchResult:
     diverged_at: np.ndarray
     state: Optional[np.ndarray] = None
     effort: Optional[np.ndarray] = None
-    error_envelope: Optional[np.ndarray] = None
+    #: per envelope sample and joint, over the members still running: the minimum, maximum
+    #: and sum of the tracking error and their count, shape (T, 4, n_joints)
+    envelope_parts: Optional[np.ndarray] = None
     envelope_time: Optional[np.ndarray] = None
+
+    @property
+    def error_envelope(self) -> Optional[np.ndarray]:
+        """Return the tracking error's minimum, mean and maximum over the running members."""
+        if self.envelope_parts is None:
+            return None
+        low, high, total, count = (self.envelope_parts[:, i] for i in range(4))
+        with np.errstate(invalid='ignore', divide='ignore'):
+            return np.stack((low, total / count, high), axis=1)
+
+
+def merge(results: Sequence[BatchResult]) -> BatchResult:
+    """
+    Return the batch of ``results`` one after the other (chunks of one study, in order).
+
+    Member metrics are concatenated; envelopes combine (minimum of minima,
+    sums and counts added in order), so that a study split into chunks gives
+    what it gives in one batch.
+    """
+    first = results[0]
+    joined = {name: np.concatenate([getattr(r, name) for r in results])
+              for name in ('rmse', 'itae', 'effort_peak', 'chattering', 'diverged',
+                           'diverged_at')}
+    parts = None
+    if first.envelope_parts is not None:
+        stacked = np.stack([r.envelope_parts for r in results])
+        low = np.min(stacked[:, :, 0], axis=0)
+        high = np.max(stacked[:, :, 1], axis=0)
+        total, count = stacked[0, :, 2], stacked[0, :, 3]
+        for part in stacked[1:]:
+            total, count = total + part[:, 2], count + part[:, 3]
+        parts = np.stack((low, high, total, count), axis=1)
+    return BatchResult(first.time, **joined, envelope_parts=parts,
+                       envelope_time=first.envelope_time)
+
+
+def _envelope_part(error: np.ndarray, running: np.ndarray) -> np.ndarray:
+    """Return (4, n_joints): min, max, sum and count of the running members' errors."""
+    mask = running[:, None]
+    count = np.broadcast_to(mask, error.shape).sum(axis=0).astype(float)
+    low = np.where(mask, error, np.inf).min(axis=0)
+    high = np.where(mask, error, -np.inf).max(axis=0)
+    empty = count == 0
+    low[empty], high[empty] = np.nan, np.nan
+    return np.stack((low, high, np.where(mask, error, 0.0).sum(axis=0), count))
 
 
 def _stack_plant(config: RunConfig, plants: Sequence[dict]) -> dict:
@@ -126,9 +173,7 @@ def simulate_batch(config: RunConfig, plants: Optional[Sequence[dict]] = None,
             x = plant.state
             error = reference.position - x[:, :n_joints]
             if envelope_every and k % envelope_every == 0:
-                envelope.append(np.percentile(np.where(plant.retired[:, None], np.nan, error),
-                                              [0, 50, 100], axis=0)
-                                if not plant.retired.all() else np.full((3, n_joints), np.nan))
+                envelope.append(_envelope_part(error, ~plant.retired))
                 envelope_time.append(t)
             _, _, effort = closed_loop_step(controller, plant, reference)
             if record:

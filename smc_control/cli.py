@@ -8,6 +8,7 @@ message on stderr and no traceback.
 
 import argparse
 import functools
+import math
 import sys
 
 import numpy as np
@@ -288,8 +289,32 @@ def _tune_parser(sub):
     parser.add_argument('--w-peak', type=float, default=0.1,
                         help='weight of the peak effort in the objective')
     parser.add_argument('--out', help='write the tuned gains as a params YAML')
+    parser.add_argument('--json', help='write the full result (gains, objectives, counts) '
+                        'as JSON')
+    _add_cluster_options(parser)
     _add_force(parser)
     parser.set_defaults(func=cmd_tune)
+
+
+def _add_cluster_options(parser):
+    parser.add_argument('--workers', type=int, default=1,
+                        help='run the chunks on a local Dask cluster of this many worker '
+                        'processes (1: in this process)')
+    parser.add_argument('--scheduler', metavar='ADDRESS',
+                        help='run the chunks on a running Dask cluster (tcp://HOST:PORT of '
+                        '`dask scheduler`; its workers need this package)')
+
+
+def _engine(args):
+    """Return the ``cluster.Engine`` that ``--workers`` and ``--scheduler`` ask for."""
+    from .cluster import Engine
+    if not 1 <= args.workers <= 256:
+        raise UsageError(f'--workers must be in [1, 256], got {args.workers}')
+    if args.scheduler is not None and args.workers != 1:
+        raise UsageError('give --workers or --scheduler, not both')
+    engine = Engine(args.workers, args.scheduler)
+    print(f'running {engine.describe()}', file=sys.stderr)
+    return engine
 
 
 def _tune_progress():
@@ -305,19 +330,20 @@ def _tune_progress():
 def cmd_tune(args) -> int:
     """Run ``tune``."""
     import yaml
-    from .outputs import write_text
+    from .outputs import write_json, write_text
     from .tune import params_document, tune
     config = run_config.build(args.system, args.controller, args.params,
                               run_config.parse_overrides(args.set))
     if args.budget < 1 or args.samples < 1 or not 0 <= args.spread < 1:
         raise UsageError('--budget and --samples must be >= 1, --spread in [0, 1)')
-    _check_outputs(args, out='file')
+    _check_outputs(args, out='file', json='file')
     duration = _study_duration(args, 3.0)
     try:
-        result = tune(config, budget=args.budget, seed=args.seed, objective=args.objective,
-                      duration=duration, samples=args.samples, spread=args.spread,
-                      w_chattering=args.w_chattering, w_peak=args.w_peak,
-                      progress=_tune_progress())
+        with _engine(args) as engine:
+            result = tune(config, budget=args.budget, seed=args.seed, objective=args.objective,
+                          duration=duration, samples=args.samples, spread=args.spread,
+                          w_chattering=args.w_chattering, w_peak=args.w_peak,
+                          progress=_tune_progress(), engine=engine)
     except ValueError as error:
         raise UsageError(str(error)) from None
     print(f'objective before {result["before"]:.4f}, after {result["after"]:.4f} '
@@ -331,6 +357,11 @@ def cmd_tune(args) -> int:
         write_text(args.out, header + yaml.safe_dump(params_document(config, result),
                                                      sort_keys=False), args.force)
         print(f'params: {args.out}')
+    if args.json:
+        write_json(args.json, dict(result, system=args.system, controller=args.controller,
+                                   objective=args.objective, duration=duration,
+                                   samples=args.samples, spread=args.spread, seed=args.seed),
+                   args.force)
     return 0
 
 
@@ -343,7 +374,9 @@ def _robustness_parser(sub):
     parser.add_argument('--divergence-error', type=float, default=2.0,
                         help='a run whose tracking error exceeds this has diverged')
     parser.add_argument('--plots', help='write histograms and the error envelope here')
-    parser.add_argument('--json', help='write the summary as JSON')
+    parser.add_argument('--json', help='write the summary and every sample (plant, metrics) '
+                        'as JSON')
+    _add_cluster_options(parser)
     _add_force(parser)
     parser.set_defaults(func=cmd_robustness)
 
@@ -358,21 +391,25 @@ def _study_duration(args, default: float) -> float:
 
 def cmd_robustness(args) -> int:
     """Run ``robustness``."""
-    import json
-    from .outputs import write_text
+    from .cluster import chunk_size
+    from .outputs import write_json
     from .robustness import format_table, plot, study
     config = run_config.build(args.system, args.controller, args.params,
                               run_config.parse_overrides(args.set))
     if not 1 <= args.samples <= 10_000_000 or not 0 <= args.spread < 1:
         raise UsageError('--samples must be in [1, 10000000] and --spread in [0, 1)')
     _check_outputs(args, json='file', plots='directory')
-    summary = study(config, args.samples, args.spread, args.seed,
-                    _study_duration(args, 5.0), args.divergence_error,
-                    progress=Progress('monte carlo', total=args.samples, unit='runs'))
+    duration = _study_duration(args, 5.0)
+    with _engine(args) as engine:
+        size = chunk_size(args.samples)
+        print(f'{args.samples} samples in {math.ceil(args.samples / size)} chunk(s) of up to '
+              f'{size}', file=sys.stderr)
+        summary = study(config, args.samples, args.spread, args.seed, duration,
+                        args.divergence_error, engine=engine,
+                        progress=Progress('monte carlo', total=args.samples, unit='runs'))
     print(format_table(summary))
     if args.json:
-        write_text(args.json, json.dumps({k: v for k, v in summary.items() if k != 'result'},
-                                         indent=2), args.force)
+        write_json(args.json, {k: v for k, v in summary.items() if k != 'result'}, args.force)
     if args.plots:
         _write_plots(plot, args.plots, args.force, summary)
     return 0
@@ -429,6 +466,7 @@ def one_line(error: Exception, limit: int = 500) -> str:
 def main(argv=None) -> int:
     """Entry point of the ``smc_control`` console script."""
     from .bag.reader import BagError
+    from .cluster import ClusterError
     from .outputs import OutputError, WriteFailed
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -437,7 +475,7 @@ def main(argv=None) -> int:
     except (UsageError, run_config.ConfigError, BagError, OutputError) as error:
         print(f'smc_control {args.command}: {one_line(error)}', file=sys.stderr)
         return 2
-    except WriteFailed as error:
+    except (WriteFailed, ClusterError) as error:
         print(f'smc_control {args.command}: {one_line(error)}', file=sys.stderr)
         return 1
     except KeyboardInterrupt:

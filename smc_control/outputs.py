@@ -9,6 +9,8 @@ when the user asked for it (``--force``).
 """
 
 import contextlib
+import json
+import math
 import os
 import shutil
 import tempfile
@@ -154,3 +156,21 @@ def write_text(target: str, text: str, force: bool = False) -> str:
         with open(path, 'w', encoding='utf-8') as handle:
             handle.write(text)
     return target
+
+
+def json_safe(value):
+    """Make ``value`` JSON-safe: NaN and inf become None, numpy scalars Python numbers."""
+    if hasattr(value, 'tolist'):  # a numpy array or scalar
+        value = value.tolist()
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def write_json(target: str, value, force: bool = False) -> str:
+    """Write ``value`` (made JSON-safe) as indented JSON to a new file ``target``."""
+    return write_text(target, json.dumps(json_safe(value), indent=2), force)

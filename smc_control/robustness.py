@@ -17,7 +17,7 @@ from typing import List, Optional
 import numpy as np
 
 from .analysis.units import labelled
-from .batch import simulate_batch
+from .cluster import simulate_study
 from .config import RunConfig
 
 
@@ -53,12 +53,17 @@ def _stats(values: np.ndarray) -> dict:
 
 def study(config: RunConfig, samples: int = 200, spread: float = 0.2, seed: int = 0,
           duration: Optional[float] = None, divergence_error: float = 2.0,
-          progress=None) -> dict:
-    """Run the Monte Carlo study; return its summary (and the batch result)."""
+          progress=None, engine=None) -> dict:
+    """
+    Run the Monte Carlo study; return its summary (and the batch result).
+
+    ``engine`` (a ``cluster.Engine``) says where the chunks run; the numbers
+    do not depend on it.
+    """
     plants = sample_plants(config, samples, spread, seed)
     duration = config.run['duration'] if duration is None else duration
-    result = simulate_batch(config, plants, duration=duration, metrics_from=duration / 2,
-                            divergence_error=divergence_error,
+    result = simulate_study(engine, config, plants, duration=duration,
+                            metrics_from=duration / 2, divergence_error=divergence_error,
                             envelope_every=max(1, int(config.run['rate'] // 100)),
                             progress=progress)
     joints, inputs = config.system.joint_names, config.system.n_inputs
@@ -78,6 +83,11 @@ def study(config: RunConfig, samples: int = 200, spread: float = 0.2, seed: int 
             'metrics': table, 'labels': {name: labelled(name, config.system) for name in table},
             'worst': {'sample': worst, 'diverged': bool(result.diverged[worst]),
                       'rmse': result.rmse[worst].tolist(), 'plant': plants[worst]},
+            'members': {'plant': plants, 'rmse': result.rmse.tolist(),
+                        'itae': result.itae.tolist(), 'effort_peak': result.effort_peak.tolist(),
+                        'chattering': result.chattering.tolist(),
+                        'diverged': result.diverged.tolist(),
+                        'diverged_at': result.diverged_at.tolist()},
             'result': result}
 
 
@@ -132,7 +142,7 @@ def plot(summary: dict, directory: str) -> List[str]:
         axis = axes[j, 0]
         axis.fill_between(t, envelope[:, 0, j], envelope[:, 2, j], alpha=0.3,
                           label='min..max')
-        axis.plot(t, envelope[:, 1, j], label='median')
+        axis.plot(t, envelope[:, 1, j], label='mean')
         axis.set(xlabel='time [s]', ylabel=f'error joint {j + 1}')
         axis.legend(fontsize=8)
     fig.tight_layout()

@@ -21,7 +21,7 @@ from typing import Callable, Dict, Optional
 import numpy as np
 from scipy.optimize import differential_evolution
 
-from .batch import simulate_batch
+from .cluster import simulate_study
 from .config import RunConfig
 from .robustness import sample_plants
 
@@ -44,8 +44,12 @@ class Tuner:
 
     def __init__(self, config: RunConfig, objective: str = 'itae', duration: float = 3.0,
                  samples: int = 1, spread: float = 0.2, seed: int = 0,
-                 w_chattering: float = 0.1, w_peak: float = 0.1):
-        """Set up the search space from the gains' ``tune`` ranges and score the start."""
+                 w_chattering: float = 0.1, w_peak: float = 0.1, engine=None):
+        """
+        Set up the search space from the gains' ``tune`` ranges and score the start.
+
+        ``engine`` (a ``cluster.Engine``) runs each generation's chunks.
+        """
         ranges = bounds(config)
         if not ranges:
             raise ValueError(f'no tuning ranges for {config.controller} on '
@@ -55,6 +59,7 @@ class Tuner:
         self.objective = objective
         self.duration = duration
         self.w_chattering, self.w_peak = w_chattering, w_peak
+        self.engine = engine
         self.plants = sample_plants(config, samples, spread, seed) if samples > 1 else [{}]
         controller = config.build_controller()
         self.start = {name: controller.params[name] for name in ranges}
@@ -98,7 +103,7 @@ class Tuner:
         members = [self.gains(population[:, s]) for s in range(size)]
         gains = [m for m in members for _ in self.plants]
         plants = [p for _ in members for p in self.plants]
-        result = simulate_batch(self.config, plants, gains, duration=self.duration)
+        result = simulate_study(self.engine, self.config, plants, gains, duration=self.duration)
         tracking = result.itae if self.objective == 'itae' else result.rmse
         terms = np.vstack((tracking.sum(axis=1), result.chattering.sum(axis=1),
                            result.effort_peak.max(axis=1)))

@@ -229,7 +229,7 @@ def test_analysis_takes_units_and_inputs_from_the_urdf(tmp_path, capsys):
     assert report['units']['effort'] == SYSTEMS['urdf'].effort_unit
     assert list(report['segments'][0]['effort']) == ['u0', 'u1']
     assert 'cart (u = m)' in capsys.readouterr().out
-    assert SYSTEMS['urdf'].specialize({'urdf': 'cartpole'}).inputs == ('force cart',
-                                                                          'torque pole')
+    pole_on_a_rail = SYSTEMS['urdf'].specialize({'urdf': 'cartpole'})
+    assert pole_on_a_rail.inputs == ('force cart', 'torque pole')
     six = SYSTEMS['urdf'].specialize({'urdf': 'ur5e'})
     assert six.effort_unit == 'N m' and set(six.units.values()) == {'rad'}

@@ -37,6 +37,7 @@ import numpy as np
 from . import metrics, response
 from .units import effort_unit, input_names, joint_unit, metric_header
 from ..bag.reader import RunData
+from ..outputs import json_safe
 
 SCHEMA = 1
 DEFINITIONS = {
@@ -63,19 +64,6 @@ def segments_of(run: RunData) -> List[tuple]:
         stop = switches[i + 1][0] if i + 1 < len(switches) else math.inf
         out.append((name, max(t, float(run.time[0])), stop))
     return [(n, a, b) for n, a, b in out if np.any((run.time >= a) & (run.time < b))]
-
-
-def _clean(value):
-    """Make ``value`` JSON-safe: NaN and inf become None, numpy scalars floats."""
-    if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_clean(v) for v in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, (np.floating, np.integer)):
-        return _clean(float(value))
-    return value
 
 
 def true_functions(run: RunData, controller: str, mask) -> Optional[dict]:
@@ -180,9 +168,9 @@ def analyze(run: RunData, cutoff_hz: float = 50.0) -> dict:
                          'loop': _loop(run, a, b)})
     units = {'joints': {joint: joint_unit(joint, run.descriptor) for joint in run.joint_names},
              'effort': effort_unit(run.descriptor)}
-    return _clean({'schema': SCHEMA, 'bag': run.path, 'system': run.system,
-                   'joints': list(run.joint_names), 'units': units, 'definitions': DEFINITIONS,
-                   'segments': segments})
+    return json_safe({'schema': SCHEMA, 'bag': run.path, 'system': run.system,
+                      'joints': list(run.joint_names), 'units': units,
+                      'definitions': DEFINITIONS, 'segments': segments})
 
 
 def format_value(value) -> str:

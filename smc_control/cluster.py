@@ -1,0 +1,163 @@
+"""
+Where a study's batches run: in this process, or on a Dask cluster.
+
+A study (``robustness``, ``tune``) splits its members into chunks of the
+batched simulator.  The chunk size depends on the number of members alone
+(:func:`chunk_size`), and a member's result does not depend on which batch it
+runs in, so a study gives the same numbers in one process, on a local cluster
+and on a remote one.  :class:`Engine` runs the chunks here (one worker), on a
+local Dask cluster of worker processes (``workers`` > 1) or on an existing
+cluster (``scheduler``: the address ``dask scheduler`` prints).
+
+What crosses the network: the run configuration and each chunk's plant and
+gain overrides go out; each member's metrics and the chunk's error-envelope
+sums come back, never trajectories.  A worker that dies mid-study costs the
+chunks it held: the scheduler runs them again on another worker.
+"""
+
+import math
+import re
+from typing import Callable, List, Optional, Sequence
+
+from .batch import BatchResult, merge, simulate_batch
+
+#: members per chunk at least (a smaller batch spends its time in Python, not numpy)
+MIN_CHUNK = 500
+#: chunks a large study is split into at most: enough to balance workers, few enough that
+#: each is worth shipping
+MAX_CHUNKS = 16
+#: how often the scheduler may start a chunk again after its worker died
+ALLOWED_FAILURES = 3
+#: seconds to wait for a scheduler to answer
+CONNECT_TIMEOUT = 5
+_ADDRESS = re.compile(r'^(tcp|tls|inproc|ucx|ws|wss)://[\w.\-\[\]:]+$|^[\w.\-]+:\d{1,5}$')
+
+
+class ClusterError(RuntimeError):
+    """A Dask cluster could not be started or reached."""
+
+
+def chunk_size(members: int) -> int:
+    """Return the members per chunk of a study of ``members`` (not of the workers)."""
+    return max(1, min(members, max(MIN_CHUNK, math.ceil(members / MAX_CHUNKS))))
+
+
+def chunks(items: Sequence, size: int) -> List[Sequence]:
+    """Split ``items`` into consecutive chunks of ``size`` (the last may be shorter)."""
+    return [items[start:start + size] for start in range(0, len(items), size)]
+
+
+class Engine:
+    """Run a study's chunks here, on a local Dask cluster, or on a running one."""
+
+    def __init__(self, workers: int = 1, scheduler: Optional[str] = None,
+                 local_cluster: Optional[bool] = None):
+        """
+        Start a local cluster of ``workers`` processes or connect to ``scheduler``.
+
+        A local cluster is started when ``local_cluster`` says so (by default
+        for more than one worker); otherwise the chunks run in this process.
+        """
+        self.client = self._cluster = None
+        self.workers = workers
+        if local_cluster is None:
+            local_cluster = workers > 1
+        if scheduler is None and not local_cluster:
+            return
+        try:
+            from dask import config as dask_config
+            from distributed import Client, LocalCluster
+        except ImportError as error:  # pragma: no cover - a requirement of the package
+            raise ClusterError(f'Dask is not installed ({error}); pip install distributed')
+        dask_config.set({'distributed.scheduler.allowed-failures': ALLOWED_FAILURES})
+        if scheduler is not None:
+            if not _ADDRESS.match(scheduler):
+                raise ClusterError(f'--scheduler {scheduler[:200]!r} is not a scheduler '
+                                   'address (tcp://HOST:PORT, as dask scheduler prints it)')
+            try:
+                self.client = Client(scheduler, timeout=CONNECT_TIMEOUT)
+            except (OSError, TimeoutError) as error:
+                raise ClusterError(f'cannot reach the Dask scheduler at {scheduler}: '
+                                   f'{error}') from None
+            self.workers = len(self.client.scheduler_info(n_workers=-1)['workers'])
+        else:
+            self._cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
+                                         processes=True, dashboard_address=':0')
+            self.client = Client(self._cluster)
+
+    def describe(self) -> str:
+        """Say where the chunks run."""
+        if self.client is None:
+            return 'in this process'
+        where = 'a local cluster' if self._cluster is not None else \
+            f'the scheduler {self.client.scheduler.address}'
+        return f'on {self.workers} worker(s) of {where}'
+
+    def run(self, function: Callable, items: Sequence, sizes: Sequence[int],
+            progress: Optional[Callable[[float], None]] = None) -> list:
+        """
+        Return ``[function(*item) for item in items]``, in order.
+
+        ``sizes`` weighs each item for ``progress`` (its share of the work).
+        """
+        total = float(sum(sizes)) or 1.0
+        if self.client is None:
+            results, done = [], 0.0
+            for item, size in zip(items, sizes):
+                results.append(function(*item, progress=_within(progress, done, size, total)))
+                done += size
+            return results
+        from distributed import as_completed
+        futures = [self.client.submit(function, *item, pure=False) for item in items]
+        weight = {future.key: size for future, size in zip(futures, sizes)}
+        done = 0.0
+        for future in as_completed(futures):
+            done += weight[future.key]
+            if progress:
+                progress(done / total)
+        return self.client.gather(futures)
+
+    def close(self) -> None:
+        """Close the client and the local cluster (idempotent)."""
+        client, cluster, self.client, self._cluster = self.client, self._cluster, None, None
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+
+    def __enter__(self):
+        """Use as a context manager."""
+        return self
+
+    def __exit__(self, *exc):
+        """Close on the way out."""
+        self.close()
+
+
+def _within(progress, done, size, total):
+    if progress is None:
+        return None
+    return lambda fraction: progress((done + fraction * size) / total)
+
+
+def run_chunk(config, plants, gains, options: dict, progress=None) -> BatchResult:
+    """Simulate one chunk (on a worker); return its metrics, no trajectories."""
+    return simulate_batch(config, plants, gains, record=False, progress=progress, **options)
+
+
+def simulate_study(engine: Optional[Engine], config, plants: Sequence[dict],
+                   gains: Sequence[dict] = (), progress=None, **options) -> BatchResult:
+    """
+    Simulate every member of a study in chunks on ``engine`` (None: here, one batch a chunk).
+
+    ``plants`` and ``gains`` are per-member overrides as in ``simulate_batch``
+    (either may be empty); ``options`` are its keyword arguments.
+    """
+    size = max(len(plants), len(gains), 1)
+    plants = list(plants) or [{}] * size
+    gains = list(gains) or [{}] * size
+    step = chunk_size(size)
+    items = [(config, p, g, options) for p, g in zip(chunks(plants, step), chunks(gains, step))]
+    sizes = [len(item[1]) for item in items]
+    results = (engine or Engine()).run(run_chunk, items, sizes, progress)
+    return results[0] if len(results) == 1 else merge(results)
