@@ -233,3 +233,22 @@ def test_analysis_takes_units_and_inputs_from_the_urdf(tmp_path, capsys):
     assert pole_on_a_rail.inputs == ('force cart', 'torque pole')
     six = SYSTEMS['urdf'].specialize({'urdf': 'ur5e'})
     assert six.effort_unit == 'N m' and set(six.units.values()) == {'rad'}
+
+
+def test_the_rbf_approximation_of_a_urdf_arm_is_reported_on_all_its_joints(tmp_path):
+    """The thesis arm as a URDF: the same approximation error as the analytic arm's run."""
+    reports = {}
+    # the analytic arm's rbf_smc scenario is Liu's arm with friction: set the plain 3.55 arm
+    plants = {'urdf': ['plant.urdf=thesis_arm'],
+              'arm': ['plant.model=point_mass', 'plant.friction=false', 'plant.disturbance=false']}
+    for system, plant in plants.items():
+        bag = tmp_path / system
+        settings = [arg for value in plant for arg in ('--set', value)]
+        assert main(['simulate', '--system', system, '--controller', 'rbf_smc', '--duration',
+                     '0.5', '--quiet', '--bag', str(bag)] + settings) == 0
+        out = tmp_path / f'{system}.json'
+        assert main(['analyze', str(bag), '--json', str(out)]) == 0
+        reports[system] = json.loads(out.read_text())['segments'][0]['approximation']['f']
+    assert reports['arm']['reference_rms'] > 0
+    for key in ('rmse', 'reference_rms'):
+        assert math.isclose(reports['urdf'][key], reports['arm'][key], rel_tol=1e-9)

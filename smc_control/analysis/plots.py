@@ -117,7 +117,8 @@ def _estimates(run: RunData, controller: str, series) -> Dict[str, tuple]:
     labels = series.labels
     out = {}
     if 'f_hat1' in labels:
-        f_hat = series.values[:, [labels.index('f_hat1'), labels.index('f_hat2')]]
+        from .report import f_hat_columns
+        f_hat = series.values[:, f_hat_columns(labels)]
         out['||f_hat||'] = (series.time, np.linalg.norm(f_hat, axis=1))
         truth = _true_function(run, controller)
         if truth is not None:

@@ -84,7 +84,8 @@ def true_functions(run: RunData, controller: str, mask) -> Optional[dict]:
         return None
     model = cfg.system.build_model(cfg.plant)
     x = np.hstack((run.position[mask], run.velocity[mask]))
-    if run.system == 'arm' and 'f_hat1' in state.labels:
+    # an arm's RBF (the thesis arm's or a URDF arm's) estimates f of 3.60, one per joint
+    if 'f_hat1' in state.labels and hasattr(model, 'mass_matrix'):
         from ..controllers.arm_rbf_smc import ideal_output
         from ..trajectories import ReferencePoint
         lam = cfg.build_controller(controller).params['lambda']
@@ -104,11 +105,19 @@ def _approximation(run: RunData, controller: str, mask) -> Optional[dict]:
     values = series.sample_at(run.time[mask])
     labels = series.labels
     if 'f_hat1' in labels:
-        f_hat = values[:, [labels.index('f_hat1'), labels.index('f_hat2')]]
+        f_hat = values[:, f_hat_columns(labels)]
         return {'f': _rms_pair(np.linalg.norm(truth['f'] - f_hat, axis=1),
                                np.linalg.norm(truth['f'], axis=1))}
     return {name: _rms_pair(truth[name] - values[:, labels.index(f'{name}_hat')], truth[name])
             for name in ('f', 'g')}
+
+
+def f_hat_columns(labels) -> list:
+    """Return the columns of f_hat1, f_hat2, ... (one per joint) among an RBF's internals."""
+    columns = []
+    while f'f_hat{len(columns) + 1}' in labels:
+        columns.append(labels.index(f'f_hat{len(columns) + 1}'))
+    return columns
 
 
 def _rms_pair(error, reference):
