@@ -69,12 +69,9 @@ def merge(results: Sequence[BatchResult]) -> BatchResult:
     parts = None
     if first.envelope_parts is not None:
         stacked = np.stack([r.envelope_parts for r in results])
-        low = np.min(stacked[:, :, 0], axis=0)
-        high = np.max(stacked[:, :, 1], axis=0)
-        total, count = stacked[0, :, 2], stacked[0, :, 3]
-        for part in stacked[1:]:
-            total, count = total + part[:, 2], count + part[:, 3]
-        parts = np.stack((low, high, total, count), axis=1)
+        # a chunk with no member running at a sample has NaN bounds there: fmin/fmax skip them
+        parts = np.stack((np.fmin.reduce(stacked[:, :, 0]), np.fmax.reduce(stacked[:, :, 1]),
+                          stacked[:, :, 2].sum(axis=0), stacked[:, :, 3].sum(axis=0)), axis=1)
     return BatchResult(first.time, **joined, envelope_parts=parts,
                        envelope_time=first.envelope_time)
 

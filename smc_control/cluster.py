@@ -12,7 +12,8 @@ cluster (``scheduler``: the address ``dask scheduler`` prints).
 What crosses the network: the run configuration and each chunk's plant and
 gain overrides go out; each member's metrics and the chunk's error-envelope
 sums come back, never trajectories.  A worker that dies mid-study costs the
-chunks it held: the scheduler runs them again on another worker.
+chunks it held: the scheduler runs them again on another worker (up to its
+``distributed.scheduler.allowed-failures`` times, 3 by default).
 """
 
 import math
@@ -26,8 +27,6 @@ MIN_CHUNK = 500
 #: chunks a large study is split into at most: enough to balance workers, few enough that
 #: each is worth shipping
 MAX_CHUNKS = 16
-#: how often the scheduler may start a chunk again after its worker died
-ALLOWED_FAILURES = 3
 #: seconds to wait for a scheduler to answer
 CONNECT_TIMEOUT = 5
 _ADDRESS = re.compile(r'^(tcp|tls|inproc|ucx|ws|wss)://[\w.\-\[\]:]+$|^[\w.\-]+:\d{1,5}$')
@@ -65,11 +64,9 @@ class Engine:
         if scheduler is None and not local_cluster:
             return
         try:
-            from dask import config as dask_config
             from distributed import Client, LocalCluster
         except ImportError as error:  # pragma: no cover - a requirement of the package
             raise ClusterError(f'Dask is not installed ({error}); pip install distributed')
-        dask_config.set({'distributed.scheduler.allowed-failures': ALLOWED_FAILURES})
         if scheduler is not None:
             if not _ADDRESS.match(scheduler):
                 raise ClusterError(f'--scheduler {scheduler[:200]!r} is not a scheduler '

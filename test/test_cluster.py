@@ -47,6 +47,16 @@ def test_chunked_study_equals_one_batch():
     assert running.sum() == whole.envelope_parts[-1, 3, 0]
     assert np.array_equal(simulate_study(None, config, plants, **options).rmse, whole.rmse,
                           equal_nan=True)
+    # diverged plants first: the first chunk has no member left, its bounds are NaN
+    order = np.argsort(~whole.diverged, kind='stable')
+    plants = [plants[i] for i in order]
+    assert whole.diverged.sum() >= 25
+    whole = simulate_batch(config, plants, **options)
+    parts = merge([simulate_batch(config, plants[i:i + 25], **options)
+                   for i in range(0, 90, 25)])
+    assert np.array_equal(whole.error_envelope[:, [0, 2]], parts.error_envelope[:, [0, 2]],
+                          equal_nan=True)
+    assert np.isfinite(parts.error_envelope[-1]).all()
 
 
 def _scheduler(tmp_path, workers):

@@ -33,7 +33,7 @@ class LiveBag:
         """Write serialized CDR bytes."""
         self.writer.write_raw(topic, msgtype, t_ns, bytes(data))
 
-    def write(self, topic: str, msg, t_ns: int) -> None:
+    def write(self, topic: str, t_ns: int, msg) -> None:
         """Serialize and write an rclpy message."""
         self.writer.write_raw(topic, message_type(msg), t_ns, serialize_message(msg))
 

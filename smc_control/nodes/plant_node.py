@@ -260,7 +260,7 @@ class PlantNode(Node):
 
     def _record(self, topic, msg, step):
         if self.bag is not None:
-            self.bag.write(topic, msg, self._t_ns(step))
+            self.bag.write(topic, self._t_ns(step), msg)
 
     def _record_raw(self, topic, msgtype, data, step):
         if self.bag is not None and step >= 0:

@@ -97,7 +97,7 @@ class RecorderNode(Node):
         elif msgtype == contract.JOINT_STATE_TYPE:
             if self.held is not None:  # contract.recorded_effort: the next live one has it
                 self.held.effort = msg.effort
-                self.bag.write(topic, self.held, contract.stamp_ns(self.held.header.stamp))
+                self.bag.write(topic, contract.stamp_ns(self.held.header.stamp), self.held)
             self.held = msg
         elif msgtype == contract.TRAJECTORY_TYPE:
             self.bag.write_raw(topic, msgtype, contract.stamp_ns(msg.header.stamp), data)
@@ -112,7 +112,7 @@ class RecorderNode(Node):
         held, self.held = self.held, None
         if held is not None:
             try:
-                bag.write(contract.JOINT_STATES, held, contract.stamp_ns(held.header.stamp))
+                bag.write(contract.JOINT_STATES, contract.stamp_ns(held.header.stamp), held)
             except WriteFailed as error:  # the partial bag is gone; close says nothing more
                 self.get_logger().error(str(error))
         bag.close()
