@@ -22,6 +22,7 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
+from . import compiled
 from .config import RunConfig
 from .simulation import closed_loop_step, PlantIntegrator
 
@@ -122,14 +123,17 @@ def simulate_batch(config: RunConfig, plants: Optional[Sequence[dict]] = None,
                    gains: Optional[Sequence[dict]] = None, duration: Optional[float] = None,
                    record: bool = False, metrics_from: float = 0.0,
                    divergence_error: float = 2.0, envelope_every: int = 0,
-                   progress: Optional[Callable[[float], None]] = None) -> BatchResult:
+                   progress: Optional[Callable[[float], None]] = None,
+                   serial: bool = False) -> BatchResult:
     """
     Simulate B members of ``config``: member k uses plants[k] and gains[k] overrides.
 
     Metrics (per member): RMSE and ITAE per joint over t >= ``metrics_from``,
     peak effort and chattering index (total variation of u per second) per input,
     by the definitions of ``analysis.metrics`` (trapezoid rule over the samples),
-    so that they equal what ``analyze`` gives for the same run.
+    so that they equal what ``analyze`` gives for the same run.  A member runs
+    compiled where its model and controller have a compiled form (``compiled``),
+    in numba's threads unless ``serial``.
     """
     plants = list(plants or [])
     gains = list(gains or [])
@@ -151,16 +155,50 @@ def simulate_batch(config: RunConfig, plants: Optional[Sequence[dict]] = None,
     n_joints = len(system.joint_names)
     steps = int(round(duration * config.run['rate']))
     time = np.arange(steps) * config.dt
+    plan = compiled.plan(model, controller, members=size)
+    if plan is None:
+        sums = _numpy_loop(controller, plant, trajectory, steps, system.n_inputs, metrics_from,
+                           divergence_error, envelope_every, record, progress)
+    else:
+        first = next((k for k in range(steps) if k * config.dt >= metrics_from), steps)
+        sums = _compiled_sums(compiled.run_batch(
+            plan, plant, trajectory.sample(time), steps, system.n_inputs, first,
+            divergence_error, envelope_every, record, serial, progress), first, steps,
+            n_joints, system.n_inputs, envelope_every, config.dt)
+    squared, itae, peak, variation, first_sq, last_sq, last_weighted, counted = sums[:8]
+    states, efforts, envelope, envelope_time = sums[8:]
+    controller.close()
+    span = max(counted - 1, 1) * config.dt
+    diverged, diverged_at = plant.retired, plant.retired_at
+    if counted > 1:  # as analysis.metrics: sqrt(1/T integral e^2), integral of (t - t0)|e|
+        rmse = np.sqrt((squared - 0.5 * (first_sq + last_sq)) / (counted - 1))
+        itae = itae - 0.5 * last_weighted * config.dt
+    else:
+        rmse = np.sqrt(squared / max(counted, 1))
+    chattering = variation / span
+    for array in (rmse, itae, peak, chattering):
+        array[diverged] = np.nan
+    return BatchResult(time, rmse, itae, peak, chattering, diverged, diverged_at,
+                       states, efforts,
+                       np.array(envelope) if envelope_every else None,
+                       np.array(envelope_time) if envelope_every else None)
+
+
+def _numpy_loop(controller, plant, trajectory, steps, n_inputs, metrics_from,
+                divergence_error, envelope_every, record, progress) -> tuple:
+    """Run the batch in numpy; return its sums (as ``_compiled_sums`` does)."""
+    size, n_states = plant.state.shape
+    n_joints = len(trajectory(0.0).position)
     squared = np.zeros((size, n_joints))
     itae = np.zeros((size, n_joints))
-    peak = np.zeros((size, system.n_inputs))
-    variation = np.zeros((size, system.n_inputs))
+    peak = np.zeros((size, n_inputs))
+    variation = np.zeros((size, n_inputs))
     previous = None
     counted = 0
     t_first = None
     first_sq = last_sq = last_weighted = None
-    states = np.empty((steps, size, plant.state.shape[1])) if record else None
-    efforts = np.empty((steps, size, system.n_inputs)) if record else None
+    states = np.empty((steps, size, n_states)) if record else None
+    efforts = np.empty((steps, size, n_inputs)) if record else None
     envelope, envelope_time = [], []
     report_every = max(1, steps // 100)
     with np.errstate(all='ignore'):
@@ -183,7 +221,7 @@ def simulate_batch(config: RunConfig, plants: Optional[Sequence[dict]] = None,
                 last_weighted = (t - t_first) * np.abs(error)
                 first_sq = last_sq if first_sq is None else first_sq
                 squared += last_sq
-                itae += last_weighted * config.dt
+                itae += last_weighted * plant.dt
                 peak = np.maximum(peak, np.abs(effort))
                 if previous is not None:
                     variation += np.abs(effort - previous)
@@ -192,21 +230,24 @@ def simulate_batch(config: RunConfig, plants: Optional[Sequence[dict]] = None,
             plant.retire(np.any(np.abs(error) > divergence_error, axis=1), t)
             if progress and (k + 1) % report_every == 0:
                 progress((k + 1) / steps)
-    controller.close()
-    span = max(counted - 1, 1) * config.dt
-    diverged, diverged_at = plant.retired, plant.retired_at
-    if counted > 1:  # as analysis.metrics: sqrt(1/T integral e^2), integral of (t - t0)|e|
-        rmse = np.sqrt((squared - 0.5 * (first_sq + last_sq)) / (counted - 1))
-        itae = itae - 0.5 * last_weighted * config.dt
-    else:
-        rmse = np.sqrt(squared / max(counted, 1))
-    chattering = variation / span
-    for array in (rmse, itae, peak, chattering):
-        array[diverged] = np.nan
-    return BatchResult(time, rmse, itae, peak, chattering, diverged, diverged_at,
-                       states, efforts,
-                       np.array(envelope) if envelope_every else None,
-                       np.array(envelope_time) if envelope_every else None)
+    return (squared, itae, peak, variation, first_sq, last_sq, last_weighted, counted,
+            states, efforts, envelope, envelope_time)
+
+
+def _compiled_sums(out: dict, first: int, steps: int, n_joints: int, n_inputs: int,
+                   envelope_every: int, dt: float) -> tuple:
+    """Return the compiled batch's sums in the order of ``_numpy_loop``."""
+    sums = out['sums']
+    rows = [sums[:, i, :n_joints] for i in range(5)]
+    counted = max(steps - first, 0)
+    envelope = [_envelope_part(error, running)
+                for error, running in zip(out['envelope'], out['running'])]
+    times = [k * dt for k in range(0, steps, envelope_every)] if envelope_every else []
+    return (rows[0], rows[1], sums[:, 5, :n_inputs], sums[:, 6, :n_inputs],
+            rows[2] if counted else None, rows[3] if counted else None,
+            rows[4] if counted else None, counted,
+            out['states'] if out['states'].size else None,
+            out['efforts'] if out['efforts'].size else None, envelope, times)
 
 
 def member_config(config: RunConfig, plant: dict, gains: dict) -> RunConfig:

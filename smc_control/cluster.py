@@ -138,8 +138,25 @@ def _within(progress, done, size, total):
 
 
 def run_chunk(config, plants, gains, options: dict, progress=None) -> BatchResult:
-    """Simulate one chunk (on a worker); return its metrics, no trajectories."""
-    return simulate_batch(config, plants, gains, record=False, progress=progress, **options)
+    """
+    Simulate one chunk (on a worker); return its metrics, no trajectories.
+
+    On a Dask worker the chunk keeps to the worker's thread: the worker
+    process is the unit of parallelism there, and its threads may run
+    several chunks at once.
+    """
+    return simulate_batch(config, plants, gains, record=False, progress=progress,
+                          serial=_on_worker(), **options)
+
+
+def _on_worker() -> bool:
+    """Return whether this code runs in a Dask worker's task."""
+    try:
+        from distributed import get_worker
+        get_worker()
+    except (ImportError, ValueError):
+        return False
+    return True
 
 
 def simulate_study(engine: Optional[Engine], config, plants: Sequence[dict],

@@ -18,6 +18,7 @@ from typing import Callable, Optional, Tuple
 
 import numpy as np
 
+from . import compiled
 from .config import RunConfig
 from .trajectories import ReferencePoint
 
@@ -268,8 +269,12 @@ def simulate(config: RunConfig, duration: Optional[float] = None,
     effort = np.empty((steps, n_inputs))
     refs = trajectory.sample(time)  # the reference depends on time alone
     internals = np.empty((steps, len(labels)))
+    plan = compiled.plan(plant.model, controller)
+    if plan is not None:
+        compiled.run(plan, plant, refs, steps, (state, command, effort, internals),
+                     controller.name, progress)
     report_every = max(1, steps // 100)
-    for k in range(steps):
+    for k in range(steps if plan is None else 0):
         reference = ReferencePoint(refs.position[k], refs.velocity[k], refs.acceleration[k])
         state[k] = plant.state
         command[k], values, effort[k] = closed_loop_step(controller, plant, reference)

@@ -24,6 +24,16 @@ from .base import PerJoint, SlidingModeController
 from ..parameters import gain
 
 
+def sliding_variable(c1, e, de):
+    """Return s = de + C1 e (4.18), elementwise."""
+    return de + c1 * e
+
+
+def acceleration(ref_acc, c1, c2, e, de, s, switch):
+    """Return the bracket ddq_d - C1 de - e - C2 s - eta sw(s) of step 2, elementwise."""
+    return ref_acc - c1 * de - e - c2 * s - switch
+
+
 class ArmBackstepping(PerJoint, SlidingModeController):
     """Two-step backstepping sliding mode control."""
 
@@ -43,8 +53,8 @@ class ArmBackstepping(PerJoint, SlidingModeController):
         c1, c2 = self.gains('c1'), self.gains('c2')
         e = q - reference.position
         de = dq - reference.velocity
-        s = de + c1 * e
-        acc = (reference.acceleration - c1 * de - e - c2 * s
-               - self.switching_term(s, self.gains('eta')))
+        s = sliding_variable(c1, e, de)
+        switch = self.switching_term(s, self.gains('eta'))
+        acc = acceleration(reference.acceleration, c1, c2, e, de, s, switch)
         tau = self.model.inverse_dynamics(q, dq, acc)
         return tau, self.internals(s=s)

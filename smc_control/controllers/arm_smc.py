@@ -22,6 +22,16 @@ from .base import PerJoint, SlidingModeController
 from ..parameters import gain
 
 
+def sliding_variable(lam, e, de):
+    """Return sigma = Lambda e + de (3.44 to 3.46), elementwise."""
+    return lam * e + de
+
+
+def acceleration(ref_acc, lam, de, switch):
+    """Return the bracket ddq_d + Lambda de + K sw(sigma) of the control law, elementwise."""
+    return ref_acc + lam * de + switch
+
+
 class ArmSMC(PerJoint, SlidingModeController):
     """Model-based sliding mode control with a selectable switching function."""
 
@@ -39,8 +49,8 @@ class ArmSMC(PerJoint, SlidingModeController):
         lam = self.gains('lambda')
         e = reference.position - q
         de = reference.velocity - dq
-        sigma = lam * e + de
+        sigma = sliding_variable(lam, e, de)
         switch = self.switching_term(sigma, self.gains('k'))
-        acc = reference.acceleration + lam * de + switch
+        acc = acceleration(reference.acceleration, lam, de, switch)
         tau = self.model.inverse_dynamics(q, dq, acc)
         return tau, self.internals(s=sigma)

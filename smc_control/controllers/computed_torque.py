@@ -12,6 +12,16 @@ from .base import Controller, PerJoint
 from ..parameters import gain
 
 
+def outer_loop(ref_acc, kp, kd, e, de):
+    """Return u = ddq_d + Kd de + Kp e, the PD outer loop (3.36 to 3.38), elementwise."""
+    return ref_acc + kd * de + kp * e
+
+
+def filtered_error(kp, kd, e, de):
+    """Return s = de + (Kp / Kd) e, elementwise."""
+    return de + kp / kd * e
+
+
 class ComputedTorque(PerJoint, Controller):
     """Computed torque control with a PD outer loop."""
 
@@ -29,6 +39,5 @@ class ComputedTorque(PerJoint, Controller):
         kp, kd = self.gains('kp'), self.gains('kd')
         e = reference.position - q
         de = reference.velocity - dq
-        tau = self.model.inverse_dynamics(q, dq, reference.acceleration + kd * de + kp * e)
-        s = de + kp / kd * e
-        return tau, self.internals(s=s)
+        tau = self.model.inverse_dynamics(q, dq, outer_loop(reference.acceleration, kp, kd, e, de))
+        return tau, self.internals(s=filtered_error(kp, kd, e, de))

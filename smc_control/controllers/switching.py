@@ -35,6 +35,27 @@ def params(n: int, alpha: float = 5.0, beta: float = 20.0):
     )
 
 
+def term(kind: int, s, gain, layer, alpha, integral):
+    """
+    Return the switching term of kind ``KINDS[kind]`` for s (elementwise).
+
+    One formula for every path: s and the gains are arrays (one run or a
+    batch) or floats (the compiled loop, one joint at a time).
+    """
+    if kind == 0:
+        return gain * np.sign(s)
+    if kind == 1:
+        return gain * np.minimum(np.maximum(s / layer, -1.0), 1.0)
+    if kind == 2:
+        return gain * np.tanh(s / layer)
+    return alpha * np.sqrt(np.abs(s)) * np.sign(s) + integral
+
+
+def integral_rate(s, beta):
+    """Return dw/dt = beta sgn(s) of the super-twisting integrator."""
+    return beta * np.sign(s)
+
+
 class SwitchingTerm:
     """Evaluate the selected switching term, holding the super-twisting integrator."""
 
@@ -49,17 +70,11 @@ class SwitchingTerm:
 
     def __call__(self, s: np.ndarray, gain, params: dict, integrate: bool = True) -> np.ndarray:
         """Return the switching term for s; ``integrate`` false holds the integrator."""
-        kind = params['switching']
-        if kind == 'sign':
-            return gain * np.sign(s)
-        layer = params['boundary_layer']
-        if kind == 'saturation':
-            return gain * np.minimum(np.maximum(s / layer, -1.0), 1.0)
-        if kind == 'tanh':
-            return gain * np.tanh(s / layer)
-        alpha = np.asarray(params['st_alpha'])
+        kind = KINDS.index(params['switching'])
+        if kind < 3:
+            return term(kind, s, gain, params['boundary_layer'], None, None)
         beta = np.asarray(params['st_beta'])
-        term = alpha * np.sqrt(np.abs(s)) * np.sign(s) + self.integral
+        value = term(kind, s, gain, None, np.asarray(params['st_alpha']), self.integral)
         if integrate:
-            self.integral = self.integral + self.dt * beta * np.sign(s)
-        return term
+            self.integral = self.integral + self.dt * integral_rate(s, beta)
+        return value

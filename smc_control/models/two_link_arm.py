@@ -83,8 +83,8 @@ class TwoLinkArm:
             raise ValueError('p does not give a positive definite H(q) for every q2 '
                              '(need p2 > 0 and p1 p2 > p3^2)')
         self._p_floats = tuple(float(v) for v in self.p) if self.p.ndim == 1 else None
-        self._friction = bool(np.any(self.friction_coeff))
-        self._disturbance = bool(np.any(self.disturbance_amplitude))
+        self._loads = ((bool(np.any(self.friction_coeff)), self.friction_coeff),
+                       (bool(np.any(self.disturbance_amplitude)), self.disturbance_amplitude))
 
     @classmethod
     def from_params(cls, params: dict, nominal: bool = False) -> 'TwoLinkArm':
@@ -137,8 +137,9 @@ class TwoLinkArm:
         if x.ndim == 1 and np.ndim(u) == 1:
             return np.array(self.derivative_floats(t, x.tolist(), u.tolist()))
         dq1, dq2 = x[..., 2], x[..., 3]
-        ddq1, ddq2 = self._accelerations(t, x[..., 0], x[..., 1], dq1, dq2, u[..., 0],
-                                         u[..., 1], np.cos, np.sin, np.sign, self.p)
+        ddq1, ddq2 = accelerations(t, x[..., 0], x[..., 1], dq1, dq2, u[..., 0], u[..., 1],
+                                   self.p, self.g, self._loads[0], self._loads[1],
+                                   np.cos, np.sin, np.sign)
         out = np.empty(np.shape(ddq1) + (4,))
         out[..., 0], out[..., 1], out[..., 2], out[..., 3] = dq1, dq2, ddq1, ddq2
         return out
@@ -151,51 +152,33 @@ class TwoLinkArm:
         several times faster than numpy on four numbers.
         """
         q1, q2, dq1, dq2 = x
-        ddq1, ddq2 = self._accelerations(t, q1, q2, dq1, dq2, u[0], u[1], math.cos, math.sin,
-                                         _sign, self._p_floats)
+        ddq1, ddq2 = accelerations(t, q1, q2, dq1, dq2, u[0], u[1], self._p_floats, self.g,
+                                   self._loads[0], self._loads[1], math.cos, math.sin, _sign)
         return dq1, dq2, ddq1, ddq2
-
-    def _accelerations(self, t, q1, q2, dq1, dq2, u1, u2, cos, sin, sign, p) -> tuple:
-        """Solve H ddq = tau - C dq - G - F - tau_d, written out per joint (3.81)."""
-        p1, p2, p3, p4, p5 = p
-        c2, s2 = cos(q2), sin(q2)
-        g12 = self.g * p5 * cos(q1 + q2)
-        rhs1 = u1 + p3 * s2 * (2.0 * dq1 + dq2) * dq2 - p4 * self.g * cos(q1) - g12
-        rhs2 = u2 - p3 * s2 * dq1 * dq1 - g12
-        if self._friction:
-            rhs1 = rhs1 - self.friction_coeff * sign(dq1)
-            rhs2 = rhs2 - self.friction_coeff * sign(dq2)
-        if self._disturbance:
-            rhs1 = rhs1 - self.disturbance_amplitude * sin(t)
-            rhs2 = rhs2 - self.disturbance_amplitude * sin(t)
-        h11 = p1 + p2 + 2.0 * p3 * c2
-        h12 = p2 + p3 * c2
-        det = h11 * p2 - h12 * h12
-        return (p2 * rhs1 - h12 * rhs2) / det, (h11 * rhs2 - h12 * rhs1) / det
 
     def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """Return H(q) ddq + C(q, dq) dq + G(q), the torque that gives ddq (no F, tau_d)."""
-        single = q.ndim == 1 and np.ndim(dq) == 1 and np.ndim(ddq) == 1
-        if single:  # as in derivative: floats for one arm
+        if q.ndim == 1 and np.ndim(dq) == 1 and np.ndim(ddq) == 1:  # floats for one arm
             (q1, q2), (dq1, dq2), (a1, a2) = q.tolist(), dq.tolist(), ddq.tolist()
-            p1, p2, p3, p4, p5 = self._p_floats
-            cos, sin = math.cos, math.sin
-        else:
-            p1, p2, p3, p4, p5 = self.p
-            q1, q2, dq1, dq2 = q[..., 0], q[..., 1], dq[..., 0], dq[..., 1]
-            a1, a2 = ddq[..., 0], ddq[..., 1]
-            cos, sin = np.cos, np.sin
-        c2, s2 = cos(q2), sin(q2)
-        g12 = self.g * p5 * cos(q1 + q2)
-        h12 = p2 + p3 * c2
-        tau1 = ((p1 + p2 + 2.0 * p3 * c2) * a1 + h12 * a2
-                - p3 * s2 * dq2 * (2.0 * dq1 + dq2) + p4 * self.g * cos(q1) + g12)
-        tau2 = h12 * a1 + p2 * a2 + p3 * s2 * dq1 * dq1 + g12
-        if single:
-            return np.array((tau1, tau2))
+            return np.array(inverse_dynamics(q1, q2, dq1, dq2, a1, a2, self._p_floats, self.g,
+                                             math.cos, math.sin))
+        tau1, tau2 = inverse_dynamics(q[..., 0], q[..., 1], dq[..., 0], dq[..., 1],
+                                      ddq[..., 0], ddq[..., 1], self.p, self.g, np.cos, np.sin)
         out = np.empty(np.broadcast_shapes(np.shape(tau1), np.shape(tau2)) + (2,))
         out[..., 0], out[..., 1] = tau1, tau2
         return out
+
+    def kernel_params(self) -> np.ndarray:
+        """
+        Return the arm as the compiled loop reads it (``kernel``), one row per member.
+
+        Columns: p1..p5, g, then friction (on, coefficient) and disturbance (on, amplitude).
+        """
+        p = np.atleast_2d(self.p.T)
+        (friction, coeff), (disturbance, amplitude) = self._loads
+        columns = np.broadcast_arrays(*p.T, self.g, float(friction), coeff,
+                                      float(disturbance), amplitude)
+        return np.stack([np.asarray(c, dtype=float) for c in columns], axis=-1).reshape(-1, 10)
 
     def energy(self, x: np.ndarray) -> np.ndarray:
         """Kinetic plus potential energy, conserved when u, F and tau_d vanish."""
@@ -204,6 +187,45 @@ class TwoLinkArm:
         potential = self.g * (p4 * np.sin(q[..., 0]) + p5 * np.sin(q[..., 0] + q[..., 1]))
         kinetic = 0.5 * np.einsum('...i,...ij,...j->...', dq, self.mass_matrix(q), dq)
         return kinetic + potential
+
+
+def accelerations(t, q1, q2, dq1, dq2, u1, u2, p, g, friction, disturbance, cos, sin, sign):
+    """
+    Solve H ddq = tau - C dq - G - F - tau_d, written out per joint (3.81).
+
+    One formula for every path: the arguments are floats (with ``math``),
+    arrays of batch members (with numpy's functions) or the compiled loop's
+    floats; ``friction`` and ``disturbance`` are (on, coefficient) pairs.
+    """
+    p1, p2, p3, p4, p5 = p
+    c2, s2 = cos(q2), sin(q2)
+    g12 = g * p5 * cos(q1 + q2)
+    rhs1 = u1 + p3 * s2 * (2.0 * dq1 + dq2) * dq2 - p4 * g * cos(q1) - g12
+    rhs2 = u2 - p3 * s2 * dq1 * dq1 - g12
+    on, coeff = friction
+    if on:
+        rhs1 = rhs1 - coeff * sign(dq1)
+        rhs2 = rhs2 - coeff * sign(dq2)
+    on, amplitude = disturbance
+    if on:
+        rhs1 = rhs1 - amplitude * sin(t)
+        rhs2 = rhs2 - amplitude * sin(t)
+    h11 = p1 + p2 + 2.0 * p3 * c2
+    h12 = p2 + p3 * c2
+    det = h11 * p2 - h12 * h12
+    return (p2 * rhs1 - h12 * rhs2) / det, (h11 * rhs2 - h12 * rhs1) / det
+
+
+def inverse_dynamics(q1, q2, dq1, dq2, a1, a2, p, g, cos, sin):
+    """Return (tau1, tau2) = H(q) ddq + C(q, dq) dq + G(q), written out (3.81 without F, tau_d)."""
+    p1, p2, p3, p4, p5 = p
+    c2, s2 = cos(q2), sin(q2)
+    g12 = g * p5 * cos(q1 + q2)
+    h12 = p2 + p3 * c2
+    tau1 = ((p1 + p2 + 2.0 * p3 * c2) * a1 + h12 * a2
+            - p3 * s2 * dq2 * (2.0 * dq1 + dq2) + p4 * g * cos(q1) + g12)
+    tau2 = h12 * a1 + p2 * a2 + p3 * s2 * dq1 * dq1 + g12
+    return tau1, tau2
 
 
 def _sign(value: float) -> float:

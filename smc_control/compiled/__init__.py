@@ -1,0 +1,159 @@
+"""
+The compiled closed loop: which runs it takes, and their arrays as it reads them.
+
+``simulation.simulate`` and ``batch.simulate_batch`` hand a run here when
+its plant model and controller have a compiled form (:data:`MODELS`,
+:data:`LAWS`: the thesis arm under SMC, computed torque and backstepping).
+The compiled loops (``loops``, numba) call the models' and controllers' own
+equation functions, the ones their numpy methods call, so the equations have
+one source; everything else runs the numpy loop.  ``SMC_CONTROL_COMPILED=0``
+in the environment sends every run to the numpy loop.  This module does not
+import numba: the ROS nodes never need it.
+"""
+
+from dataclasses import dataclass
+import os
+from typing import Optional
+
+import numpy as np
+
+from ..controllers import arm_backstepping, arm_smc, computed_torque, switching
+from ..controllers.arm_backstepping import ArmBackstepping
+from ..controllers.arm_smc import ArmSMC
+from ..controllers.computed_torque import ComputedTorque
+from ..models import two_link_arm
+from ..models.two_link_arm import TwoLinkArm
+
+#: model classes with a compiled form: their code in ``loops``
+MODELS = {TwoLinkArm: 0}
+#: controller classes with a compiled form: their code in ``loops`` and the gains it reads,
+#: in order (each repeated per joint), then the switching function's settings
+LAWS = {
+    ArmSMC: (0, ('lambda', 'k')),
+    ComputedTorque: (1, ('kp', 'kd')),
+    ArmBackstepping: (2, ('c1', 'c2', 'eta')),
+}
+
+#: the models' and controllers' equation functions the loops call: numba compiles them as
+#: they are, and their files' text keys its cache
+EQUATIONS = (two_link_arm.accelerations, two_link_arm.inverse_dynamics, switching.term,
+             switching.integral_rate, arm_smc.sliding_variable, arm_smc.acceleration,
+             computed_torque.outer_loop, computed_torque.filtered_error,
+             arm_backstepping.sliding_variable, arm_backstepping.acceleration)
+
+
+def enabled() -> bool:
+    """Return whether runs may take the compiled loop (``SMC_CONTROL_COMPILED`` is not 0)."""
+    return os.environ.get('SMC_CONTROL_COMPILED', '1') != '0'
+
+
+@dataclass
+class Plan:
+    """A run as the compiled loop takes it: codes and packed parameters."""
+
+    model: int
+    law: int
+    #: the simulated plant, one row per member
+    plant: np.ndarray
+    #: the controller's nominal model
+    nominal: np.ndarray
+    #: the controller's gains, one row per member
+    gains: np.ndarray
+    #: the controller's state (super-twisting integrators), one row per member
+    state: np.ndarray
+
+
+def plan(plant_model, controller, members: int = 1) -> Optional[Plan]:
+    """Return the compiled plan of a run, or None where it has no compiled form."""
+    if not enabled() or type(plant_model) not in MODELS or type(controller) not in LAWS:
+        return None
+    if type(controller.model) is not type(plant_model):
+        return None
+    law, names = LAWS[type(controller)]
+    n = controller.n_joints
+    columns = [_per_member(controller.params[name], members, n) for name in names]
+    if isinstance(controller, (ArmSMC, ArmBackstepping)):
+        params = controller.params
+        columns += [_per_member(params['st_alpha'], members, n),
+                    _per_member(params['st_beta'], members, n),
+                    _per_member(params['boundary_layer'], members, 1),
+                    np.full((members, 1), float(switching.KINDS.index(params['switching'])))]
+    plant = plant_model.kernel_params()
+    return Plan(MODELS[type(plant_model)], law,
+                np.array(np.broadcast_to(plant, (members, plant.shape[1])), order='C'),
+                controller.model.kernel_params()[0], np.array(np.hstack(columns), order='C'),
+                np.zeros((members, n)))
+
+
+def _per_member(value, members: int, width: int) -> np.ndarray:
+    """Return a gain as (members, width): a batch's (B, 1) or (B, n), or one value or list."""
+    array = np.asarray(value, dtype=float)
+    if array.ndim < 2:
+        array = np.broadcast_to(np.atleast_1d(array), (1, width) if array.ndim else (1, 1))
+    return np.broadcast_to(array, (members, width)).astype(float)
+
+
+def _blocks(steps: int, progress):
+    """Yield (first, last) periods: the whole run, or a hundredth at a time with progress."""
+    size = steps if progress is None else max(1, steps // 100)
+    for first in range(0, steps, size):
+        yield first, min(first + size, steps)
+
+
+def run(plan: Plan, plant, refs, steps: int, arrays, name: str, progress=None):
+    """
+    Run one closed loop compiled, filling ``arrays`` (state, command, effort, internals).
+
+    ``plant`` is the run's ``PlantIntegrator`` (its state and step index
+    advance); raises ``SimulationDiverged`` as the numpy loop does.
+    """
+    from . import loops
+    from ..simulation import SimulationDiverged
+    x = plant.state.copy()
+    for first, last in _blocks(steps, progress):
+        status, k = loops.run(plan.model, plan.law, first, last, x, plan.state[0],
+                              plan.plant[0], plan.nominal, plan.gains[0], *refs, plant.dt,
+                              plant.substeps, plant.effort_limit, plant.state_limit, *arrays)
+        if status == 1:
+            raise SimulationDiverged(f'controller {name} returned a non-finite effort at '
+                                     f't = {k * plant.dt:.4f} s')
+        plant.state, plant.step_index = x.copy(), k + (status == 2)
+        if status == 2:
+            plant.check()
+        if progress:
+            progress(last / steps)
+
+
+def run_batch(plan: Plan, plant, refs, steps: int, n_inputs: int, metrics_first: int,
+              divergence_error: float, envelope_every: int, record: bool,
+              serial: bool = False, progress=None) -> dict:
+    """
+    Run a batch compiled on ``plant`` (a batch ``PlantIntegrator``, retiring its members).
+
+    Return the arrays ``batch.simulate_batch`` finishes its metrics from.
+    """
+    from . import loops
+    members, n_states = plant.state.shape
+    n_joints = refs[0].shape[1]
+    width = max(n_joints, n_inputs)
+    out = {
+        'sums': np.zeros((members, 7, width)),
+        'previous': np.zeros((members, n_inputs)),
+        'envelope': np.zeros((-(-steps // envelope_every) if envelope_every else 0, members,
+                              n_joints)),
+        'states': np.empty((steps, members, n_states) if record else (0, 0, n_states)),
+        'efforts': np.empty((steps, members, n_inputs) if record else (0, 0, n_inputs)),
+    }
+    out['running'] = np.zeros(out['envelope'].shape[:2], dtype=bool)
+    x = plant.state.copy()
+    loop = loops.run_batch_serial if serial else loops.run_batch
+    for first, last in _blocks(steps, progress):
+        loop(plan.model, plan.law, first, last, x, plan.state, plan.plant, plan.nominal,
+             plan.gains, *refs, plant.dt, plant.substeps, plant.effort_limit,
+             plant.state_limit, metrics_first, divergence_error, envelope_every,
+             plant.retired, plant.retired_at, out['sums'], out['previous'], out['envelope'],
+             out['running'], record, out['states'], out['efforts'])
+        if progress:
+            progress(last / steps)
+    plant.state, plant.step_index = x, steps
+    return out

@@ -1,0 +1,267 @@
+"""
+The closed loop of ``simulation`` compiled with numba, for one run or a batch.
+
+The same period as ``simulation.closed_loop_step`` and ``PlantIntegrator``:
+the controller's law on the sampled state, saturation, the effort held over
+``substeps`` classical Runge-Kutta steps, the state checked.  The equations
+are not written here: ``_derivative`` and ``_law`` unpack the packed arrays of
+:class:`smc_control.compiled.Plan` and call the model's and controller's own
+functions, which numba compiles as they are (``register_jitable``).  A batch
+runs its members in parallel threads (``prange``), each member the single-run
+loop plus the metric sums of ``batch.simulate_batch``.
+"""
+
+import hashlib
+import inspect
+import math
+import os
+from pathlib import Path
+import tempfile
+import types
+import warnings
+
+import numba
+from numba.extending import register_jitable
+import numpy as np
+
+from . import EQUATIONS
+from ..controllers import arm_backstepping, arm_smc, computed_torque, switching
+from ..models import two_link_arm
+
+
+def _cache_directory() -> str:
+    """
+    Return where numba caches the compiled loops: one folder per version of their sources.
+
+    numba checks only the cached function's own file; the equations it calls
+    live in other modules, so their text names the folder (under
+    ``NUMBA_CACHE_DIR`` if set, else the user's cache).  '' when none is writable.
+    """
+    digest = hashlib.sha256()
+    for path in sorted({__file__} | {inspect.getsourcefile(f) for f in EQUATIONS}):
+        digest.update(Path(path).read_bytes())
+    home = os.environ.get('XDG_CACHE_HOME') or os.path.join(os.path.expanduser('~'), '.cache')
+    bases = [os.environ.get('NUMBA_CACHE_DIR') or os.path.join(home, 'smc_control', 'numba'),
+             os.path.join(tempfile.gettempdir(), f'smc_control-numba-{os.getuid()}')]
+    for base in bases:
+        folder = os.path.join(base, digest.hexdigest()[:16])
+        try:
+            os.makedirs(folder, exist_ok=True)
+        except OSError:
+            continue
+        if os.access(folder, os.W_OK):
+            return folder
+    return ''
+
+
+# numba's inliner trips a self-check of its own ("not in scope") on a variable reassigned
+# in a branch, as accelerations() does; the compiled code is right (tests compare it)
+warnings.filterwarnings('ignore', category=numba.errors.NumbaIRAssumptionWarning)
+for _function in EQUATIONS:
+    register_jitable(inline='always')(_function)
+
+# numba reads its cache folder when a function is decorated: this module's own, then back
+_numba_cache, numba.config.CACHE_DIR = numba.config.CACHE_DIR, _cache_directory()
+_jit = numba.njit(cache=bool(numba.config.CACHE_DIR), nogil=True)
+_inline = numba.njit(cache=bool(numba.config.CACHE_DIR), nogil=True, inline='always')
+_SUPER_TWISTING = 3
+
+
+@_inline
+def _derivative(model, t, x, u, p, out):
+    """Write dx/dt of plant ``model`` (packed parameters p) into out."""
+    out[0], out[1] = x[2], x[3]
+    out[2], out[3] = two_link_arm.accelerations(
+        t, x[0], x[1], x[2], x[3], u[0], u[1], (p[0], p[1], p[2], p[3], p[4]), p[5],
+        (p[6] != 0.0, p[7]), (p[8] != 0.0, p[9]), math.cos, math.sin, np.sign)
+
+
+@_inline
+def _inverse_dynamics(model, x, acc, p, out):
+    """Write the nominal model's H ddq + C dq + G for ddq = acc into out."""
+    out[0], out[1] = two_link_arm.inverse_dynamics(
+        x[0], x[1], x[2], x[3], acc[0], acc[1], (p[0], p[1], p[2], p[3], p[4]), p[5],
+        math.cos, math.sin)
+
+
+@_inline
+def _law(law, model, t, x, rp, rv, ra, g, nominal, state, dt, u, internals, acc):
+    """Write the command of controller ``law`` (gains g, its state) into u, s into internals."""
+    n = rp.shape[0]
+    if law == 1:  # computed torque: kp, kd
+        for i in range(n):
+            e, de = rp[i] - x[i], rv[i] - x[n + i]
+            acc[i] = computed_torque.outer_loop(ra[i], g[i], g[n + i], e, de)
+            internals[i] = computed_torque.filtered_error(g[i], g[n + i], e, de)
+    else:  # sliding mode: the gains, then st_alpha, st_beta, boundary layer, switching
+        width = 2 if law == 0 else 3
+        alpha, beta = width * n, (width + 1) * n
+        layer, kind = g[(width + 2) * n], int(g[(width + 2) * n + 1])
+        for i in range(n):
+            if law == 0:  # smc: lambda, k
+                e, de = rp[i] - x[i], rv[i] - x[n + i]
+                s = arm_smc.sliding_variable(g[i], e, de)
+            else:  # backstepping: c1, c2, eta (errors q - q_d)
+                e, de = x[i] - rp[i], x[n + i] - rv[i]
+                s = arm_backstepping.sliding_variable(g[i], e, de)
+            switch = switching.term(kind, s, g[(width - 1) * n + i], layer, g[alpha + i],
+                                    state[i])
+            if kind == _SUPER_TWISTING:
+                state[i] = state[i] + dt * switching.integral_rate(s, g[beta + i])
+            if law == 0:
+                acc[i] = arm_smc.acceleration(ra[i], g[i], de, switch)
+            else:
+                acc[i] = arm_backstepping.acceleration(ra[i], g[i], g[n + i], e, de, s, switch)
+            internals[i] = s
+    _inverse_dynamics(model, x, acc, nominal, u)
+
+
+@_inline
+def _hold(model, t0, x, effort, p, dt, substeps, k1, k2, k3, k4, stage):
+    """Advance x by one control period: ``substeps`` RK4 steps with the effort held."""
+    h = dt / substeps
+    half, sixth = 0.5 * h, h / 6.0
+    for j in range(substeps):
+        t = t0 + j * h
+        _derivative(model, t, x, effort, p, k1)
+        for i in range(x.shape[0]):
+            stage[i] = x[i] + half * k1[i]
+        _derivative(model, t + half, stage, effort, p, k2)
+        for i in range(x.shape[0]):
+            stage[i] = x[i] + half * k2[i]
+        _derivative(model, t + half, stage, effort, p, k3)
+        for i in range(x.shape[0]):
+            stage[i] = x[i] + h * k3[i]
+        _derivative(model, t + h, stage, effort, p, k4)
+        for i in range(x.shape[0]):
+            x[i] = x[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+
+@_inline
+def _within(x, limit):
+    """Return whether every |x_i| <= limit (false for NaN)."""
+    for value in x:
+        if not abs(value) <= limit:
+            return False
+    return True
+
+
+@_jit
+def run(model, law, first, last, x, state, plant, nominal, gains, rp, rv, ra, dt, substeps,
+        effort_limit, state_limit, states, commands, efforts, internals):
+    """
+    Run control periods first..last-1 of one run, logging every period.
+
+    Return (0, last), or (1, k) when the command of period k is not finite,
+    or (2, k) when the state left the bounds after period k (x holds it).
+    """
+    n_states, n_inputs = x.shape[0], commands.shape[1]
+    u = np.empty(n_inputs)
+    effort = np.empty(n_inputs)
+    acc = np.empty(rp.shape[1])
+    buffers = np.empty((5, n_states))
+    for k in range(first, last):
+        t = k * dt
+        states[k] = x
+        _law(law, model, t, x, rp[k], rv[k], ra[k], gains, nominal, state, dt, u,
+             internals[k], acc)
+        total = 0.0
+        for i in range(n_inputs):
+            total += u[i]
+        if not math.isfinite(total):
+            return 1, k
+        for i in range(n_inputs):
+            commands[k, i] = u[i]
+            effort[i] = min(max(u[i], -effort_limit), effort_limit)
+            efforts[k, i] = effort[i]
+        _hold(model, t, x, effort, plant, dt, substeps, buffers[0], buffers[1], buffers[2],
+              buffers[3], buffers[4])
+        if not _within(x, state_limit):
+            return 2, k
+    return 0, last
+
+
+def _members(model, law, first, last, x, state, plant, nominal, gains, rp, rv, ra, dt,
+             substeps, effort_limit, state_limit, metrics_first, divergence_error,
+             envelope_every, retired, retired_at, sums, previous, envelope, running, record,
+             states, efforts):
+    """
+    Run control periods first..last-1 of every member, as ``batch.simulate_batch`` does.
+
+    Per member b: sums[b] holds the squared error, the ITAE sum, the first and
+    last squared errors and the last weighted error (one row of n_joints each),
+    then the peak effort and the effort's variation (one row of n_inputs
+    each); ``previous`` the last counted effort.  Periods k >= metrics_first
+    count.  envelope[e, b] is the error at envelope sample e, running[e, b]
+    whether the member still ran.
+    """
+    members, n_states = x.shape
+    n_joints, n_inputs = rp.shape[1], previous.shape[1]
+    t_first = metrics_first * dt
+    for b in numba.prange(members):
+        xb = x[b].copy()
+        u = np.empty(n_inputs)
+        effort = np.empty(n_inputs)
+        acc = np.empty(n_joints)
+        error = np.empty(n_joints)
+        internals = np.empty(n_joints)
+        buffers = np.empty((5, n_states))
+        squared, weighted = sums[b, 0], sums[b, 1]
+        first_sq, last_sq, last_weighted = sums[b, 2], sums[b, 3], sums[b, 4]
+        peak, variation = sums[b, 5, :n_inputs], sums[b, 6, :n_inputs]
+        for k in range(first, last):
+            t = k * dt
+            for i in range(n_joints):
+                error[i] = rp[k, i] - xb[i]
+            if envelope_every > 0 and k % envelope_every == 0:
+                envelope[k // envelope_every, b] = error
+                running[k // envelope_every, b] = not retired[b]
+            _law(law, model, t, xb, rp[k], rv[k], ra[k], gains[b], nominal, state[b], dt, u,
+                 internals, acc)
+            for i in range(n_inputs):
+                effort[i] = 0.0 if retired[b] else np.minimum(np.maximum(u[i], -effort_limit),
+                                                              effort_limit)
+            if record:
+                states[k, b] = xb
+                efforts[k, b] = effort
+            _hold(model, t, xb, effort, plant[b], dt, substeps, buffers[0], buffers[1],
+                  buffers[2], buffers[3], buffers[4])
+            if not _within(xb, state_limit) and not retired[b]:
+                retired[b], retired_at[b] = True, t
+                xb[:] = 0.0
+            if k >= metrics_first:
+                for i in range(n_joints):
+                    last_sq[i] = error[i] * error[i]
+                    last_weighted[i] = (t - t_first) * abs(error[i])
+                    if k == metrics_first:
+                        first_sq[i] = last_sq[i]
+                    squared[i] += last_sq[i]
+                    weighted[i] += last_weighted[i] * dt
+                for i in range(n_inputs):
+                    peak[i] = np.maximum(peak[i], abs(effort[i]))
+                    if k > metrics_first:
+                        variation[i] += abs(effort[i] - previous[b, i])
+                    previous[b, i] = effort[i]
+            if not retired[b]:
+                for i in range(n_joints):
+                    if abs(error[i]) > divergence_error:
+                        retired[b], retired_at[b] = True, t
+                        xb[:] = 0.0
+                        break
+        x[b] = xb
+
+
+def _renamed(function, name: str):
+    """Return a copy of ``function`` called ``name`` (its own entry in numba's cache)."""
+    copy = types.FunctionType(function.__code__, function.__globals__, name)
+    copy.__qualname__ = name
+    return copy
+
+
+#: the batch loop, members spread over numba's threads
+run_batch = numba.njit(cache=bool(numba.config.CACHE_DIR), nogil=True, parallel=True)(_members)
+#: the same loop in the calling thread (a Dask worker's task; numba's default thread pool
+#: must not be entered from two threads at once)
+run_batch_serial = _jit(_renamed(_members, 'members_serial'))
+
+numba.config.CACHE_DIR = _numba_cache
