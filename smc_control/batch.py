@@ -78,14 +78,19 @@ def merge(results: Sequence[BatchResult]) -> BatchResult:
 
 
 def _envelope_part(error: np.ndarray, running: np.ndarray) -> np.ndarray:
-    """Return (4, n_joints): min, max, sum and count of the running members' errors."""
-    mask = running[:, None]
-    count = np.broadcast_to(mask, error.shape).sum(axis=0).astype(float)
-    low = np.where(mask, error, np.inf).min(axis=0)
-    high = np.where(mask, error, -np.inf).max(axis=0)
+    """
+    Return (4, n_joints): min, max, sum and count of the running members' errors.
+
+    error (..., B, n_joints) and running (..., B) may carry leading sample
+    axes: the result then has them too, (..., 4, n_joints).
+    """
+    mask = running[..., None]
+    count = np.broadcast_to(mask, error.shape).sum(axis=-2).astype(float)
+    low = np.where(mask, error, np.inf).min(axis=-2)
+    high = np.where(mask, error, -np.inf).max(axis=-2)
     empty = count == 0
     low[empty], high[empty] = np.nan, np.nan
-    return np.stack((low, high, np.where(mask, error, 0.0).sum(axis=0), count))
+    return np.stack((low, high, np.where(mask, error, 0.0).sum(axis=-2), count), axis=-2)
 
 
 def _stack_plant(config: RunConfig, plants: Sequence[dict]) -> dict:
@@ -240,8 +245,7 @@ def _compiled_sums(out: dict, first: int, steps: int, n_joints: int, n_inputs: i
     sums = out['sums']
     rows = [sums[:, i, :n_joints] for i in range(5)]
     counted = max(steps - first, 0)
-    envelope = [_envelope_part(error, running)
-                for error, running in zip(out['envelope'], out['running'])]
+    envelope = _envelope_part(out['envelope'], out['running'])
     times = [k * dt for k in range(0, steps, envelope_every)] if envelope_every else []
     return (rows[0], rows[1], sums[:, 5, :n_inputs], sums[:, 6, :n_inputs],
             rows[2] if counted else None, rows[3] if counted else None,

@@ -22,7 +22,8 @@ from typing import Callable, List, Optional, Sequence
 
 from .batch import BatchResult, merge, simulate_batch
 
-#: members per chunk at least (a smaller batch spends its time in Python, not numpy)
+#: members per chunk at least (a smaller batch spends its time on per-chunk costs: Python in
+#: the numpy loop, packing and shipping in the compiled one)
 MIN_CHUNK = 500
 #: chunks a large study is split into at most: enough to balance workers, few enough that
 #: each is worth shipping

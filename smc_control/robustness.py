@@ -29,17 +29,19 @@ def perturbed_names(config: RunConfig) -> tuple:
 
 def sample_plants(config: RunConfig, samples: int, spread: float, seed: int) -> List[dict]:
     """Draw ``samples`` plant override dicts within +-spread of the nominal values."""
-    rng = np.random.default_rng(seed)
-    plants = []
-    for _ in range(samples):
-        plant = {}
-        for name in perturbed_names(config):
-            nominal = np.asarray(config.plant[name], dtype=float)
-            scale = rng.uniform(1.0 - spread, 1.0 + spread, size=nominal.shape)
-            value = nominal * scale
-            plant[name] = tuple(value.tolist()) if value.ndim else float(value)
-        plants.append(plant)
-    return plants
+    names = perturbed_names(config)
+    nominals = [np.asarray(config.plant[name], dtype=float) for name in names]
+    # one draw for the whole study, in the order of a draw per sample and parameter
+    widths = [max(nominal.size, 1) for nominal in nominals]
+    scales = np.random.default_rng(seed).uniform(1.0 - spread, 1.0 + spread,
+                                                 size=(samples, sum(widths)))
+    columns, start = {}, 0
+    for name, nominal, width in zip(names, nominals, widths):
+        values = nominal.reshape(-1) * scales[:, start:start + width]
+        columns[name] = ([tuple(row) for row in values.tolist()] if nominal.ndim
+                         else values[:, 0].tolist())
+        start += width
+    return [{name: columns[name][k] for name in names} for k in range(samples)]
 
 
 def _stats(values: np.ndarray) -> dict:

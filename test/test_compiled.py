@@ -6,16 +6,17 @@ from smc_control import compiled, config, simulation
 from smc_control.batch import simulate_batch
 from smc_control.controllers.arm_smc import ArmSMC
 
-#: arm runs with a compiled form.  tanh is libm's in the compiled loop and numpy's own (SIMD)
-#: in the numpy loop, which differ in the last bit: those runs agree to 1e-12 (1e-10
-#: relative in the metrics of the effort), the others bit for bit.
-ARM_RUNS = [
-    ('smc', {}), ('smc', {'smc.switching': 'saturation'}),
-    ('smc', {'smc.switching': 'super_twisting'}), ('smc', {'smc.switching': 'tanh'}),
-    ('computed_torque', {}), ('backstepping', {}),
-    ('backstepping', {'backstepping.switching': 'tanh', 'backstepping.eta': [2.0, 0.5]}),
-    ('smc', {'plant.model': 'p_vector', 'plant.friction': True, 'plant.disturbance': True,
-             'substeps': 3}),
+#: runs with a compiled form: it gives the numpy loop's results bit for bit
+RUNS = [
+    ('arm', 'smc', {}), ('arm', 'smc', {'smc.switching': 'saturation'}),
+    ('arm', 'smc', {'smc.switching': 'super_twisting'}), ('arm', 'computed_torque', {}),
+    ('arm', 'backstepping', {}),
+    ('arm', 'backstepping', {'backstepping.switching': 'saturation',
+                             'backstepping.eta': [2.0, 0.5]}),
+    ('arm', 'smc', {'plant.model': 'p_vector', 'plant.friction': True,
+                    'plant.disturbance': True, 'substeps': 3}),
+    ('pendulum', 'smc', {}),
+    ('pendulum', 'smc', {'smc.switching': 'super_twisting', 'plant.disturbance': True}),
 ]
 SIGNALS = ('state', 'command', 'effort', 'internals')
 
@@ -26,24 +27,20 @@ def numpy_loop(monkeypatch, function, *args, **kwargs):
         return function(*args, **kwargs)
 
 
-def assert_same(a, b, names, exact):
+def assert_same(a, b, names):
     for name in names:
-        x, y = getattr(a, name), getattr(b, name)
-        if exact:
-            assert np.array_equal(x, y, equal_nan=True), name
-        else:
-            assert np.allclose(x, y, rtol=1e-10, atol=1e-12, equal_nan=True), name
+        assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True), name
 
 
-@pytest.mark.parametrize('controller, overrides', ARM_RUNS)
-def test_single_runs_equal_the_numpy_loop(monkeypatch, controller, overrides):
-    cfg = config.build('arm', controller, overrides=overrides)
+@pytest.mark.parametrize('system, controller, overrides', RUNS)
+def test_single_runs_equal_the_numpy_loop(monkeypatch, system, controller, overrides):
+    cfg = config.build(system, controller, overrides=overrides)
     assert compiled.plan(cfg.system.build_model(cfg.plant), cfg.build_controller()) is not None
     fractions = []
     fast = simulation.simulate(cfg, duration=2.0, progress=fractions.append)
     slow = numpy_loop(monkeypatch, simulation.simulate, cfg, duration=2.0)
-    assert_same(fast, slow, SIGNALS, exact='tanh' not in str(overrides))
-    assert np.abs(fast.effort).max() > 1.0  # a real run, not zeros
+    assert_same(fast, slow, SIGNALS)
+    assert np.abs(fast.effort).max() > 0.1  # a real run, not zeros
     assert fractions == sorted(fractions) and fractions[-1] == 1.0 and len(fractions) >= 50
 
 
@@ -58,30 +55,37 @@ def test_divergence_stops_both_loops_with_the_same_message(monkeypatch):
     assert 'left |x| <= 0.05' in str(fast.value)
 
 
-@pytest.mark.parametrize('controller, overrides', ARM_RUNS[:1] + ARM_RUNS[3:5])
-def test_batches_equal_the_numpy_loop_serial_or_threaded(monkeypatch, controller, overrides):
-    cfg = config.build('arm', controller, overrides=overrides)
+@pytest.mark.parametrize('system, controller, overrides', RUNS[1:5] + RUNS[-1:])
+def test_batches_equal_the_numpy_loop_serial_or_threaded(monkeypatch, system, controller,
+                                                         overrides):
+    cfg = config.build(system, controller, overrides=overrides)
     rng = np.random.default_rng(3)
-    # light to heavy arms: some leave the 1 rad error bound and are retired mid-run
-    plants = [{'m1': float(a), 'm2': float(b)} for a, b in rng.uniform(0.2, 4.0, (40, 2))]
-    name = 'k' if controller == 'smc' else 'kp'
-    gains = [{name: [float(v), 5.0]} for v in rng.uniform(1.0, 30.0, 40)]
+    if system == 'arm':  # light to heavy arms: some leave the 1 rad error bound
+        plants = [{'m1': float(a), 'm2': float(b)} for a, b in rng.uniform(0.2, 4.0, (40, 2))]
+        name = {'smc': 'k', 'computed_torque': 'kp', 'backstepping': 'c2'}[controller]
+        gains = [{name: [float(v), 5.0]} for v in rng.uniform(1.0, 30.0, 40)]
+        bound = 1.0
+    else:  # poles from light to heavy: some overshoot the initial error of pi/60 by 3 %
+        plants = [{'m': float(m)} for m in rng.uniform(0.05, 2.0, 40)]
+        gains = [{'c2': float(c), 'eta': float(e)} for c, e in rng.uniform(0.0, 20.0, (40, 2))]
+        bound = 0.054
     options = {'duration': 1.5, 'metrics_from': 0.5, 'envelope_every': 7, 'record': True,
-               'divergence_error': 1.0}
+               'divergence_error': bound}
     threaded = simulate_batch(cfg, plants, gains, **options)
     serial = simulate_batch(cfg, plants, gains, serial=True, **options)
     slow = numpy_loop(monkeypatch, simulate_batch, cfg, plants, gains, **options)
     names = ('rmse', 'itae', 'effort_peak', 'chattering', 'diverged', 'diverged_at', 'state',
              'effort', 'envelope_parts', 'envelope_time')
-    assert_same(threaded, serial, names, exact=True)
-    assert_same(threaded, slow, names, exact='tanh' not in str(overrides))
+    assert_same(threaded, serial, names)
+    assert_same(threaded, slow, names)
     assert 0 < threaded.diverged.sum() < 40
 
 
-@pytest.mark.parametrize('system, controller', [('arm', 'rbf_smc'), ('pendulum', 'smc'),
-                                                ('cartpole', 'rbf_smc'), ('urdf', 'smc')])
-def test_runs_without_a_compiled_form_take_the_numpy_loop(system, controller):
-    cfg = config.build(system, controller)
+@pytest.mark.parametrize('system, controller, overrides', [
+    ('arm', 'rbf_smc', {}), ('arm', 'smc', {'smc.switching': 'tanh'}),
+    ('pendulum', 'rbf_smc', {}), ('cartpole', 'smc', {}), ('urdf', 'smc', {})])
+def test_runs_without_a_compiled_form_take_the_numpy_loop(system, controller, overrides):
+    cfg = config.build(system, controller, overrides=overrides)
     assert compiled.plan(cfg.system.build_model(cfg.plant), cfg.build_controller()) is None
 
 

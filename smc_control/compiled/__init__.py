@@ -3,10 +3,13 @@ The compiled closed loop: which runs it takes, and their arrays as it reads them
 
 ``simulation.simulate`` and ``batch.simulate_batch`` hand a run here when
 its plant model and controller have a compiled form (:data:`MODELS`,
-:data:`LAWS`: the thesis arm under SMC, computed torque and backstepping).
+:data:`LAWS`: the thesis arm under SMC, computed torque and backstepping, the
+pendulum under SMC).
 The compiled loops (``loops``, numba) call the models' and controllers' own
 equation functions, the ones their numpy methods call, so the equations have
-one source; everything else runs the numpy loop.  ``SMC_CONTROL_COMPILED=0``
+one source; everything else runs the numpy loop.  Where it runs it gives the numpy loop's
+results bit for bit (tests check it): tanh switching stays in numpy, whose SIMD
+tanh differs from the C library's in the last bit.  ``SMC_CONTROL_COMPILED=0``
 in the environment sends every run to the numpy loop.  This module does not
 import numba: the ROS nodes never need it.
 """
@@ -17,21 +20,25 @@ from typing import Optional
 
 import numpy as np
 
-from ..controllers import arm_backstepping, arm_smc, computed_torque, switching
+from ..controllers import arm_backstepping, arm_smc, computed_torque, pendulum_smc, switching
 from ..controllers.arm_backstepping import ArmBackstepping
 from ..controllers.arm_smc import ArmSMC
+from ..controllers.base import SlidingModeController
 from ..controllers.computed_torque import ComputedTorque
-from ..models import two_link_arm
+from ..controllers.pendulum_smc import PendulumSMC
+from ..models import pendulum, two_link_arm
+from ..models.pendulum import InvertedPendulum
 from ..models.two_link_arm import TwoLinkArm
 
 #: model classes with a compiled form: their code in ``loops``
-MODELS = {TwoLinkArm: 0}
+MODELS = {TwoLinkArm: 0, InvertedPendulum: 1}
 #: controller classes with a compiled form: their code in ``loops`` and the gains it reads,
 #: in order (each repeated per joint), then the switching function's settings
 LAWS = {
     ArmSMC: (0, ('lambda', 'k')),
     ComputedTorque: (1, ('kp', 'kd')),
     ArmBackstepping: (2, ('c1', 'c2', 'eta')),
+    PendulumSMC: (3, ('c1', 'c2', 'eta', 'gain_offset')),
 }
 
 #: the models' and controllers' equation functions the loops call: numba compiles them as
@@ -39,7 +46,9 @@ LAWS = {
 EQUATIONS = (two_link_arm.accelerations, two_link_arm.inverse_dynamics, switching.term,
              switching.integral_rate, arm_smc.sliding_variable, arm_smc.acceleration,
              computed_torque.outer_loop, computed_torque.filtered_error,
-             arm_backstepping.sliding_variable, arm_backstepping.acceleration)
+             arm_backstepping.sliding_variable, arm_backstepping.acceleration,
+             pendulum.effective_length, pendulum.drift, pendulum.input_gain, pendulum.disturbance,
+             pendulum.acceleration, pendulum_smc.sliding_variable, pendulum_smc.force)
 
 
 def enabled() -> bool:
@@ -69,10 +78,12 @@ def plan(plant_model, controller, members: int = 1) -> Optional[Plan]:
         return None
     if type(controller.model) is not type(plant_model):
         return None
+    if controller.params.get('switching') == 'tanh':
+        return None  # numpy's tanh (SIMD) and libm's differ in the last bit: bags would change
     law, names = LAWS[type(controller)]
-    n = controller.n_joints
+    n = plant_model.n_joints
     columns = [_per_member(controller.params[name], members, n) for name in names]
-    if isinstance(controller, (ArmSMC, ArmBackstepping)):
+    if isinstance(controller, SlidingModeController):
         params = controller.params
         columns += [_per_member(params['st_alpha'], members, n),
                     _per_member(params['st_beta'], members, n),

@@ -25,8 +25,8 @@ from numba.extending import register_jitable
 import numpy as np
 
 from . import EQUATIONS
-from ..controllers import arm_backstepping, arm_smc, computed_torque, switching
-from ..models import two_link_arm
+from ..controllers import arm_backstepping, arm_smc, computed_torque, pendulum_smc, switching
+from ..models import pendulum, two_link_arm
 
 
 def _cache_directory() -> str:
@@ -69,11 +69,16 @@ _SUPER_TWISTING = 3
 
 @_inline
 def _derivative(model, t, x, u, p, out):
-    """Write dx/dt of plant ``model`` (packed parameters p) into out."""
-    out[0], out[1] = x[2], x[3]
-    out[2], out[3] = two_link_arm.accelerations(
-        t, x[0], x[1], x[2], x[3], u[0], u[1], (p[0], p[1], p[2], p[3], p[4]), p[5],
-        (p[6] != 0.0, p[7]), (p[8] != 0.0, p[9]), math.cos, math.sin, np.sign)
+    """Write dx/dt of plant ``model`` (packed parameters p, ``kernel_params``) into out."""
+    if model == 0:  # the arm
+        out[0], out[1] = x[2], x[3]
+        out[2], out[3] = two_link_arm.accelerations(
+            t, x[0], x[1], x[2], x[3], u[0], u[1], (p[0], p[1], p[2], p[3], p[4]), p[5],
+            (p[6] != 0.0, p[7]), (p[8] != 0.0, p[9]), math.cos, math.sin, np.sign)
+    else:  # the pendulum
+        out[0] = x[1]
+        out[1] = pendulum.acceleration(t, x[0], x[1], u[0], (p[0], p[1], p[2], p[3]), p[4],
+                                       p[5], math.cos, math.sin)
 
 
 @_inline
@@ -93,27 +98,39 @@ def _law(law, model, t, x, rp, rv, ra, g, nominal, state, dt, u, internals, acc)
             e, de = rp[i] - x[i], rv[i] - x[n + i]
             acc[i] = computed_torque.outer_loop(ra[i], g[i], g[n + i], e, de)
             internals[i] = computed_torque.filtered_error(g[i], g[n + i], e, de)
-    else:  # sliding mode: the gains, then st_alpha, st_beta, boundary layer, switching
-        width = 2 if law == 0 else 3
-        alpha, beta = width * n, (width + 1) * n
-        layer, kind = g[(width + 2) * n], int(g[(width + 2) * n + 1])
-        for i in range(n):
-            if law == 0:  # smc: lambda, k
-                e, de = rp[i] - x[i], rv[i] - x[n + i]
-                s = arm_smc.sliding_variable(g[i], e, de)
-            else:  # backstepping: c1, c2, eta (errors q - q_d)
-                e, de = x[i] - rp[i], x[n + i] - rv[i]
-                s = arm_backstepping.sliding_variable(g[i], e, de)
-            switch = switching.term(kind, s, g[(width - 1) * n + i], layer, g[alpha + i],
-                                    state[i])
-            if kind == _SUPER_TWISTING:
-                state[i] = state[i] + dt * switching.integral_rate(s, g[beta + i])
-            if law == 0:
-                acc[i] = arm_smc.acceleration(ra[i], g[i], de, switch)
-            else:
-                acc[i] = arm_backstepping.acceleration(ra[i], g[i], g[n + i], e, de, s, switch)
-            internals[i] = s
-    _inverse_dynamics(model, x, acc, nominal, u)
+        _inverse_dynamics(model, x, acc, nominal, u)
+        return
+    # sliding mode: the gains (``LAWS``), then st_alpha, st_beta, boundary layer, switching
+    width = 4 if law == 3 else 2 if law == 0 else 3
+    alpha, beta = width * n, (width + 1) * n
+    layer, kind = g[(width + 2) * n], int(g[(width + 2) * n + 1])
+    for i in range(n):
+        if law == 0:  # arm smc: lambda, k
+            e, de = rp[i] - x[i], rv[i] - x[n + i]
+            s = arm_smc.sliding_variable(g[i], e, de)
+        elif law == 2:  # arm backstepping: c1, c2, eta (errors q - q_d)
+            e, de = x[i] - rp[i], x[n + i] - rv[i]
+            s = arm_backstepping.sliding_variable(g[i], e, de)
+        else:  # pendulum smc: c1, c2, eta, gain_offset (errors x - r)
+            e, de = x[0] - rp[0], x[1] - rv[0]
+            s = pendulum_smc.sliding_variable(g[0], e, de)
+        switch = switching.term(kind, s, g[(2 if law == 3 else width - 1) * n + i], layer,
+                                g[alpha + i], state[i])
+        if kind == _SUPER_TWISTING:
+            state[i] = state[i] + dt * switching.integral_rate(s, g[beta + i])
+        if law == 0:
+            acc[i] = arm_smc.acceleration(ra[i], g[i], de, switch)
+        elif law == 2:
+            acc[i] = arm_backstepping.acceleration(ra[i], g[i], g[n + i], e, de, s, switch)
+        else:
+            constants = (nominal[0], nominal[1], nominal[2], nominal[3])
+            u[0] = pendulum_smc.force(
+                pendulum.drift(x[0], x[1], constants, math.cos, math.sin),
+                pendulum.input_gain(x[0], constants, math.cos), e, de, s, ra[0], g[0], g[1],
+                g[3], switch)
+        internals[i] = s
+    if law != 3:
+        _inverse_dynamics(model, x, acc, nominal, u)
 
 
 @_inline

@@ -22,6 +22,16 @@ from .base import SlidingModeController
 from ..parameters import gain
 
 
+def sliding_variable(c1, e1, de1):
+    """Return s = c1 e1 + de1 (4.18), elementwise."""
+    return c1 * e1 + de1
+
+
+def force(f, b, e1, de1, s, ref_acc, c1, c2, offset, switch):
+    """Return u = (-f - c2 s - e1 - c1 de1 + ddr - eta sw(s)) / (b + offset) (4.22)."""
+    return (-f - c2 * s - e1 - c1 * de1 + ref_acc - switch) / (b + offset)
+
+
 class PendulumSMC(SlidingModeController):
     """Backstepping sliding mode control of the pole angle."""
 
@@ -44,8 +54,8 @@ class PendulumSMC(SlidingModeController):
         # signals keep a trailing axis of one, like the arm's per-joint vectors
         e1 = x[..., :1] - reference.position
         de1 = x[..., 1:] - reference.velocity
-        s = c1 * e1 + de1
+        s = sliding_variable(c1, e1, de1)
         switch = self.switching_term(s, self.gains('eta'))
-        u = (-self.model.drift(x)[..., None] - c2 * s - e1 - c1 * de1 + reference.acceleration
-             - switch) / (self.model.input_gain(x)[..., None] + self.gains('gain_offset'))
+        u = force(self.model.drift(x)[..., None], self.model.input_gain(x)[..., None], e1, de1,
+                  s, reference.acceleration, c1, c2, self.gains('gain_offset'), switch)
         return u, {'s': s[..., 0]}

@@ -37,6 +37,41 @@ PARAMS = (
 )
 
 
+def effective_length(angle, constants, cos):
+    """Return l (4/3 - m cos^2 x1 / (mc + m)), the denominator of f and b (thesis 4.2)."""
+    _, mc, m, length = constants
+    return length * (4.0 / 3.0 - m * cos(angle) ** 2 / (mc + m))
+
+
+def drift(angle, rate, constants, cos, sin):
+    """
+    Return f(x) of thesis 4.2; constants = (g, mc, m, l).
+
+    One formula for every path: arrays of samples or batch members with
+    numpy's functions, or the compiled loop's floats with ``math``'s.
+    """
+    g, mc, m, length = constants
+    numerator = g * sin(angle) - (m * length * rate ** 2 * cos(angle) * sin(angle) / (mc + m))
+    return numerator / effective_length(angle, constants, cos)
+
+
+def input_gain(angle, constants, cos):
+    """Return b(x) of thesis 4.2; constants = (g, mc, m, l)."""
+    _, mc, m, _ = constants
+    return (cos(angle) / (mc + m)) / effective_length(angle, constants, cos)
+
+
+def disturbance(t, amplitude, omega, sin):
+    """Return d(t) = D sin(omega t)."""
+    return amplitude * sin(omega * t)
+
+
+def acceleration(t, angle, rate, u, constants, amplitude, omega, cos, sin):
+    """Return dx2 = f(x) + b(x) u + d(t) (thesis 4.2)."""
+    return (drift(angle, rate, constants, cos, sin) + input_gain(angle, constants, cos) * u
+            + disturbance(t, amplitude, omega, sin))
+
+
 @dataclass
 class InvertedPendulum:
     """The pendulum of thesis 4.1 to 4.2; state x = [angle, rate], input u = cart force."""
@@ -60,34 +95,36 @@ class InvertedPendulum:
                    disturbance_amplitude=amplitude,
                    disturbance_omega=params['disturbance_omega'])
 
-    def _denominator(self, angle):
-        total = self.mc + self.m
-        return self.l * (4.0 / 3.0 - self.m * np.cos(angle) ** 2 / total)
+    @property
+    def _constants(self) -> tuple:
+        return self.g, self.mc, self.m, self.l
 
     def drift(self, x: np.ndarray) -> np.ndarray:
         """Return f(x) of thesis 4.2 for x of shape (..., 2)."""
-        angle, rate = x[..., 0], x[..., 1]
-        total = self.mc + self.m
-        numerator = self.g * np.sin(angle) - (
-            self.m * self.l * rate ** 2 * np.cos(angle) * np.sin(angle) / total)
-        return numerator / self._denominator(angle)
+        return drift(x[..., 0], x[..., 1], self._constants, np.cos, np.sin)
 
     def input_gain(self, x: np.ndarray) -> np.ndarray:
         """Return b(x) of thesis 4.2 (the thesis's g(x) in 4.33 to 4.37)."""
-        angle = x[..., 0]
-        return (np.cos(angle) / (self.mc + self.m)) / self._denominator(angle)
+        return input_gain(x[..., 0], self._constants, np.cos)
 
     def disturbance(self, t: float) -> float:
         """Return d(t), bounded by ``disturbance_amplitude``."""
-        return self.disturbance_amplitude * np.sin(self.disturbance_omega * t)
+        return disturbance(t, self.disturbance_amplitude, self.disturbance_omega, np.sin)
 
     def derivative(self, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Return dx/dt for x = [angle, rate] under cart force u (shape (..., 1))."""
-        accel = self.drift(x) + self.input_gain(x) * u[..., 0] + self.disturbance(t)
+        accel = acceleration(t, x[..., 0], x[..., 1], u[..., 0], self._constants,
+                             self.disturbance_amplitude, self.disturbance_omega, np.cos, np.sin)
         return np.stack((x[..., 1], accel), axis=-1)
+
+    def kernel_params(self) -> np.ndarray:
+        """Return the pendulum as the compiled loop reads it: g, mc, m, l, D, omega per row."""
+        columns = np.broadcast_arrays(*self._constants, self.disturbance_amplitude,
+                                      self.disturbance_omega)
+        return np.stack([np.asarray(c, dtype=float) for c in columns], axis=-1).reshape(-1, 6)
 
     def energy(self, x: np.ndarray) -> np.ndarray:
         """Return the reduced energy of the module docstring, conserved for u = d = 0."""
         angle, rate = x[..., 0], x[..., 1]
-        inertia = self.m * self._denominator(angle) * self.l
+        inertia = self.m * effective_length(angle, self._constants, np.cos) * self.l
         return 0.5 * inertia * rate ** 2 + self.m * self.g * self.l * np.cos(angle)
