@@ -5,7 +5,9 @@ Every model and controller of the core accepts leading batch dimensions, so
 the batched loop is the single-run loop of ``simulation`` with states of
 shape (B, n): member k may have its own plant parameters (a ``plant``
 override set: masses, lengths, p-vector, friction, disturbance amplitude...)
-and its own controller gains, while the reference is shared.  Member k gives
+and its own controller gains, while the reference is shared.  Where the plant
+and the controller have a compiled form, ``compiled`` runs every member
+through its loop instead, with the same results.  Member k gives
 the same result as ``simulation.simulate`` with member k's settings (tests
 check this to 1e-12).
 
@@ -77,7 +79,33 @@ def merge(results: Sequence[BatchResult]) -> BatchResult:
                        envelope_time=first.envelope_time)
 
 
-def _envelope_part(error: np.ndarray, running: np.ndarray) -> np.ndarray:
+@dataclass
+class Sums:
+    """
+    What a batch loop accumulates per member (numpy's here, or the compiled one).
+
+    Sums over the counted samples (t >= metrics_from) of the squared error and
+    of (t - t0)|e| dt per joint, the first and last squared errors and the last
+    weighted error (None when nothing was counted), the peak effort and the
+    effort's total variation per input; the recorded trajectories; the
+    envelope parts per envelope sample (``envelope_part``) and their times.
+    """
+
+    squared: np.ndarray
+    itae: np.ndarray
+    first_sq: Optional[np.ndarray]
+    last_sq: Optional[np.ndarray]
+    last_weighted: Optional[np.ndarray]
+    peak: np.ndarray
+    variation: np.ndarray
+    counted: int
+    states: Optional[np.ndarray] = None
+    efforts: Optional[np.ndarray] = None
+    envelope: Sequence = ()
+    envelope_time: Sequence = ()
+
+
+def envelope_part(error: np.ndarray, running: np.ndarray) -> np.ndarray:
     """
     Return (4, n_joints): min, max, sum and count of the running members' errors.
 
@@ -157,7 +185,6 @@ def simulate_batch(config: RunConfig, plants: Optional[Sequence[dict]] = None,
                             np.tile(np.array(config.run['initial_state'], dtype=float),
                                     (size, 1)),
                             config.run['effort_limit'], config.run['state_limit'])
-    n_joints = len(system.joint_names)
     steps = int(round(duration * config.run['rate']))
     time = np.arange(steps) * config.dt
     plan = compiled.plan(model, controller, members=size)
@@ -166,32 +193,31 @@ def simulate_batch(config: RunConfig, plants: Optional[Sequence[dict]] = None,
                            divergence_error, envelope_every, record, progress)
     else:
         first = next((k for k in range(steps) if k * config.dt >= metrics_from), steps)
-        sums = _compiled_sums(compiled.run_batch(
-            plan, plant, trajectory.sample(time), steps, system.n_inputs, first,
-            divergence_error, envelope_every, record, serial, progress), first, steps,
-            n_joints, system.n_inputs, envelope_every, config.dt)
-    squared, itae, peak, variation, first_sq, last_sq, last_weighted, counted = sums[:8]
-    states, efforts, envelope, envelope_time = sums[8:]
+        sums = compiled.run_batch(plan, plant, trajectory.sample(time), steps, system.n_inputs,
+                                  first, divergence_error, envelope_every, record, serial,
+                                  progress)
     controller.close()
+    counted = sums.counted
     span = max(counted - 1, 1) * config.dt
     diverged, diverged_at = plant.retired, plant.retired_at
     if counted > 1:  # as analysis.metrics: sqrt(1/T integral e^2), integral of (t - t0)|e|
-        rmse = np.sqrt((squared - 0.5 * (first_sq + last_sq)) / (counted - 1))
-        itae = itae - 0.5 * last_weighted * config.dt
+        rmse = np.sqrt((sums.squared - 0.5 * (sums.first_sq + sums.last_sq)) / (counted - 1))
+        itae = sums.itae - 0.5 * sums.last_weighted * config.dt
     else:
-        rmse = np.sqrt(squared / max(counted, 1))
-    chattering = variation / span
+        rmse, itae = np.sqrt(sums.squared / max(counted, 1)), sums.itae
+    peak = sums.peak
+    chattering = sums.variation / span
     for array in (rmse, itae, peak, chattering):
         array[diverged] = np.nan
     return BatchResult(time, rmse, itae, peak, chattering, diverged, diverged_at,
-                       states, efforts,
-                       np.array(envelope) if envelope_every else None,
-                       np.array(envelope_time) if envelope_every else None)
+                       sums.states, sums.efforts,
+                       np.array(sums.envelope) if envelope_every else None,
+                       np.array(sums.envelope_time) if envelope_every else None)
 
 
 def _numpy_loop(controller, plant, trajectory, steps, n_inputs, metrics_from,
-                divergence_error, envelope_every, record, progress) -> tuple:
-    """Run the batch in numpy; return its sums (as ``_compiled_sums`` does)."""
+                divergence_error, envelope_every, record, progress) -> Sums:
+    """Run the batch in numpy, one step of every member at a time; return its sums."""
     size, n_states = plant.state.shape
     n_joints = len(trajectory(0.0).position)
     squared = np.zeros((size, n_joints))
@@ -213,7 +239,7 @@ def _numpy_loop(controller, plant, trajectory, steps, n_inputs, metrics_from,
             x = plant.state
             error = reference.position - x[:, :n_joints]
             if envelope_every and k % envelope_every == 0:
-                envelope.append(_envelope_part(error, ~plant.retired))
+                envelope.append(envelope_part(error, ~plant.retired))
                 envelope_time.append(t)
             _, _, effort = closed_loop_step(controller, plant, reference)
             if record:
@@ -235,23 +261,8 @@ def _numpy_loop(controller, plant, trajectory, steps, n_inputs, metrics_from,
             plant.retire(np.any(np.abs(error) > divergence_error, axis=1), t)
             if progress and (k + 1) % report_every == 0:
                 progress((k + 1) / steps)
-    return (squared, itae, peak, variation, first_sq, last_sq, last_weighted, counted,
-            states, efforts, envelope, envelope_time)
-
-
-def _compiled_sums(out: dict, first: int, steps: int, n_joints: int, n_inputs: int,
-                   envelope_every: int, dt: float) -> tuple:
-    """Return the compiled batch's sums in the order of ``_numpy_loop``."""
-    sums = out['sums']
-    rows = [sums[:, i, :n_joints] for i in range(5)]
-    counted = max(steps - first, 0)
-    envelope = _envelope_part(out['envelope'], out['running'])
-    times = [k * dt for k in range(0, steps, envelope_every)] if envelope_every else []
-    return (rows[0], rows[1], sums[:, 5, :n_inputs], sums[:, 6, :n_inputs],
-            rows[2] if counted else None, rows[3] if counted else None,
-            rows[4] if counted else None, counted,
-            out['states'] if out['states'].size else None,
-            out['efforts'] if out['efforts'].size else None, envelope, times)
+    return Sums(squared, itae, first_sq, last_sq, last_weighted, peak, variation, counted,
+                states, efforts, envelope, envelope_time)
 
 
 def member_config(config: RunConfig, plant: dict, gains: dict) -> RunConfig:

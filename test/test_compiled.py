@@ -1,5 +1,9 @@
 """The compiled closed loop gives what the numpy loop gives, and takes only the runs it can."""
 
+import importlib.util
+import os
+import tempfile
+
 import numpy as np
 import pytest
 from smc_control import compiled, config, simulation
@@ -44,15 +48,40 @@ def test_single_runs_equal_the_numpy_loop(monkeypatch, system, controller, overr
     assert fractions == sorted(fractions) and fractions[-1] == 1.0 and len(fractions) >= 50
 
 
-def test_divergence_stops_both_loops_with_the_same_message(monkeypatch):
-    cfg = config.build('arm', 'smc', overrides={'state_limit': 0.05,
-                                                'reference.amplitude': [1.0, 1.0]})
+@pytest.mark.parametrize('overrides, message', [
+    ({'state_limit': 3.0}, 'left |x| <= 3 at t = 0.'),  # the arm's rates reach 3.6 rad/s
+    ({'smc.k': [1e308, 1e308]}, 'controller smc returned a non-finite effort at t = 0.0000 s'),
+])
+def test_divergence_stops_both_loops_with_the_same_message(monkeypatch, overrides, message):
+    cfg = config.build('arm', 'smc', overrides=overrides)
     with pytest.raises(simulation.SimulationDiverged) as fast:
         simulation.simulate(cfg, duration=2.0)
     with pytest.raises(simulation.SimulationDiverged) as slow:
         numpy_loop(monkeypatch, simulation.simulate, cfg, duration=2.0)
     assert str(fast.value) == str(slow.value)
-    assert 'left |x| <= 0.05' in str(fast.value)
+    assert message in str(fast.value)
+
+
+def test_the_cache_folder_is_named_by_the_compiled_sources(monkeypatch, tmp_path):
+    from smc_control.compiled import loops
+    monkeypatch.setenv('XDG_CACHE_HOME', str(tmp_path / 'cache'))
+    monkeypatch.delenv('NUMBA_CACHE_DIR', raising=False)
+    folder = loops._cache_directory()
+    assert os.path.dirname(folder) == str(tmp_path / 'cache' / 'smc_control' / 'numba')
+    assert os.access(folder, os.W_OK)
+    # another text of an equation's module: another folder
+    module = tmp_path / 'edited.py'
+    module.write_text('def law(x):\n    return 2.0 * x\n')
+    spec = importlib.util.spec_from_file_location('edited', module)
+    edited = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(edited)
+    monkeypatch.setattr(loops, 'EQUATIONS', loops.EQUATIONS + (edited.law,))
+    assert os.path.basename(loops._cache_directory()) != os.path.basename(folder)
+    # an unusable cache home: the temporary directory instead
+    blocker = tmp_path / 'not_a_folder'
+    blocker.write_text('')
+    monkeypatch.setenv('XDG_CACHE_HOME', str(blocker))
+    assert loops._cache_directory().startswith(tempfile.gettempdir())
 
 
 @pytest.mark.parametrize('system, controller, overrides', RUNS[1:5] + RUNS[-1:])

@@ -4,14 +4,14 @@ The compiled closed loop: which runs it takes, and their arrays as it reads them
 ``simulation.simulate`` and ``batch.simulate_batch`` hand a run here when
 its plant model and controller have a compiled form (:data:`MODELS`,
 :data:`LAWS`: the thesis arm under SMC, computed torque and backstepping, the
-pendulum under SMC).
-The compiled loops (``loops``, numba) call the models' and controllers' own
-equation functions, the ones their numpy methods call, so the equations have
-one source; everything else runs the numpy loop.  Where it runs it gives the numpy loop's
-results bit for bit (tests check it): tanh switching stays in numpy, whose SIMD
-tanh differs from the C library's in the last bit.  ``SMC_CONTROL_COMPILED=0``
-in the environment sends every run to the numpy loop.  This module does not
-import numba: the ROS nodes never need it.
+pendulum under SMC); everything else runs the numpy loop.  The compiled loops
+(``loops``, numba) call the models' and controllers' own equation functions
+(:data:`EQUATIONS`), the ones their numpy methods call, so the equations have
+one source, and they give the numpy loop's results bit for bit (tests check
+it).  tanh switching stays in numpy: numpy's SIMD tanh differs from the C
+library's in the last bit.  ``SMC_CONTROL_COMPILED=0`` in the environment
+sends every run to the numpy loop.  This module does not import numba: the
+ROS nodes never need it.
 """
 
 from dataclasses import dataclass
@@ -30,15 +30,19 @@ from ..models import pendulum, two_link_arm
 from ..models.pendulum import InvertedPendulum
 from ..models.two_link_arm import TwoLinkArm
 
-#: model classes with a compiled form: their code in ``loops``
-MODELS = {TwoLinkArm: 0, InvertedPendulum: 1}
-#: controller classes with a compiled form: their code in ``loops`` and the gains it reads,
-#: in order (each repeated per joint), then the switching function's settings
+# the codes ``loops`` dispatches on
+ARM, PENDULUM = 0, 1
+ARM_SMC, COMPUTED_TORQUE, ARM_BACKSTEPPING, PENDULUM_SMC = 0, 1, 2, 3
+#: model classes with a compiled form, and their codes
+MODELS = {TwoLinkArm: ARM, InvertedPendulum: PENDULUM}
+#: controller classes with a compiled form: their codes and the gains the loop reads, in
+#: order (each one value per joint), then for sliding mode laws the switching settings
+#: (st_alpha and st_beta per joint, boundary_layer, the index of the switching function)
 LAWS = {
-    ArmSMC: (0, ('lambda', 'k')),
-    ComputedTorque: (1, ('kp', 'kd')),
-    ArmBackstepping: (2, ('c1', 'c2', 'eta')),
-    PendulumSMC: (3, ('c1', 'c2', 'eta', 'gain_offset')),
+    ArmSMC: (ARM_SMC, ('lambda', 'k')),
+    ComputedTorque: (COMPUTED_TORQUE, ('kp', 'kd')),
+    ArmBackstepping: (ARM_BACKSTEPPING, ('c1', 'c2', 'eta')),
+    PendulumSMC: (PENDULUM_SMC, ('c1', 'c2', 'eta', 'gain_offset')),
 }
 
 #: the models' and controllers' equation functions the loops call: numba compiles them as
@@ -99,9 +103,9 @@ def plan(plant_model, controller, members: int = 1) -> Optional[Plan]:
 def _per_member(value, members: int, width: int) -> np.ndarray:
     """Return a gain as (members, width): a batch's (B, 1) or (B, n), or one value or list."""
     array = np.asarray(value, dtype=float)
-    if array.ndim < 2:
-        array = np.broadcast_to(np.atleast_1d(array), (1, width) if array.ndim else (1, 1))
-    return np.broadcast_to(array, (members, width)).astype(float)
+    if array.ndim < 2:  # the same for every member
+        array = array.reshape(1, -1)
+    return np.array(np.broadcast_to(array, (members, width)))
 
 
 def _blocks(steps: int, progress):
@@ -137,34 +141,37 @@ def run(plan: Plan, plant, refs, steps: int, arrays, name: str, progress=None):
 
 def run_batch(plan: Plan, plant, refs, steps: int, n_inputs: int, metrics_first: int,
               divergence_error: float, envelope_every: int, record: bool,
-              serial: bool = False, progress=None) -> dict:
+              serial: bool = False, progress=None):
     """
     Run a batch compiled on ``plant`` (a batch ``PlantIntegrator``, retiring its members).
 
-    Return the arrays ``batch.simulate_batch`` finishes its metrics from.
+    Periods from ``metrics_first`` on count; return the batch's ``batch.Sums``.
     """
     from . import loops
+    from ..batch import envelope_part, Sums
     members, n_states = plant.state.shape
     n_joints = refs[0].shape[1]
-    width = max(n_joints, n_inputs)
-    out = {
-        'sums': np.zeros((members, 7, width)),
-        'previous': np.zeros((members, n_inputs)),
-        'envelope': np.zeros((-(-steps // envelope_every) if envelope_every else 0, members,
-                              n_joints)),
-        'states': np.empty((steps, members, n_states) if record else (0, 0, n_states)),
-        'efforts': np.empty((steps, members, n_inputs) if record else (0, 0, n_inputs)),
-    }
-    out['running'] = np.zeros(out['envelope'].shape[:2], dtype=bool)
+    sums = np.zeros((members, 7, max(n_joints, n_inputs)))  # the layout loops.run_batch fills
+    samples = -(-steps // envelope_every) if envelope_every else 0
+    envelope = np.zeros((samples, members, n_joints))
+    running = np.zeros((samples, members), dtype=bool)
+    states = np.empty((steps, members, n_states) if record else (0, 0, n_states))
+    efforts = np.empty((steps, members, n_inputs) if record else (0, 0, n_inputs))
+    previous = np.zeros((members, n_inputs))
     x = plant.state.copy()
     loop = loops.run_batch_serial if serial else loops.run_batch
     for first, last in _blocks(steps, progress):
         loop(plan.model, plan.law, first, last, x, plan.state, plan.plant, plan.nominal,
              plan.gains, *refs, plant.dt, plant.substeps, plant.effort_limit,
              plant.state_limit, metrics_first, divergence_error, envelope_every,
-             plant.retired, plant.retired_at, out['sums'], out['previous'], out['envelope'],
-             out['running'], record, out['states'], out['efforts'])
+             plant.retired, plant.retired_at, sums, previous, envelope, running, record,
+             states, efforts)
         if progress:
             progress(last / steps)
     plant.state, plant.step_index = x, steps
-    return out
+    counted = max(steps - metrics_first, 0)
+    rows = [sums[:, i, :n_joints] if counted or i < 2 else None for i in range(5)]
+    times = [k * plant.dt for k in range(0, steps, envelope_every)] if envelope_every else []
+    return Sums(*rows, sums[:, 5, :n_inputs], sums[:, 6, :n_inputs], counted,
+                states if record else None, efforts if record else None,
+                envelope_part(envelope, running), times)

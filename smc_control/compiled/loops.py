@@ -24,7 +24,7 @@ import numba
 from numba.extending import register_jitable
 import numpy as np
 
-from . import EQUATIONS
+from . import ARM, ARM_SMC, COMPUTED_TORQUE, EQUATIONS, PENDULUM_SMC
 from ..controllers import arm_backstepping, arm_smc, computed_torque, pendulum_smc, switching
 from ..models import pendulum, two_link_arm
 
@@ -64,73 +64,78 @@ for _function in EQUATIONS:
 _numba_cache, numba.config.CACHE_DIR = numba.config.CACHE_DIR, _cache_directory()
 _jit = numba.njit(cache=bool(numba.config.CACHE_DIR), nogil=True)
 _inline = numba.njit(cache=bool(numba.config.CACHE_DIR), nogil=True, inline='always')
-_SUPER_TWISTING = 3
 
 
 @_inline
 def _derivative(model, t, x, u, p, out):
     """Write dx/dt of plant ``model`` (packed parameters p, ``kernel_params``) into out."""
-    if model == 0:  # the arm
+    if model == ARM:
         out[0], out[1] = x[2], x[3]
         out[2], out[3] = two_link_arm.accelerations(
             t, x[0], x[1], x[2], x[3], u[0], u[1], (p[0], p[1], p[2], p[3], p[4]), p[5],
             (p[6] != 0.0, p[7]), (p[8] != 0.0, p[9]), math.cos, math.sin, np.sign)
-    else:  # the pendulum
+    else:
         out[0] = x[1]
         out[1] = pendulum.acceleration(t, x[0], x[1], u[0], (p[0], p[1], p[2], p[3]), p[4],
                                        p[5], math.cos, math.sin)
 
 
 @_inline
-def _inverse_dynamics(model, x, acc, p, out):
-    """Write the nominal model's H ddq + C dq + G for ddq = acc into out."""
+def _arm_torque(x, acc, p, out):
+    """Write the nominal arm's H ddq + C dq + G for ddq = acc into out."""
     out[0], out[1] = two_link_arm.inverse_dynamics(
         x[0], x[1], x[2], x[3], acc[0], acc[1], (p[0], p[1], p[2], p[3], p[4]), p[5],
         math.cos, math.sin)
 
 
 @_inline
-def _law(law, model, t, x, rp, rv, ra, g, nominal, state, dt, u, internals, acc):
-    """Write the command of controller ``law`` (gains g, its state) into u, s into internals."""
+def _switch(g, named, n, i, s, gain, state, dt):
+    """
+    Return the switching term of joint i for s (``switching.term``).
+
+    g holds ``named`` gains of n values, then st_alpha, st_beta, the boundary
+    layer and the switching function's index; advances the super-twisting
+    integrator state[i].
+    """
+    kind = int(g[(named + 2) * n + 1])
+    value = switching.term(kind, s, gain, g[(named + 2) * n], g[named * n + i], state[i])
+    if kind == switching.SUPER_TWISTING:
+        state[i] = state[i] + dt * switching.integral_rate(s, g[(named + 1) * n + i])
+    return value
+
+
+@_inline
+def _law(law, t, x, rp, rv, ra, g, nominal, state, dt, u, internals, acc):
+    """Write the command of controller ``law`` (gains g, ``LAWS``) into u, its s into internals."""
     n = rp.shape[0]
-    if law == 1:  # computed torque: kp, kd
-        for i in range(n):
+    if law == PENDULUM_SMC:  # c1, c2, eta, gain_offset; errors x - r
+        e, de = x[0] - rp[0], x[1] - rv[0]
+        s = pendulum_smc.sliding_variable(g[0], e, de)
+        switch = _switch(g, 4, 1, 0, s, g[2], state, dt)
+        constants = (nominal[0], nominal[1], nominal[2], nominal[3])
+        u[0] = pendulum_smc.force(pendulum.drift(x[0], x[1], constants, math.cos, math.sin),
+                                  pendulum.input_gain(x[0], constants, math.cos), e, de, s,
+                                  ra[0], g[0], g[1], g[3], switch)
+        internals[0] = s
+        return
+    for i in range(n):
+        if law == COMPUTED_TORQUE:  # kp, kd
             e, de = rp[i] - x[i], rv[i] - x[n + i]
             acc[i] = computed_torque.outer_loop(ra[i], g[i], g[n + i], e, de)
             internals[i] = computed_torque.filtered_error(g[i], g[n + i], e, de)
-        _inverse_dynamics(model, x, acc, nominal, u)
-        return
-    # sliding mode: the gains (``LAWS``), then st_alpha, st_beta, boundary layer, switching
-    width = 4 if law == 3 else 2 if law == 0 else 3
-    alpha, beta = width * n, (width + 1) * n
-    layer, kind = g[(width + 2) * n], int(g[(width + 2) * n + 1])
-    for i in range(n):
-        if law == 0:  # arm smc: lambda, k
+        elif law == ARM_SMC:  # lambda, k
             e, de = rp[i] - x[i], rv[i] - x[n + i]
             s = arm_smc.sliding_variable(g[i], e, de)
-        elif law == 2:  # arm backstepping: c1, c2, eta (errors q - q_d)
+            switch = _switch(g, 2, n, i, s, g[n + i], state, dt)
+            acc[i] = arm_smc.acceleration(ra[i], g[i], de, switch)
+            internals[i] = s
+        else:  # backstepping: c1, c2, eta; errors q - q_d
             e, de = x[i] - rp[i], x[n + i] - rv[i]
             s = arm_backstepping.sliding_variable(g[i], e, de)
-        else:  # pendulum smc: c1, c2, eta, gain_offset (errors x - r)
-            e, de = x[0] - rp[0], x[1] - rv[0]
-            s = pendulum_smc.sliding_variable(g[0], e, de)
-        switch = switching.term(kind, s, g[(2 if law == 3 else width - 1) * n + i], layer,
-                                g[alpha + i], state[i])
-        if kind == _SUPER_TWISTING:
-            state[i] = state[i] + dt * switching.integral_rate(s, g[beta + i])
-        if law == 0:
-            acc[i] = arm_smc.acceleration(ra[i], g[i], de, switch)
-        elif law == 2:
+            switch = _switch(g, 3, n, i, s, g[2 * n + i], state, dt)
             acc[i] = arm_backstepping.acceleration(ra[i], g[i], g[n + i], e, de, s, switch)
-        else:
-            constants = (nominal[0], nominal[1], nominal[2], nominal[3])
-            u[0] = pendulum_smc.force(
-                pendulum.drift(x[0], x[1], constants, math.cos, math.sin),
-                pendulum.input_gain(x[0], constants, math.cos), e, de, s, ra[0], g[0], g[1],
-                g[3], switch)
-        internals[i] = s
-    if law != 3:
-        _inverse_dynamics(model, x, acc, nominal, u)
+            internals[i] = s
+    _arm_torque(x, acc, nominal, u)
 
 
 @_inline
@@ -180,8 +185,7 @@ def run(model, law, first, last, x, state, plant, nominal, gains, rp, rv, ra, dt
     for k in range(first, last):
         t = k * dt
         states[k] = x
-        _law(law, model, t, x, rp[k], rv[k], ra[k], gains, nominal, state, dt, u,
-             internals[k], acc)
+        _law(law, t, x, rp[k], rv[k], ra[k], gains, nominal, state, dt, u, internals[k], acc)
         total = 0.0
         for i in range(n_inputs):
             total += u[i]
@@ -233,7 +237,7 @@ def _members(model, law, first, last, x, state, plant, nominal, gains, rp, rv, r
             if envelope_every > 0 and k % envelope_every == 0:
                 envelope[k // envelope_every, b] = error
                 running[k // envelope_every, b] = not retired[b]
-            _law(law, model, t, xb, rp[k], rv[k], ra[k], gains[b], nominal, state[b], dt, u,
+            _law(law, t, xb, rp[k], rv[k], ra[k], gains[b], nominal, state[b], dt, u,
                  internals, acc)
             for i in range(n_inputs):
                 effort[i] = 0.0 if retired[b] else np.minimum(np.maximum(u[i], -effort_limit),

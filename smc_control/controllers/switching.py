@@ -22,6 +22,7 @@ import numpy as np
 from ..parameters import Param
 
 KINDS = ('sign', 'saturation', 'tanh', 'super_twisting')
+SIGN, SATURATION, TANH, SUPER_TWISTING = range(len(KINDS))
 
 
 def params(n: int, alpha: float = 5.0, beta: float = 20.0):
@@ -42,11 +43,11 @@ def term(kind: int, s, gain, layer, alpha, integral):
     One formula for every path: s and the gains are arrays (one run or a
     batch) or floats (the compiled loop, one joint at a time).
     """
-    if kind == 0:
+    if kind == SIGN:
         return gain * np.sign(s)
-    if kind == 1:
+    if kind == SATURATION:
         return gain * np.minimum(np.maximum(s / layer, -1.0), 1.0)
-    if kind == 2:
+    if kind == TANH:
         return gain * np.tanh(s / layer)
     return alpha * np.sqrt(np.abs(s)) * np.sign(s) + integral
 
@@ -71,7 +72,7 @@ class SwitchingTerm:
     def __call__(self, s: np.ndarray, gain, params: dict, integrate: bool = True) -> np.ndarray:
         """Return the switching term for s; ``integrate`` false holds the integrator."""
         kind = KINDS.index(params['switching'])
-        if kind < 3:
+        if kind != SUPER_TWISTING:
             return term(kind, s, gain, params['boundary_layer'], None, None)
         beta = np.asarray(params['st_beta'])
         value = term(kind, s, gain, None, np.asarray(params['st_alpha']), self.integral)
