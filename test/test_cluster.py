@@ -123,7 +123,8 @@ def test_a_study_gives_the_same_numbers_wherever_it_runs(tmp_path, cluster):
 
 def test_a_worker_killed_mid_study_costs_its_chunks_not_the_study(tmp_path, cluster):
     address, workers = cluster
-    study = ['robustness', '--controller', 'smc', '--samples', '3000', '--duration', '0.5']
+    # six chunks of 500 arms, each about a second on the compiled loop
+    study = ['robustness', '--controller', 'smc', '--samples', '3000', '--duration', '2.0']
     assert main(study + ['--json', str(tmp_path / 'here.json')]) == 0
     run = subprocess.Popen(
         [f'{BIN}/smc_control'] + study + ['--scheduler', address, '--json',
