@@ -93,10 +93,10 @@ def plan(plant_model, controller, members: int = 1) -> Optional[Plan]:
                     _per_member(params['st_beta'], members, n),
                     _per_member(params['boundary_layer'], members, 1),
                     np.full((members, 1), float(switching.KINDS.index(params['switching'])))]
-    plant = plant_model.kernel_params()
+    plant = plant_model.compiled_params()
     return Plan(MODELS[type(plant_model)], law,
                 np.array(np.broadcast_to(plant, (members, plant.shape[1])), order='C'),
-                controller.model.kernel_params()[0], np.array(np.hstack(columns), order='C'),
+                controller.model.compiled_params()[0], np.array(np.hstack(columns), order='C'),
                 np.zeros((members, n)))
 
 

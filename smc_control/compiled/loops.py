@@ -68,7 +68,7 @@ _inline = numba.njit(cache=bool(numba.config.CACHE_DIR), nogil=True, inline='alw
 
 @_inline
 def _derivative(model, t, x, u, p, out):
-    """Write dx/dt of plant ``model`` (packed parameters p, ``kernel_params``) into out."""
+    """Write dx/dt of plant ``model`` (packed parameters p, ``compiled_params``) into out."""
     if model == ARM:
         out[0], out[1] = x[2], x[3]
         out[2], out[3] = two_link_arm.accelerations(

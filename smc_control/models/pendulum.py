@@ -117,7 +117,7 @@ class InvertedPendulum:
                              self.disturbance_amplitude, self.disturbance_omega, np.cos, np.sin)
         return np.stack((x[..., 1], accel), axis=-1)
 
-    def kernel_params(self) -> np.ndarray:
+    def compiled_params(self) -> np.ndarray:
         """Return the pendulum as the compiled loop reads it: g, mc, m, l, D, omega per row."""
         columns = np.broadcast_arrays(*self._constants, self.disturbance_amplitude,
                                       self.disturbance_omega)

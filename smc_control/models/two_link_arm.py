@@ -168,9 +168,9 @@ class TwoLinkArm:
         out[..., 0], out[..., 1] = tau1, tau2
         return out
 
-    def kernel_params(self) -> np.ndarray:
+    def compiled_params(self) -> np.ndarray:
         """
-        Return the arm as the compiled loop reads it (``kernel``), one row per member.
+        Return the arm as the compiled loop reads it (``smc_control.compiled``), a row a member.
 
         Columns: p1..p5, g, then friction (on, coefficient) and disturbance (on, amplitude).
         """
