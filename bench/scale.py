@@ -2,7 +2,8 @@
 Benchmark (not a test): one Monte Carlo study on a local Dask cluster of 1 and of 2 workers.
 
 The study: 20,000 perturbed arms under SMC (1 kHz, RK4), 1 s each, the
-robustness command's sampling.  Rounds alternate 1 and 2 workers so that the
+robustness command's sampling.  Each worker has loaded the package and the
+compiled loop before the clock starts.  Rounds alternate 1 and 2 workers so that the
 machine's load drifts into both alike; prints each round, the chunk size the
 study chose and the median speed-up (goal: at least 1.6x on 2 cores).  The
 numbers are checked equal between the layouts.
@@ -22,9 +23,16 @@ DURATION = 1.0
 ROUNDS = 2
 
 
+def warm_up():
+    """Load the package and the compiled loop (numba's cache) in a worker, as a first chunk would."""
+    from smc_control.batch import simulate_batch
+    simulate_batch(config.build('arm', 'smc'), [{}, {'m1': 1.1}], duration=0.01, serial=True)
+
+
 def timed(cfg, workers):
     """Return (wall seconds of the study on ``workers``, its RMSE), cluster start excluded."""
     with Engine(workers, local_cluster=True) as engine:  # one worker too: a separate process
+        engine.client.run(warm_up)  # on every worker: part of starting it, not of the study
         start = time.perf_counter()
         summary = study(cfg, SAMPLES, 0.2, 0, DURATION, engine=engine)
         return time.perf_counter() - start, summary['result'].rmse

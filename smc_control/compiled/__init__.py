@@ -16,6 +16,7 @@ ROS nodes never need it.
 
 from dataclasses import dataclass
 import os
+import threading
 from typing import Optional
 
 import numpy as np
@@ -139,14 +140,21 @@ def run(plan: Plan, plant, refs, steps: int, arrays, name: str, progress=None):
             progress(last / steps)
 
 
+#: numba's default thread pool (workqueue) runs one parallel loop at a time: threads that
+#: share a process (a Dask worker's) take turns
+_PARALLEL_LOOP = threading.Lock()
+
+
 def run_batch(plan: Plan, plant, refs, steps: int, n_inputs: int, metrics_first: int,
               divergence_error: float, envelope_every: int, record: bool,
               serial: bool = False, progress=None):
     """
     Run a batch compiled on ``plant`` (a batch ``PlantIntegrator``, retiring its members).
 
+    The members run on all of numba's threads, or on one when ``serial``.
     Periods from ``metrics_first`` on count; return the batch's ``batch.Sums``.
     """
+    import numba
     from . import loops
     from ..batch import envelope_part, Sums
     members, n_states = plant.state.shape
@@ -159,15 +167,16 @@ def run_batch(plan: Plan, plant, refs, steps: int, n_inputs: int, metrics_first:
     efforts = np.empty((steps, members, n_inputs) if record else (0, 0, n_inputs))
     previous = np.zeros((members, n_inputs))
     x = plant.state.copy()
-    loop = loops.run_batch_serial if serial else loops.run_batch
-    for first, last in _blocks(steps, progress):
-        loop(plan.model, plan.law, first, last, x, plan.state, plan.plant, plan.nominal,
-             plan.gains, *refs, plant.dt, plant.substeps, plant.effort_limit,
-             plant.state_limit, metrics_first, divergence_error, envelope_every,
-             plant.retired, plant.retired_at, sums, previous, envelope, running, record,
-             states, efforts)
-        if progress:
-            progress(last / steps)
+    with _PARALLEL_LOOP:
+        numba.set_num_threads(1 if serial else numba.config.NUMBA_NUM_THREADS)
+        for first, last in _blocks(steps, progress):
+            loops.run_batch(plan.model, plan.law, first, last, x, plan.state, plan.plant,
+                            plan.nominal, plan.gains, *refs, plant.dt, plant.substeps,
+                            plant.effort_limit, plant.state_limit, metrics_first,
+                            divergence_error, envelope_every, plant.retired, plant.retired_at,
+                            sums, previous, envelope, running, record, states, efforts)
+            if progress:
+                progress(last / steps)
     plant.state, plant.step_index = x, steps
     counted = max(steps - metrics_first, 0)
     rows = [sums[:, i, :n_joints] if counted or i < 2 else None for i in range(5)]

@@ -17,7 +17,6 @@ import math
 import os
 from pathlib import Path
 import tempfile
-import types
 import warnings
 
 import numba
@@ -272,17 +271,7 @@ def _members(model, law, first, last, x, state, plant, nominal, gains, rp, rv, r
         x[b] = xb
 
 
-def _renamed(function, name: str):
-    """Return a copy of ``function`` called ``name`` (its own entry in numba's cache)."""
-    copy = types.FunctionType(function.__code__, function.__globals__, name)
-    copy.__qualname__ = name
-    return copy
-
-
-#: the batch loop, members spread over numba's threads
+#: the batch loop, members spread over numba's threads (``numba.set_num_threads``)
 run_batch = numba.njit(cache=bool(numba.config.CACHE_DIR), nogil=True, parallel=True)(_members)
-#: the same loop in the calling thread (a Dask worker's task; numba's default thread pool
-#: must not be entered from two threads at once)
-run_batch_serial = _jit(_renamed(_members, 'members_serial'))
 
 numba.config.CACHE_DIR = _numba_cache
