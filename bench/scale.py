@@ -24,7 +24,7 @@ ROUNDS = 2
 
 
 def warm_up():
-    """Load the package and the compiled loop (numba's cache) in a worker, as a first chunk would."""
+    """Load the package and the compiled loop (numba cache) in a worker, as a first chunk does."""
     from smc_control.batch import simulate_batch
     simulate_batch(config.build('arm', 'smc'), [{}, {'m1': 1.1}], duration=0.01, serial=True)
 
