@@ -17,7 +17,7 @@ import numba
 import numpy as np
 
 
-@numba.njit(inline='always')
+@numba.njit(inline='always', error_model='numpy')
 def _derivative(t, x, u, p, g, out):
     p1, p2, p3, p4, p5 = p[0], p[1], p[2], p[3], p[4]
     c2, s2 = math.cos(x[1]), math.sin(x[1])
@@ -32,7 +32,7 @@ def _derivative(t, x, u, p, g, out):
     out[3] = (h11 * rhs2 - h12 * rhs1) / det
 
 
-@numba.njit(inline='always')
+@numba.njit(inline='always', error_model='numpy')
 def _period(t, x, rp, rv, ra, p, nominal, g, lam, k, layer, dt, limit, u, s, work):
     p1, p2, p3, p4, p5 = nominal[0], nominal[1], nominal[2], nominal[3], nominal[4]
     a = work[5]
@@ -64,7 +64,7 @@ def _period(t, x, rp, rv, ra, p, nominal, g, lam, k, layer, dt, limit, u, s, wor
         x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
-@numba.njit
+@numba.njit(error_model='numpy')
 def single(x0, rp, rv, ra, p, nominal, g, lam, k, layer, dt, limit, states, efforts, slog):
     """Run one closed loop, logging every period."""
     x = x0.copy()
@@ -79,7 +79,7 @@ def single(x0, rp, rv, ra, p, nominal, g, lam, k, layer, dt, limit, states, effo
     return x
 
 
-@numba.njit(parallel=True)
+@numba.njit(parallel=True, error_model='numpy')
 def batch(x0, rp, rv, ra, plants, nominal, g, lam, k, layer, dt, limit, sums):
     """Run every member (one row of ``plants`` each), keeping squared error, peak and variation."""
     for b in numba.prange(plants.shape[0]):

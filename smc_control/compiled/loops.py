@@ -61,8 +61,10 @@ for _function in EQUATIONS:
 
 # numba reads its cache folder when a function is decorated: this module's own, then back
 _numba_cache, numba.config.CACHE_DIR = numba.config.CACHE_DIR, _cache_directory()
-_jit = numba.njit(cache=bool(numba.config.CACHE_DIR), nogil=True)
-_inline = numba.njit(cache=bool(numba.config.CACHE_DIR), nogil=True, inline='always')
+# numpy's error model: a division by zero gives inf or NaN, as in the numpy loop
+_jit = numba.njit(cache=bool(numba.config.CACHE_DIR), nogil=True, error_model='numpy')
+_inline = numba.njit(cache=bool(numba.config.CACHE_DIR), nogil=True, error_model='numpy',
+                     inline='always')
 
 
 @_inline
@@ -272,6 +274,7 @@ def _members(model, law, first, last, x, state, plant, nominal, gains, rp, rv, r
 
 
 #: the batch loop, members spread over numba's threads (``numba.set_num_threads``)
-run_batch = numba.njit(cache=bool(numba.config.CACHE_DIR), nogil=True, parallel=True)(_members)
+run_batch = numba.njit(cache=bool(numba.config.CACHE_DIR), nogil=True, parallel=True,
+                       error_model='numpy')(_members)
 
 numba.config.CACHE_DIR = _numba_cache
