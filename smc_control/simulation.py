@@ -26,6 +26,11 @@ from .trajectories import ReferencePoint
 class SimulationDiverged(RuntimeError):
     """The plant state became non-finite or left the admissible bounds."""
 
+    @classmethod
+    def non_finite_effort(cls, controller: str, t: float) -> 'SimulationDiverged':
+        """Return the error of a controller whose effort is not finite at time t."""
+        return cls(f'controller {controller} returned a non-finite effort at t = {t:.4f} s')
+
 
 def rk4_step(derivative: Callable, t: float, x: np.ndarray, u: np.ndarray,
              h: float) -> np.ndarray:
@@ -163,8 +168,7 @@ def closed_loop_step(controller, plant: PlantIntegrator, reference: ReferencePoi
     """
     command, internals = controller.update(plant.time, plant.state, reference)
     if plant.retired is None and not math.isfinite(sum(command.tolist())):
-        raise SimulationDiverged(f'controller {controller.name} returned a non-finite '
-                                 f'effort at t = {plant.time:.4f} s')
+        raise SimulationDiverged.non_finite_effort(controller.name, plant.time)
     return command, internals, plant.apply(command)
 
 
@@ -273,13 +277,15 @@ def simulate(config: RunConfig, duration: Optional[float] = None,
     if plan is not None:
         compiled.run(plan, plant, refs, steps, (state, command, effort, internals),
                      controller.name, progress)
-    report_every = max(1, steps // 100)
-    for k in range(steps if plan is None else 0):
-        reference = ReferencePoint(refs.position[k], refs.velocity[k], refs.acceleration[k])
-        state[k] = plant.state
-        command[k], values, effort[k] = closed_loop_step(controller, plant, reference)
-        internals[k] = [values[label] for label in labels]
-        if progress and (k + 1) % report_every == 0:
-            progress((k + 1) / steps)
+    else:
+        report_every = max(1, steps // 100)
+        for k in range(steps):
+            reference = ReferencePoint(refs.position[k], refs.velocity[k],
+                                       refs.acceleration[k])
+            state[k] = plant.state
+            command[k], values, effort[k] = closed_loop_step(controller, plant, reference)
+            internals[k] = [values[label] for label in labels]
+            if progress and (k + 1) % report_every == 0:
+                progress((k + 1) / steps)
     controller.close()
     return SimulationResult(config, time, state, command, effort, *refs, internals, labels)

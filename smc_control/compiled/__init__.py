@@ -131,8 +131,7 @@ def run(plan: Plan, plant, refs, steps: int, arrays, name: str, progress=None):
                               plan.plant[0], plan.nominal, plan.gains[0], *refs, plant.dt,
                               plant.substeps, plant.effort_limit, plant.state_limit, *arrays)
         if status == 1:
-            raise SimulationDiverged(f'controller {name} returned a non-finite effort at '
-                                     f't = {k * plant.dt:.4f} s')
+            raise SimulationDiverged.non_finite_effort(name, k * plant.dt)
         plant.state, plant.step_index = x.copy(), k + (status == 2)
         if status == 2:
             plant.check()

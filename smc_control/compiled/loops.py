@@ -161,6 +161,12 @@ def _hold(model, t0, x, effort, p, dt, substeps, k1, k2, k3, k4, stage):
 
 
 @_inline
+def _saturated(u, limit):
+    """Return u clipped to +-limit, NaN kept (as ``simulation.saturate``)."""
+    return np.minimum(np.maximum(u, -limit), limit)
+
+
+@_inline
 def _within(x, limit):
     """Return whether every |x_i| <= limit (false for NaN)."""
     for value in x:
@@ -194,7 +200,7 @@ def run(model, law, first, last, x, state, plant, nominal, gains, rp, rv, ra, dt
             return 1, k
         for i in range(n_inputs):
             commands[k, i] = u[i]
-            effort[i] = min(max(u[i], -effort_limit), effort_limit)
+            effort[i] = _saturated(u[i], effort_limit)
             efforts[k, i] = effort[i]
         _hold(model, t, x, effort, plant, dt, substeps, buffers[0], buffers[1], buffers[2],
               buffers[3], buffers[4])
@@ -241,8 +247,7 @@ def _members(model, law, first, last, x, state, plant, nominal, gains, rp, rv, r
             _law(law, t, xb, rp[k], rv[k], ra[k], gains[b], nominal, state[b], dt, u,
                  internals, acc)
             for i in range(n_inputs):
-                effort[i] = 0.0 if retired[b] else np.minimum(np.maximum(u[i], -effort_limit),
-                                                              effort_limit)
+                effort[i] = 0.0 if retired[b] else _saturated(u[i], effort_limit)
             if record:
                 states[k, b] = xb
                 efforts[k, b] = effort
