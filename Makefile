@@ -12,11 +12,13 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
 install: $(STAMP)
 
-$(STAMP): requirements.txt setup.py setup.cfg package.xml smc_control/systems.py
+$(STAMP): requirements.txt setup.py setup.cfg package.xml smc_control/systems.py \
+		$(wildcard smc_control/loop/compiled/*.py)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -r requirements.txt
 	$(BIN)/python -m pip install --quiet --no-deps --editable .
+	$(BIN)/python -m smc_control.loop.compiled
 	touch $(STAMP)
 
 test: install

@@ -8,7 +8,7 @@ scenario costs at best on this machine.  A single run logs every period
 (state, command, effort, s); the batch keeps the metric sums of
 ``simulate_batch`` per member, its members spread over numba's threads.
 Only the benchmark uses it: the package's compiled loop calls the models'
-own equations instead (``smc_control.compiled``).
+own equations instead (``smc_control.loop.compiled``).
 """
 
 import math

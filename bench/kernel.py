@@ -17,8 +17,9 @@ import time
 import compiled_reference  # bench/, on the path of a script run from it
 import numba
 import numpy as np
-from smc_control import config, simulation
-from smc_control.batch import simulate_batch
+from smc_control import config
+from smc_control.loop import single
+from smc_control.loop.batch import simulate_batch
 from smc_control.models.two_link_arm import point_mass_p
 
 BATCH = 1000
@@ -69,7 +70,7 @@ def main():
         compiled_reference.batch(x0, *batch_refs, true_p, nominal, g, lam, k,
                                  smc['boundary_layer'], dt, limit, np.zeros((BATCH, 3, 2)))
 
-    ours_single = lambda: simulation.simulate(cfg, duration=SINGLE_S)  # noqa: E731
+    ours_single = lambda: single.simulate(cfg, duration=SINGLE_S)  # noqa: E731
     ours_batch = lambda: simulate_batch(cfg, plants, duration=BATCH_S)  # noqa: E731
     for warm in (ref_single, ref_batch, ours_single, ours_batch):  # compile, load caches
         warm()

@@ -15,8 +15,8 @@ import time
 import numpy as np
 
 from smc_control import config
-from smc_control.cluster import chunk_size, Engine
-from smc_control.robustness import study
+from smc_control.studies.cluster import chunk_size, Engine
+from smc_control.studies.robustness import study
 
 SAMPLES = 20_000
 DURATION = 1.0
@@ -25,7 +25,7 @@ ROUNDS = 2
 
 def warm_up():
     """Load the package and the compiled loop (numba cache) in a worker, as a first chunk does."""
-    from smc_control.batch import simulate_batch
+    from smc_control.loop.batch import simulate_batch
     simulate_batch(config.build('arm', 'smc'), [{}, {'m1': 1.1}], duration=0.01, serial=True)
 
 

@@ -15,7 +15,9 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from smc_control import config, simulation
+from smc_control import config
+from smc_control.loop import single
+from smc_control.loop.plant import PlantIntegrator
 
 DURATION = 5.0
 ROUNDS = 7
@@ -23,10 +25,10 @@ ROUNDS = 7
 
 def ours(cfg, duration=DURATION):
     start = time.perf_counter()
-    result = simulation.simulate(cfg, duration=duration)
+    result = single.simulate(cfg, duration=duration)
     elapsed = time.perf_counter() - start
-    final = simulation.PlantIntegrator(cfg.system.build_model(cfg.plant), cfg.dt, 1,
-                                       result.state[-1], np.inf)
+    final = PlantIntegrator(cfg.system.build_model(cfg.plant), cfg.dt, 1,
+                            result.state[-1], np.inf)
     final.step(result.effort[-1])
     return final.state, len(result.time) / elapsed
 

@@ -15,8 +15,9 @@ import time
 
 import numpy as np
 
-from smc_control import config, simulation
+from smc_control import config
 from smc_control.analysis import metrics
+from smc_control.loop import single
 
 ROUNDS = 5
 UR5E = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'config',
@@ -25,7 +26,7 @@ UR5E = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
 
 def rate(cfg, duration):
     start = time.perf_counter()
-    result = simulation.simulate(cfg, duration=duration)
+    result = single.simulate(cfg, duration=duration)
     return len(result.time) / (time.perf_counter() - start)
 
 
@@ -47,7 +48,7 @@ def loop_speed():
 def ur5e_figures():
     for controller in ('smc', 'rbf_smc'):
         cfg = config.build('urdf', controller, params_files=[UR5E])
-        result = simulation.simulate(cfg, duration=10.0)
+        result = single.simulate(cfg, duration=10.0)
         late = result.time >= 2.0
         error = result.ref_position - result.position()
         print(f'\nUR5e, {controller}, 10 s (RMSE over t >= 2 s):')

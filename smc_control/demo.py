@@ -58,7 +58,7 @@ def learn_weights(document: dict, weights: str) -> None:
     """
     from .config import build
     from .progress import Progress
-    from .simulation import simulate
+    from .loop.single import simulate
     overrides = {'rbf_smc.weights_file': '', 'rbf_smc.save_weights': weights}
     start = build('arm', 'rbf_smc', documents=[document], overrides=overrides).trajectory()(0.0)
     overrides['initial_state'] = tuple(start.position) + tuple(start.velocity)

@@ -72,9 +72,10 @@ def test_analyze_prints_tables_and_writes_json_csv_plots(bags, tmp_path):
 
 
 def test_analyze_numbers_match_the_simulation(bags):
-    from smc_control import config, simulation
+    from smc_control import config
     from smc_control.analysis import metrics, report
-    result = simulation.simulate(config.build('arm', 'smc'), duration=3.0)
+    from smc_control.loop import single
+    result = single.simulate(config.build('arm', 'smc'), duration=3.0)
     rmse = metrics.rmse(result.ref_position[:, 0] - result.position()[:, 0], result.time)
     analyzed = report.analyze(read_run(str(bags['smc'])))
     assert analyzed['segments'][0]['joints']['joint1']['tracking']['rmse'] == \
@@ -209,7 +210,7 @@ def test_text_tables_and_figures_carry_units(tmp_path):
     from smc_control.bag.reader import read_run
     from smc_control.bag.writer import write_result
     from smc_control.config import build
-    from smc_control.simulation import simulate
+    from smc_control.loop.single import simulate
     bag = str(tmp_path / 'units')
     write_result(simulate(build('cartpole', 'smc'), duration=0.2), bag)
     text = format_text(analyze(read_run(bag)))

@@ -5,16 +5,17 @@ from functools import lru_cache
 import numpy as np
 import pytest
 
-from smc_control import config, simulation
+from smc_control import config
 from smc_control.analysis import metrics
 from smc_control.controllers.arm_rbf_smc import ideal_output
+from smc_control.loop import single
 from smc_control.trajectories import ReferencePoint
 
 
 @lru_cache(maxsize=None)
 def run(controller, *overrides):
     cfg = config.build('arm', controller, overrides=dict(overrides))
-    return simulation.simulate(cfg, duration=10.0)
+    return single.simulate(cfg, duration=10.0)
 
 
 def last_5s_rmse(result):
@@ -101,8 +102,8 @@ def test_passive_arm_gets_zero_effort_and_does_not_track():
 
 def test_runs_are_bit_identical():
     cfg = config.build('arm', 'rbf_smc')
-    first = simulation.simulate(cfg, duration=1.0)
-    second = simulation.simulate(cfg, duration=1.0)
+    first = single.simulate(cfg, duration=1.0)
+    second = single.simulate(cfg, duration=1.0)
     assert np.array_equal(first.state, second.state)
     assert np.array_equal(first.internals, second.internals)
 

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
+from smc_control.loop.plant import PlantIntegrator
 from smc_control.models.two_link_arm import LIU_P, point_mass_p, TwoLinkArm
-from smc_control.simulation import PlantIntegrator
 
 ARMS = {'point_mass': TwoLinkArm(point_mass_p(1.0, 1.0, 1.0, 1.0)),
         'liu': TwoLinkArm(np.array(LIU_P))}

@@ -4,7 +4,7 @@ from mcap.reader import make_reader
 from smc_control.bag import contract
 from smc_control.bag.writer import write_result
 from smc_control.config import build
-from smc_control.simulation import simulate
+from smc_control.loop.single import simulate
 import yaml
 
 

@@ -2,11 +2,12 @@
 
 import numpy as np
 import pytest
-from smc_control import config, simulation
-from smc_control.batch import member_config, simulate_batch
+from smc_control import config
 from smc_control.cli import main
-from smc_control.robustness import sample_plants, study
-from smc_control.tune import tune
+from smc_control.loop import single
+from smc_control.loop.batch import member_config, simulate_batch
+from smc_control.studies.robustness import sample_plants, study
+from smc_control.studies.tune import tune
 import yaml
 
 CASES = [
@@ -28,9 +29,9 @@ def test_batch_members_equal_single_runs(system, controller, plants, gains):
     cfg = config.build(system, controller)
     batch = simulate_batch(cfg, plants, gains, duration=1.0, record=True)
     for k, (plant, gain) in enumerate(zip(plants, gains)):
-        single = simulation.simulate(member_config(cfg, plant, gain), duration=1.0)
-        assert np.abs(single.state - batch.state[:, k]).max() < 1e-12
-        assert np.abs(single.effort - batch.effort[:, k]).max() < 1e-9
+        alone = single.simulate(member_config(cfg, plant, gain), duration=1.0)
+        assert np.abs(alone.state - batch.state[:, k]).max() < 1e-12
+        assert np.abs(alone.effort - batch.effort[:, k]).max() < 1e-9
     # the members really differ
     assert np.abs(batch.state[:, 0] - batch.state[:, 1]).max() > 1e-6
 
@@ -52,8 +53,8 @@ def test_tuning_improves_a_poor_start_within_a_small_budget():
     assert result['evaluations'] <= 80 + 20  # the budget, give or take a generation
     tuned = config.build('arm', 'computed_torque', overrides={
         f'computed_torque.{k}': list(v) for k, v in result['gains'].items()})
-    poor = simulation.simulate(cfg, duration=1.0)
-    better = simulation.simulate(tuned, duration=1.0)
+    poor = single.simulate(cfg, duration=1.0)
+    better = single.simulate(tuned, duration=1.0)
     error = (lambda r: np.abs(r.ref_position - r.position()).mean())
     assert error(better) < error(poor)
 
@@ -119,11 +120,11 @@ def test_batch_metrics_are_the_analysis_definitions():
     plants = [{}, {'m2': 1.3}]
     batch = simulate_batch(cfg, plants=plants, duration=2.0, metrics_from=1.0)
     for k, plant in enumerate(plants):
-        single = simulation.simulate(member_config(cfg, plant, {}), duration=2.0)
-        window = single.time >= 1.0
-        time, error = single.time[window], (single.ref_position - single.position())[window]
+        alone = single.simulate(member_config(cfg, plant, {}), duration=2.0)
+        window = alone.time >= 1.0
+        time, error = alone.time[window], (alone.ref_position - alone.position())[window]
         for j in range(2):
             assert batch.rmse[k, j] == pytest.approx(metrics.rmse(error[:, j], time), rel=1e-12)
             assert batch.itae[k, j] == pytest.approx(metrics.itae(error[:, j], time), rel=1e-12)
             assert batch.chattering[k, j] == pytest.approx(metrics.total_variation_rate(
-                single.effort[window, j], time), rel=1e-12)
+                alone.effort[window, j], time), rel=1e-12)

@@ -9,11 +9,12 @@ import time
 import numpy as np
 import pytest
 from ros_helpers import BIN
-from smc_control.batch import merge, simulate_batch
 from smc_control.cli import main
-from smc_control.cluster import chunk_size, chunks, MAX_CHUNKS, MIN_CHUNK, simulate_study
 from smc_control.config import build
-from smc_control.robustness import sample_plants
+from smc_control.loop.batch import simulate_batch
+from smc_control.loop.results import merge
+from smc_control.studies.cluster import chunk_size, chunks, MAX_CHUNKS, MIN_CHUNK, simulate_study
+from smc_control.studies.robustness import sample_plants
 
 
 def test_chunk_size_depends_on_the_members_alone():

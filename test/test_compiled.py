@@ -6,9 +6,12 @@ import tempfile
 
 import numpy as np
 import pytest
-from smc_control import compiled, config, simulation
-from smc_control.batch import simulate_batch
+from smc_control import config
 from smc_control.controllers.arm_smc import ArmSMC
+from smc_control.loop import compiled
+from smc_control.loop import single
+from smc_control.loop.batch import simulate_batch
+from smc_control.loop.plant import SimulationDiverged
 
 #: runs with a compiled form: it gives the numpy loop's results bit for bit
 RUNS = [
@@ -23,6 +26,12 @@ RUNS = [
     ('pendulum', 'smc', {'smc.switching': 'super_twisting', 'plant.disturbance': True}),
 ]
 SIGNALS = ('state', 'command', 'effort', 'internals')
+
+
+@pytest.fixture(autouse=True)
+def always_compiled(monkeypatch):
+    """Every run with a compiled form takes it, however short (not only where it pays)."""
+    monkeypatch.setenv('SMC_CONTROL_COMPILED', '1')
 
 
 def numpy_loop(monkeypatch, function, *args, **kwargs):
@@ -41,8 +50,8 @@ def test_single_runs_equal_the_numpy_loop(monkeypatch, system, controller, overr
     cfg = config.build(system, controller, overrides=overrides)
     assert compiled.plan(cfg.system.build_model(cfg.plant), cfg.build_controller()) is not None
     fractions = []
-    fast = simulation.simulate(cfg, duration=2.0, progress=fractions.append)
-    slow = numpy_loop(monkeypatch, simulation.simulate, cfg, duration=2.0)
+    fast = single.simulate(cfg, duration=2.0, progress=fractions.append)
+    slow = numpy_loop(monkeypatch, single.simulate, cfg, duration=2.0)
     assert_same(fast, slow, SIGNALS)
     assert np.abs(fast.effort).max() > 0.1  # a real run, not zeros
     assert fractions == sorted(fractions) and fractions[-1] == 1.0 and len(fractions) >= 50
@@ -54,16 +63,16 @@ def test_single_runs_equal_the_numpy_loop(monkeypatch, system, controller, overr
 ])
 def test_divergence_stops_both_loops_with_the_same_message(monkeypatch, overrides, message):
     cfg = config.build('arm', 'smc', overrides=overrides)
-    with pytest.raises(simulation.SimulationDiverged) as fast:
-        simulation.simulate(cfg, duration=2.0)
-    with pytest.raises(simulation.SimulationDiverged) as slow:
-        numpy_loop(monkeypatch, simulation.simulate, cfg, duration=2.0)
+    with pytest.raises(SimulationDiverged) as fast:
+        single.simulate(cfg, duration=2.0)
+    with pytest.raises(SimulationDiverged) as slow:
+        numpy_loop(monkeypatch, single.simulate, cfg, duration=2.0)
     assert str(fast.value) == str(slow.value)
     assert message in str(fast.value)
 
 
 def test_the_cache_folder_is_named_by_the_compiled_sources(monkeypatch, tmp_path):
-    from smc_control.compiled import loops
+    from smc_control.loop.compiled import kernels as loops
     monkeypatch.setenv('XDG_CACHE_HOME', str(tmp_path / 'cache'))
     monkeypatch.delenv('NUMBA_CACHE_DIR', raising=False)
     folder = loops._cache_directory()

@@ -14,11 +14,12 @@ from mcap_ros2.decoder import DecoderFactory
 import numpy as np
 import pytest
 from rosbags.rosbag2 import Reader
-from smc_control import config, safe_yaml, simulation
+from smc_control import config, safe_yaml
 from smc_control.bag import contract
 from smc_control.bag.reader import read_run
 from smc_control.bag.writer import BagWriter, write_result
-from smc_control.supervisor import LatencyHistogram
+from smc_control.loop import single
+from smc_control.nodes.supervisor import LatencyHistogram
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -32,7 +33,7 @@ def cli(*args, **kwargs):
 def bag(tmp_path_factory):
     """Record a short, valid arm run."""
     path = tmp_path_factory.mktemp('bags') / 'smc'
-    write_result(simulation.simulate(config.build('arm', 'smc'), duration=1.0), str(path))
+    write_result(single.simulate(config.build('arm', 'smc'), duration=1.0), str(path))
     return path
 
 
@@ -237,7 +238,7 @@ def test_a_write_that_fails_leaves_no_half_bag(tmp_path):
 
 def test_recover_keeps_every_intact_message_of_a_cut_bag(tmp_path):
     bag = tmp_path / 'whole'
-    write_result(simulation.simulate(config.build('arm', 'smc'), duration=5.0), str(bag))
+    write_result(single.simulate(config.build('arm', 'smc'), duration=5.0), str(bag))
     original = bag / 'whole.mcap'
     partial = tmp_path / 'cut.partial'
     partial.mkdir()

@@ -12,8 +12,8 @@ ROOT = Path(__file__).resolve().parent.parent / 'smc_control'
 CORE = ('smc_control.models.two_link_arm', 'smc_control.models.pendulum',
         'smc_control.models.cartpole', 'smc_control.controllers.arm_rbf_smc',
         'smc_control.controllers.pendulum_rbf', 'smc_control.trajectories',
-        'smc_control.systems', 'smc_control.simulation', 'smc_control.batch',
-        'smc_control.reproduce', 'smc_control.bag.reader', 'smc_control.bag.writer',
+        'smc_control.systems', 'smc_control.loop.single', 'smc_control.loop.batch',
+        'smc_control.studies.reproduce', 'smc_control.bag.reader', 'smc_control.bag.writer',
         'smc_control.analysis.report', 'smc_control.analysis.swap')
 
 
@@ -31,35 +31,75 @@ def test_the_numpy_core_and_the_bag_tools_import_no_ros(module):
 
 
 def package_imports():
-    """Return {module: modules of the package it imports}, imports inside functions too."""
-    graph = {}
+    """
+    Return {module: modules of the package it imports}, imports inside functions too.
+
+    ``from . import name`` points at the module ``name`` where there is one,
+    else at the package (a name its ``__init__`` defines).
+    """
+    modules = {}
     for path in sorted(ROOT.rglob('*.py')):
         parts = list(path.relative_to(ROOT.parent).with_suffix('').parts)
-        package = parts[:-1] if parts[-1] != '__init__' else parts[:-1]
-        name = '.'.join(parts if parts[-1] != '__init__' else parts[:-1])
+        package = parts[:-1]
+        modules['.'.join(parts if parts[-1] != '__init__' else package)] = (path, package)
+    graph = {}
+    for name, (path, package) in modules.items():
         targets = set()
         for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.ImportFrom) and node.level:
-                base = package[:len(package) - node.level + 1]
-                module = '.'.join(base + ([node.module] if node.module else []))
-                targets |= {module} | {f'{module}.{alias.name}' for alias in node.names}
-            elif isinstance(node, ast.ImportFrom) and (node.module or '').startswith(
-                    'smc_control'):
-                targets.add(node.module)
-        graph[name] = targets
-    return {name: {t for t in targets if t in graph and t != name}
-            for name, targets in graph.items()}
+            if isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = package[:len(package) - node.level + 1]
+                    module = '.'.join(base + ([node.module] if node.module else []))
+                elif (node.module or '').startswith('smc_control'):
+                    module = node.module
+                else:
+                    continue
+                submodules = {f'{module}.{alias.name}' for alias in node.names} & set(modules)
+                targets |= submodules
+                if len(submodules) < len(node.names):
+                    targets.add(module)
+            elif isinstance(node, ast.Import):
+                targets |= {alias.name for alias in node.names}
+        graph[name] = {t for t in targets if t in modules and t != name}
+    return graph
 
 
-def test_the_nodes_import_no_circle():
-    """A node's own entry point and the one-process loop must not need each other."""
+def circles(graph):
+    """Return the import circles of ``graph``: its strongly connected sets of modules."""
+    order, low, stack, found = {}, {}, [], []
+
+    def visit(module):
+        order[module] = low[module] = len(order)
+        stack.append(module)
+        for target in sorted(graph[module]):
+            if target not in order:
+                visit(target)
+                low[module] = min(low[module], low[target])
+            elif target in stack:
+                low[module] = min(low[module], order[target])
+        if low[module] == order[module]:
+            members = []
+            while not members or members[-1] != module:
+                members.append(stack.pop())
+            if len(members) > 1:
+                found.append(sorted(members))
+    for module in sorted(graph):
+        if module not in order:
+            visit(module)
+    return found
+
+
+def test_the_package_imports_no_circle():
+    """No module of the package needs, through any chain of imports, itself."""
     graph = package_imports()
-    nodes = [name for name in graph if name.startswith('smc_control.nodes')]
+    assert len(graph) > 70 and 'smc_control.loop.compiled.kernels' in graph
+    assert circles(graph) == []
 
-    def reaches(start, goal, seen):
-        return any(t == goal or (t not in seen and reaches(t, goal, seen | {t}))
-                   for t in graph[start])
-    assert [name for name in nodes if reaches(name, name, {name})] == []
+
+def test_the_circle_finder_finds_a_circle_hidden_in_a_function():
+    graph = package_imports()
+    graph['smc_control.loop.plant'] = graph['smc_control.loop.plant'] | {'smc_control.cli'}
+    assert any('smc_control.loop.plant' in members for members in circles(graph))
 
 
 def test_every_system_has_its_plant_executable_and_nothing_else_does():

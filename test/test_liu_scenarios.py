@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 from smc_control.config import build
-from smc_control.reproduce import SCENARIOS
-from smc_control.simulation import simulate
+from smc_control.loop.single import simulate
+from smc_control.studies.reproduce import SCENARIOS
 
 BY_NAME = {s.name: s for s in SCENARIOS}
 
@@ -88,7 +88,7 @@ def test_chap9_7_network_learns_and_tracks():
 
 
 def test_per_joint_network_members_of_a_batch_equal_single_runs():
-    from smc_control.batch import member_config, simulate_batch
+    from smc_control.loop.batch import member_config, simulate_batch
     config = scenario_config('liu_chap9_7')
     plants = [{}, {'friction_coeff': 0.1, 'disturbance_amplitude': 0.3}]
     gains = [{'gamma': 15.0}, {'gamma': 40.0, 'kv': (30.0, 10.0)}]

@@ -5,14 +5,15 @@ from functools import lru_cache
 import numpy as np
 import pytest
 
-from smc_control import config, simulation
+from smc_control import config
 from smc_control.analysis import metrics
+from smc_control.loop import single
 
 
 @lru_cache(maxsize=None)
 def run(system, controller, *overrides, duration=10.0):
     cfg = config.build(system, controller, overrides=dict(overrides))
-    return simulation.simulate(cfg, duration=duration)
+    return single.simulate(cfg, duration=duration)
 
 
 def error(result, joint=0):

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
+from smc_control.loop.plant import PlantIntegrator
 from smc_control.models.cartpole import CartPole
 from smc_control.models.pendulum import InvertedPendulum
-from smc_control.simulation import PlantIntegrator
 
 RNG = np.random.default_rng(3)
 

@@ -6,8 +6,8 @@ from smc_control.cli import main
 from smc_control.config import build
 from smc_control.controllers import rbf_network
 from smc_control.controllers.arm_rbf_smc import ideal_output
+from smc_control.loop.single import simulate
 from smc_control.outputs import OutputError
-from smc_control.simulation import simulate
 from smc_control.systems import ARM
 from smc_control.trajectories import ReferencePoint
 
@@ -90,7 +90,7 @@ def test_non_finite_and_misshapen_weights_are_refused(tmp_path):
 
 
 def test_a_batch_cannot_save_weights(tmp_path):
-    from smc_control.batch import simulate_batch
+    from smc_control.loop.batch import simulate_batch
     config = build('arm', 'rbf_smc', overrides={'rbf_smc.save_weights': str(tmp_path / 'w')})
     with pytest.raises(ValueError, match='single run'):
         simulate_batch(config, plants=[{}, {}], duration=0.01)

@@ -6,7 +6,7 @@ import os
 import numpy as np
 import pytest
 from smc_control.cli import main
-from smc_control.reproduce import SCENARIOS, STUDY
+from smc_control.studies.reproduce import SCENARIOS, STUDY
 
 
 @pytest.fixture(scope='module')

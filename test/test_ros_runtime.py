@@ -16,8 +16,9 @@ from rclpy.node import Node
 from ros_helpers import BIN, record_until, ros_env, wait_until, Watcher
 from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
-from smc_control import config, simulation
+from smc_control import config
 from smc_control.bag.reader import read_run
+from smc_control.loop import single
 from smc_control.nodes.endpoints import LATCHED_QOS
 from std_msgs.msg import Float64MultiArray, String
 from test_bag_format import check_format
@@ -36,7 +37,7 @@ def test_lockstep_ros_run_equals_offline_simulation(procs, tmp_path):
                       '-p', 'duration:=5.0', '-p', 'real_time_factor:=0.0', '-p', f'bag:={bag}')
     assert procs.wait(sim, timeout=300) == 0, procs.output(sim)
     ros = read_run(str(bag))
-    offline = simulation.simulate(config.build('arm', 'computed_torque'), duration=5.0)
+    offline = single.simulate(config.build('arm', 'computed_torque'), duration=5.0)
     assert len(ros.time) == 5000
     assert np.abs(ros.position - offline.position()).max() < 1e-9
     assert np.abs(ros.velocity - offline.velocity()).max() < 1e-9
@@ -64,7 +65,7 @@ def test_plant_and_controller_in_separate_processes_track(procs, tmp_path):
     assert set(run.commands) == {'rbf_smc'}
     last = run.time >= 2.0
     assert np.sqrt(np.mean(run.error[last] ** 2, axis=0)).max() < 0.02
-    offline = simulation.simulate(config.build('arm', 'rbf_smc', overrides={
+    offline = single.simulate(config.build('arm', 'rbf_smc', overrides={
         'plant.model': 'point_mass', 'plant.friction': False, 'plant.disturbance': False,
         'rbf_smc.kv': [80.0, 80.0]}), duration=3.0)
     assert np.abs(run.position - offline.position()).max() < 1e-9

@@ -179,9 +179,14 @@ def test_non_physical_p_vector_is_rejected(capsys):
 def test_progress_gives_rate_and_time_left():
     from smc_control.progress import Progress
     progress = Progress('simulating', total=10000, unit='steps')
-    assert progress.line(0.25, 2.0) == 'simulating:  25.0% in 2.0 s, 6.0 s left (1,250 steps/s)'
+    # the first line may follow a start-up (a compile): no rate, no time left yet
+    assert progress.line(0.25, 2.0) == 'simulating:  25.0% in 2.0 s'
+    assert progress.line(0.5, 3.0) == 'simulating:  50.0% in 3.0 s, 2.0 s left (2,500 steps/s)'
     assert progress.line(1.0, 8.0) == 'simulating: 100.0% in 8.0 s (1,250 steps/s)'
-    assert Progress('x').line(0.5, 1.0) == 'x:  50.0% in 1.0 s, 1.0 s left'
+    clock = Progress('x')
+    assert clock.line(0.5, 1.0) == 'x:  50.0% in 1.0 s'
+    assert clock.line(0.75, 1.5) == 'x:  75.0% in 1.5 s, 0.5 s left'
+    assert Progress('y').line(1.0, 2.0) == 'y: 100.0% in 2.0 s'
 
 
 def test_version_help_defaults_and_key_table(capsys):

@@ -10,13 +10,13 @@ import numpy as np
 import pinocchio
 import pytest
 from ros_helpers import ROOT
-from smc_control.batch import member_config, simulate_batch
 from smc_control.cli import main
 from smc_control.config import build, ConfigError
 from smc_control.descriptions import DIRECTORY, generate, shipped
+from smc_control.loop.batch import member_config, simulate_batch
+from smc_control.loop.single import simulate
 from smc_control.models import cartpole, two_link_arm, urdf_arm
 from smc_control.parameters import defaults
-from smc_control.simulation import simulate
 from smc_control.systems import SYSTEMS
 
 ARM = defaults(two_link_arm.PARAMS)

@@ -8,13 +8,12 @@ start of the window.
 """
 
 import numpy as np
-from scipy import integrate, signal
 
 
 def _integral(values: np.ndarray, time: np.ndarray) -> float:
     if len(time) < 2:
         return 0.0
-    return float(integrate.trapezoid(values, time))
+    return float(np.trapezoid(values, time))  # the formula of scipy's, to the bit
 
 
 def rmse(error: np.ndarray, time: np.ndarray) -> float:
@@ -73,6 +72,7 @@ def total_variation_rate(effort: np.ndarray, time: np.ndarray) -> float:
 
 def high_frequency_share(effort: np.ndarray, time: np.ndarray, cutoff_hz: float) -> float:
     """Share of the effort's power (mean removed) above ``cutoff_hz``, from a periodogram."""
+    from scipy import signal  # a second's import: only the commands that report the share
     if len(effort) < 4:
         return 0.0
     rate = (len(time) - 1) / (time[-1] - time[0])

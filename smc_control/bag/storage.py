@@ -13,7 +13,9 @@ and a ``rosbag2`` metadata record holding the serialized metadata.
 """
 
 from pathlib import Path
+import struct
 
+from mcap.records import MessageIndex
 from mcap.writer import CompressionType, Writer as McapFileWriter
 from rosbags.rosbag2 import StoragePlugin, Writer
 
@@ -40,6 +42,51 @@ def final_name(directory: Path) -> str:
     return name
 
 
+#: an MCAP Message record's opcode, length, channel id, sequence, log time and publish time
+_MESSAGE = struct.Struct('<BQHIQQ')
+_MESSAGE_OPCODE, _MESSAGE_FIELDS = 0x05, 22
+
+
+class LeanMcapWriter(McapFileWriter):
+    """
+    ``mcap``'s writer, with its ``add_message`` in fewer Python steps and the same bytes.
+
+    The library's builds a record object and writes each field through its
+    own call, which made a recorded message cost several times what the
+    recorder spends on it otherwise.  This one updates the same statistics,
+    chunk and message index (the writer's own, mcap 1.6.0) and writes the
+    record in one piece; a test compares its files with the library's, byte
+    for byte.
+    """
+
+    def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
+                    sequence: int = 0):
+        """Add one message to the chunk in progress, as ``mcap.writer.Writer`` does."""
+        statistics, chunk = self._Writer__statistics, self._Writer__chunk_builder
+        if statistics.message_count == 0 or log_time < statistics.message_start_time:
+            statistics.message_start_time = log_time
+        if log_time > statistics.message_end_time:
+            statistics.message_end_time = log_time
+        statistics.channel_message_counts[channel_id] += 1
+        statistics.message_count += 1
+        if chunk.num_messages == 0 or log_time < chunk.message_start_time:
+            chunk.message_start_time = log_time
+        if log_time > chunk.message_end_time:
+            chunk.message_end_time = log_time
+        index = chunk.message_indices.get(channel_id)
+        if index is None:
+            index = chunk.message_indices[channel_id] = MessageIndex(channel_id=channel_id,
+                                                                     records=[])
+        buffer = chunk.record_writer._buffer
+        index.records.append((log_time, buffer.tell()))
+        chunk.num_messages += 1
+        buffer.write(_MESSAGE.pack(_MESSAGE_OPCODE, _MESSAGE_FIELDS + len(data), channel_id,
+                                   sequence, log_time, publish_time))
+        buffer.write(data)
+        if buffer.tell() > self._Writer__chunk_size:
+            self._Writer__finalize_chunk()
+
+
 class CrcMcapStorage:
     """A rosbags storage plugin writing ``<bag>.mcap`` through ``mcap``'s writer."""
 
@@ -47,7 +94,7 @@ class CrcMcapStorage:
         """Create ``<bag name>.mcap`` in the bag directory ``path`` (compression: none)."""
         self.path = path / f'{final_name(path)}.mcap'
         self.stream = self.path.open('xb')
-        self.writer = McapFileWriter(self.stream, chunk_size=CHUNK_SIZE,
+        self.writer = LeanMcapWriter(self.stream, chunk_size=CHUNK_SIZE,
                                      compression=CompressionType.NONE,
                                      enable_crcs=True, enable_data_crcs=True)
         self.writer.start(profile='ros2', library='smc_control (mcap writer)')
@@ -96,6 +143,21 @@ class CrcWriter(Writer):
     """rosbags' rosbag2 writer with :class:`CrcMcapStorage` as its MCAP storage."""
 
     STORAGE_PLUGINS = {StoragePlugin.MCAP: CrcMcapStorage}
+
+    def write(self, connection, timestamp: int, data) -> None:
+        """
+        Write one message as rosbags does, without looking the connection up among all.
+
+        rosbags checks that the connection is one of the bag's by comparing it
+        with each, field by field, on every message; ours come from
+        ``add_connection`` of this writer.  No per-message compression here.
+        """
+        self.storage.write(connection, timestamp, data)
+        self.counts[connection.id] += 1
+        if timestamp < self.min_timestamp:
+            self.min_timestamp = timestamp
+        if timestamp > self.max_timestamp:
+            self.max_timestamp = timestamp
 
     def close(self) -> None:
         """Close as rosbags does, then name the bag's ROS distribution in metadata.yaml."""

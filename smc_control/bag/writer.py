@@ -14,11 +14,11 @@ from typing import Callable, Optional
 from rosbags.rosbag2 import StoragePlugin
 import yaml
 
-from . import contract
+from . import contract, fixed
 from .storage import CrcWriter, PARTIAL_SUFFIX
 from ..config import clock_interval
+from ..loop.results import SimulationResult
 from ..outputs import OutputError, Pending, WriteFailed
-from ..simulation import SimulationResult
 
 
 class BagWriteError(WriteFailed):
@@ -84,9 +84,11 @@ class BagWriter:
 
     def write_raw(self, topic: str, msgtype: str, t_ns: int, data: bytes) -> None:
         """Write already serialized CDR bytes."""
-        if self._writer is None:
+        writer = self._writer
+        if writer is None:
             raise BagWriteError(f'bag {self.path} is closed')
-        self._guard(self._writer.write, self.connection(topic, msgtype), int(t_ns), data)
+        connection = self._connections.get(topic) or self.connection(topic, msgtype)
+        self._guard(writer.write, connection, int(t_ns), data)
         self.counts[topic] += 1
         if self.flush_interval is not None:
             now = time.monotonic()
@@ -152,53 +154,66 @@ def write_result(result: SimulationResult, bag,
     the destination before any work is done).
     """
     config = result.config
+    record = StepRecord(config, result.labels)
+    # rows as lists of floats: packing floats costs less than packing numpy scalars
+    rows = zip(result.state.tolist(), result.effort.tolist(), result.ref_position.tolist(),
+               result.ref_velocity.tolist(), result.ref_acceleration.tolist(),
+               result.command.tolist(), result.internals.tolist())
     with (bag if isinstance(bag, BagWriter) else BagWriter(bag)) as bag:
         bag.write(contract.RUN_CONFIG, 0, contract.string(run_config_text(config)))
         bag.write(contract.active_controller_topic(config.system.node_name), 0,
                   contract.string(config.controller))
         steps = len(result.time)
         report_every = max(1, steps // 100)
-        for k in range(steps):
+        for k, row in enumerate(rows):
             t_ns = contract.step_ns(k, config.dt)
-            for topic, message in step_messages(
-                    config, result.labels, k, t_ns, result.state[k], result.effort[k],
-                    (result.ref_position[k], result.ref_velocity[k],
-                     result.ref_acceleration[k]), result.command[k], result.internals[k]):
-                bag.write(topic, t_ns, message)
+            for topic, msgtype, data in record.messages(k, t_ns, *row):
+                bag.write_raw(topic, msgtype, t_ns, data)
             if progress and (k + 1) % report_every == 0:
                 progress((k + 1) / steps)
         return dict(bag.counts)
 
 
-def step_messages(config, labels, k, t_ns, state, effort, reference, command, internals):
-    """Return the (topic, message) pairs that record step ``k`` of an offline run."""
-    names = config.system.joint_names
-    n_joints = len(names)
-    messages = []
-    if k % clock_interval(config.run) == 0:  # as the plant node ticks it
-        messages.append((contract.CLOCK, contract.clock(t_ns)))
-    messages += [
-        (contract.JOINT_STATES, contract.joint_state(t_ns, names, state[:n_joints],
-                                                     state[n_joints:],
-                                                     contract.recorded_effort(effort,
-                                                                              n_joints))),
-        (contract.REFERENCE, contract.trajectory(t_ns, names, *reference)),
-        (contract.commands_topic(config.controller), contract.float_array(command)),
-        (contract.state_topic(config.controller), contract.float_array(internals, labels))]
-    return messages
+class StepRecord:
+    """The messages that record one step of an offline run, as the plant node records them."""
+
+    def __init__(self, config, labels):
+        """Lay out this run's messages once (``bag.fixed``): joint names and sizes are fixed."""
+        names = config.system.joint_names
+        self.n_joints = len(names)
+        self.clock_every = clock_interval(config.run)  # as the plant node ticks it
+        self.clock = (contract.CLOCK, contract.CLOCK_TYPE, fixed.clock())
+        self.states = (contract.JOINT_STATES, contract.JOINT_STATE_TYPE, fixed.joint_states(names))
+        self.reference = (contract.REFERENCE, contract.TRAJECTORY_TYPE, fixed.reference(names))
+        self.command = (contract.commands_topic(config.controller), contract.ARRAY_TYPE,
+                        fixed.float_array(config.system.n_inputs))
+        self.internals = (contract.state_topic(config.controller), contract.ARRAY_TYPE,
+                          fixed.float_array(len(labels), labels))
+
+    def messages(self, k, t_ns, state, effort, position, velocity, acceleration, command,
+                 internals):
+        """Return the (topic, type, CDR bytes) that record step ``k`` at ``t_ns``."""
+        n = self.n_joints
+        out = []
+        if k % self.clock_every == 0:
+            topic, msgtype, layout = self.clock
+            out.append((topic, msgtype, layout.encode(t_ns)))
+        topic, msgtype, layout = self.states
+        out.append((topic, msgtype, layout.encode(t_ns, state[:n], state[n:],
+                                                  contract.recorded_effort(effort, n))))
+        topic, msgtype, layout = self.reference
+        out.append((topic, msgtype, layout.encode(t_ns, position, velocity, acceleration)))
+        for (topic, msgtype, layout), values in ((self.command, command),
+                                                 (self.internals, internals)):
+            out.append((topic, msgtype, layout.encode(None, values)))
+        return out
+
+    def bytes_per_step(self) -> float:
+        """Return the bag bytes one step takes, on average over clock ticks."""
+        sizes = [len(layout.template) + MESSAGE_OVERHEAD
+                 for _, _, layout in (self.states, self.reference, self.command, self.internals)]
+        return sum(sizes) + (len(self.clock[2].template) + MESSAGE_OVERHEAD) / self.clock_every
 
 
 #: bytes an MCAP file spends on one message besides its data (record and index entry)
 MESSAGE_OVERHEAD = 31 + 16
-
-
-def bytes_per_step(config, labels) -> float:
-    """Return the bag bytes one offline step takes, on average over clock ticks."""
-    n_states, n_joints = len(config.run['initial_state']), len(config.system.joint_names)
-    zeros = [0.0] * max(n_states, len(labels))
-    ticked = step_messages(config, labels, 0, 0, zeros[:n_states],
-                           zeros[:config.system.n_inputs], [zeros[:n_joints]] * 3,
-                           zeros[:config.system.n_inputs], zeros[:len(labels)])
-    sizes = [len(contract.serialize(message)) + MESSAGE_OVERHEAD for _, message in ticked]
-    clock = sizes[0] if ticked[0][0] == contract.CLOCK else 0
-    return sum(sizes) - clock + clock / clock_interval(config.run)

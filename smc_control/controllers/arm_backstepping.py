@@ -24,20 +24,24 @@ from .base import PerJoint, SlidingModeController
 from ..parameters import gain
 
 
-def sliding_variable(c1, e, de):
-    """Return s = de + C1 e (4.18), elementwise."""
-    return de + c1 * e
+def law(q, dq, q_d, dq_d, ddq_d, g, switch):
+    """
+    Return (ddq_d - C1 de - e - C2 s - eta sw(s), s) with e = q - q_d and s = de + C1 e.
 
-
-def acceleration(ref_acc, c1, c2, e, de, s, switch):
-    """Return the bracket ddq_d - C1 de - e - C2 s - eta sw(s) of step 2, elementwise."""
-    return ref_acc - c1 * de - e - c2 * s - switch
+    Steps 1 and 2 above (4.14 to 4.22), elementwise like ``arm_smc.law``; g
+    holds the values of ``ArmBackstepping.GAINS``.
+    """
+    e = q - q_d
+    de = dq - dq_d
+    s = de + g[0] * e
+    return ddq_d - g[0] * de - e - g[1] * s - switching.term(switch, s, g[2]), s
 
 
 class ArmBackstepping(PerJoint, SlidingModeController):
     """Two-step backstepping sliding mode control."""
 
     name = 'backstepping'
+    GAINS = ('c1', 'c2', 'eta')
     PARAMS = (
         gain('c1', (5.0, 5.0), 'step-1 gain C1 per joint [1/s]',
              tune=(0.5, 50.0)),
@@ -50,11 +54,5 @@ class ArmBackstepping(PerJoint, SlidingModeController):
     def update(self, t, x, reference):
         """Return the backstepping torque and the sliding variables."""
         q, dq = x[..., :self.n_joints], x[..., self.n_joints:]
-        c1, c2 = self.gains('c1'), self.gains('c2')
-        e = q - reference.position
-        de = dq - reference.velocity
-        s = sliding_variable(c1, e, de)
-        switch = self.switching_term(s, self.gains('eta'))
-        acc = acceleration(reference.acceleration, c1, c2, e, de, s, switch)
-        tau = self.model.inverse_dynamics(q, dq, acc)
-        return tau, self.internals(s=s)
+        acc, s = self.apply_law(law, q, dq, reference)
+        return self.model.inverse_dynamics(q, dq, acc), self.internals(s=s)

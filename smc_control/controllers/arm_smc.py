@@ -22,20 +22,26 @@ from .base import PerJoint, SlidingModeController
 from ..parameters import gain
 
 
-def sliding_variable(lam, e, de):
-    """Return sigma = Lambda e + de (3.44 to 3.46), elementwise."""
-    return lam * e + de
+def law(q, dq, q_d, dq_d, ddq_d, g, switch):
+    """
+    Return (ddq_d + Lambda de + K sw(sigma), sigma) with e = q_d - q (3.44 to 3.52).
 
-
-def acceleration(ref_acc, lam, de, switch):
-    """Return the bracket ddq_d + Lambda de + K sw(sigma) of the control law, elementwise."""
-    return ref_acc + lam * de + switch
+    Elementwise: arrays of joints (and batch members) or one joint's floats;
+    g holds the values of ``ArmSMC.GAINS``, ``switch`` the switching settings
+    (``switching.term``).  The bracket is the acceleration the nominal
+    inverse dynamics turn into torque.
+    """
+    e = q_d - q
+    de = dq_d - dq
+    sigma = g[0] * e + de
+    return ddq_d + g[0] * de + switching.term(switch, sigma, g[1]), sigma
 
 
 class ArmSMC(PerJoint, SlidingModeController):
     """Model-based sliding mode control with a selectable switching function."""
 
     name = 'smc'
+    GAINS = ('lambda', 'k')
     PARAMS = (
         gain('lambda', (10.0, 10.0), 'sliding surface slope Lambda per joint [1/s]',
              tune=(1.0, 50.0)),
@@ -46,11 +52,5 @@ class ArmSMC(PerJoint, SlidingModeController):
     def update(self, t, x, reference):
         """Return the torque of the control law above and the sliding variables."""
         q, dq = x[..., :self.n_joints], x[..., self.n_joints:]
-        lam = self.gains('lambda')
-        e = reference.position - q
-        de = reference.velocity - dq
-        sigma = sliding_variable(lam, e, de)
-        switch = self.switching_term(sigma, self.gains('k'))
-        acc = acceleration(reference.acceleration, lam, de, switch)
-        tau = self.model.inverse_dynamics(q, dq, acc)
-        return tau, self.internals(s=sigma)
+        acc, sigma = self.apply_law(law, q, dq, reference)
+        return self.model.inverse_dynamics(q, dq, acc), self.internals(s=sigma)

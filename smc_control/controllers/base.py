@@ -16,7 +16,7 @@ from typing import Dict, Sequence, Tuple
 
 import numpy as np
 
-from .switching import SwitchingTerm
+from . import switching
 from ..parameters import Param, resolve
 from ..trajectories import ReferencePoint, Trajectory
 
@@ -36,6 +36,8 @@ class Controller:
     #: assume the loop is closed, and run open loop on another controller's trajectory
     #: they wind up or drift.
     in_loop = True
+    #: a compiled form's gains, in the order its law function reads them (``apply_law``)
+    GAINS: Tuple[str, ...] = ()
 
     def __init__(self, model, dt: float, params: dict = None,
                  trajectory: Trajectory = None):
@@ -78,6 +80,21 @@ class Controller:
         """Return (effort, internals) for state x at time t."""
         raise NotImplementedError
 
+    def apply_law(self, law, q, dq, reference: ReferencePoint, *model_terms):
+        """
+        Return what ``law`` returns for this state and reference: (output, sliding variable).
+
+        ``law(q, dq, q_d, dq_d, ddq_d, g, switch, *model_terms)`` is a
+        module's statement of the control law, which the compiled loop calls
+        too; g holds the gains named in ``GAINS``, in that order.
+        """
+        gains = tuple(self.gains(name) for name in self.GAINS)
+        return law(q, dq, reference.position, reference.velocity, reference.acceleration, gains,
+                   self.switch_settings(), *model_terms)
+
+    def switch_settings(self):
+        """Return the switching settings a law takes (``switching.term``): none here."""
+
     def close(self) -> None:
         """End the run: write what the controller keeps between runs (learned weights)."""
 
@@ -87,11 +104,28 @@ class SlidingModeController(Controller):
 
     def reset(self) -> None:
         """Clear the switching term's integrator (super-twisting)."""
-        self.switch = SwitchingTerm(self.dt)
+        self.switch = switching.SwitchingTerm(self.dt)
+
+    def switch_settings(self) -> tuple:
+        """Return the selected switching function's settings (``switching.term``)."""
+        return self.switch.settings(self.params)
+
+    def apply_law(self, law, q, dq, reference: ReferencePoint, *model_terms):
+        """Evaluate the law as ``Controller.apply_law``, then advance the switching term."""
+        output, s = super().apply_law(law, q, dq, reference, *model_terms)
+        self.advance(s)
+        return output, s
+
+    def advance(self, s: np.ndarray) -> None:
+        """Advance the switching term's integrator over one period (held out of the loop)."""
+        if self.in_loop:
+            self.switch.advance(s, self.params)
 
     def switching_term(self, s: np.ndarray, gain) -> np.ndarray:
-        """Return the selected switching term for s (its integrator holds out of the loop)."""
-        return self.switch(s, gain, self.params, self.in_loop)
+        """Return the selected switching term for s and advance its integrator."""
+        value = switching.term(self.switch_settings(), s, gain)
+        self.advance(s)
+        return value
 
 
 class PerJoint:

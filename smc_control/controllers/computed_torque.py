@@ -12,20 +12,23 @@ from .base import Controller, PerJoint
 from ..parameters import gain
 
 
-def outer_loop(ref_acc, kp, kd, e, de):
-    """Return u = ddq_d + Kd de + Kp e, the PD outer loop (3.36 to 3.38), elementwise."""
-    return ref_acc + kd * de + kp * e
+def law(q, dq, q_d, dq_d, ddq_d, g, switch):
+    """
+    Return (ddq_d + Kd de + Kp e, de + (Kp / Kd) e) with e = q_d - q (3.36 to 3.38).
 
-
-def filtered_error(kp, kd, e, de):
-    """Return s = de + (Kp / Kd) e, elementwise."""
-    return de + kp / kd * e
+    Elementwise like ``arm_smc.law``; g holds the values of ``ComputedTorque.GAINS`` and
+    ``switch`` is unused (no switching term).
+    """
+    e = q_d - q
+    de = dq_d - dq
+    return ddq_d + g[1] * de + g[0] * e, de + g[0] / g[1] * e
 
 
 class ComputedTorque(PerJoint, Controller):
     """Computed torque control with a PD outer loop."""
 
     name = 'computed_torque'
+    GAINS = ('kp', 'kd')
     PARAMS = (
         gain('kp', (64.0, 64.0), 'outer-loop proportional gain per joint [1/s^2]',
              tune=(1.0, 400.0)),
@@ -36,8 +39,5 @@ class ComputedTorque(PerJoint, Controller):
     def update(self, t, x, reference):
         """Return the computed torque and the filtered errors."""
         q, dq = x[..., :self.n_joints], x[..., self.n_joints:]
-        kp, kd = self.gains('kp'), self.gains('kd')
-        e = reference.position - q
-        de = reference.velocity - dq
-        tau = self.model.inverse_dynamics(q, dq, outer_loop(reference.acceleration, kp, kd, e, de))
-        return tau, self.internals(s=filtered_error(kp, kd, e, de))
+        acc, s = self.apply_law(law, q, dq, reference)
+        return self.model.inverse_dynamics(q, dq, acc), self.internals(s=s)

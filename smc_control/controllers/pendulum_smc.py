@@ -22,20 +22,26 @@ from .base import SlidingModeController
 from ..parameters import gain
 
 
-def sliding_variable(c1, e1, de1):
-    """Return s = c1 e1 + de1 (4.18), elementwise."""
-    return c1 * e1 + de1
+def law(x1, x2, r, dr, ddr, g, switch, f, b):
+    """
+    Return (u, s) of 4.22 with e1 = x1 - r and s = c1 e1 + de1 (4.14, 4.18), elementwise.
 
-
-def force(f, b, e1, de1, s, ref_acc, c1, c2, offset, switch):
-    """Return u = (-f - c2 s - e1 - c1 de1 + ddr - eta sw(s)) / (b + offset) (4.22)."""
-    return (-f - c2 * s - e1 - c1 * de1 + ref_acc - switch) / (b + offset)
+    u = (-f - c2 s - e1 - c1 de1 + ddr - eta sw(s)) / (b + offset), with f and
+    b the nominal pendulum's drift and input gain at the state; g holds the
+    values of ``PendulumSMC.GAINS``.
+    """
+    e1 = x1 - r
+    de1 = x2 - dr
+    s = g[0] * e1 + de1
+    switched = switching.term(switch, s, g[2])
+    return (-f - g[1] * s - e1 - g[0] * de1 + ddr - switched) / (b + g[3]), s
 
 
 class PendulumSMC(SlidingModeController):
     """Backstepping sliding mode control of the pole angle."""
 
     name = 'smc'
+    GAINS = ('c1', 'c2', 'eta', 'gain_offset')
     PARAMS = (
         gain('c1', 35.0, 'step-1 gain c1 (thesis: 35) [1/s]',
              tune=(1.0, 100.0)),
@@ -50,12 +56,7 @@ class PendulumSMC(SlidingModeController):
 
     def update(self, t, x, reference):
         """Return the cart force of 4.22 (switching term corrected) and s."""
-        c1, c2 = self.gains('c1'), self.gains('c2')
         # signals keep a trailing axis of one, like the arm's per-joint vectors
-        e1 = x[..., :1] - reference.position
-        de1 = x[..., 1:] - reference.velocity
-        s = sliding_variable(c1, e1, de1)
-        switch = self.switching_term(s, self.gains('eta'))
-        u = force(self.model.drift(x)[..., None], self.model.input_gain(x)[..., None], e1, de1,
-                  s, reference.acceleration, c1, c2, self.gains('gain_offset'), switch)
+        u, s = self.apply_law(law, x[..., :1], x[..., 1:], reference,
+                              self.model.drift(x)[..., None], self.model.input_gain(x)[..., None])
         return u, {'s': s[..., 0]}

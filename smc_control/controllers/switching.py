@@ -36,13 +36,17 @@ def params(n: int, alpha: float = 5.0, beta: float = 20.0):
     )
 
 
-def term(kind: int, s, gain, layer, alpha, integral):
+def term(settings, s, gain):
     """
-    Return the switching term of kind ``KINDS[kind]`` for s (elementwise).
+    Return the switching term for s, settings = (kind, layer, alpha, integral), elementwise.
 
-    One formula for every path: s and the gains are arrays (one run or a
-    batch) or floats (the compiled loop, one joint at a time).
+    ``KINDS[kind]`` names the function; the boundary layer width, the
+    super-twisting gain alpha and its integrator w serve the kinds that use
+    them.  The laws call this where the thesis writes k sgn(s).  One formula
+    for every path: s and the gains are arrays (one run or a batch) or floats
+    (the compiled loop, one joint at a time).
     """
+    kind, layer, alpha, integral = settings
     if kind == SIGN:
         return gain * np.sign(s)
     if kind == SATURATION:
@@ -69,13 +73,15 @@ class SwitchingTerm:
         """Clear the super-twisting integrator."""
         self.integral = 0.0
 
-    def __call__(self, s: np.ndarray, gain, params: dict, integrate: bool = True) -> np.ndarray:
-        """Return the switching term for s; ``integrate`` false holds the integrator."""
+    def settings(self, params: dict) -> tuple:
+        """Return the (kind, layer, alpha, integral) that :func:`term` takes."""
         kind = KINDS.index(params['switching'])
         if kind != SUPER_TWISTING:
-            return term(kind, s, gain, params['boundary_layer'], None, None)
-        beta = np.asarray(params['st_beta'])
-        value = term(kind, s, gain, None, np.asarray(params['st_alpha']), self.integral)
-        if integrate:
+            return kind, params['boundary_layer'], None, None
+        return kind, None, np.asarray(params['st_alpha']), self.integral
+
+    def advance(self, s: np.ndarray, params: dict) -> None:
+        """Integrate the super-twisting term over one period from s (others hold no state)."""
+        if params['switching'] == 'super_twisting':
+            beta = np.asarray(params['st_beta'])
             self.integral = self.integral + self.dt * integral_rate(s, beta)
-        return value

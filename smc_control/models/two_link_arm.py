@@ -170,7 +170,7 @@ class TwoLinkArm:
 
     def compiled_params(self) -> np.ndarray:
         """
-        Return the arm as the compiled loop reads it (``smc_control.compiled``), a row a member.
+        Return the arm as the compiled loop reads it (``loop.compiled``), a row a member.
 
         Columns: p1..p5, g, then friction (on, coefficient) and disturbance (on, amplitude).
         """

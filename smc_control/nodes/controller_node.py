@@ -29,7 +29,7 @@ from .endpoints import LATCHED_QOS, publisher, subscription
 from .process import probe_params, spin_nodes
 from .ros_params import declare_plant, DeclaredParams, honour_sim_time
 from .. import config as run_config
-from ..bag import contract
+from ..bag import contract, fixed
 from ..outputs import OutputError, WriteFailed
 from ..parameters import Param
 from ..systems import get_system, SYSTEMS
@@ -80,11 +80,11 @@ class ControllerNode(Node):
         self._recorded_checked, self._recorded_now = -1.0, True
         self._held_states = collections.deque(maxlen=HELD)
         self._held_references = collections.deque(maxlen=HELD)
-        self.state_wire = wire.joint_states(self.names)
-        self.reference_wire = wire.reference(self.names)
-        self.command_wire = wire.float_array(system.n_inputs)
+        self.state_wire = fixed.joint_states(self.names)
+        self.reference_wire = fixed.reference(self.names)
+        self.command_wire = fixed.float_array(system.n_inputs)
         labels = self.controller.labels
-        self.internals_wire = wire.float_array(len(labels), labels)
+        self.internals_wire = fixed.float_array(len(labels), labels)
         self.rejects = wire.Rejects(self.get_logger())
         name = self.get_name()
         self.commands_pub = publisher(self, Float64MultiArray, contract.commands_topic(name))

@@ -20,7 +20,7 @@ answered the published state (and, when recording, every other live
 controller and the reference node, so that the bag is complete); results
 then equal ``smc_control simulate``.  In ``realtime`` mode steps are paced to the wall
 clock times ``real_time_factor`` and apply the latest valid command
-(``smc_control.supervisor`` counts fresh, late and missing commands, and
+(``smc_control.nodes.supervisor`` counts fresh, late and missing commands, and
 zeroes the effort when the watchdog trips).
 
 Effort field.  When /joint_states of step k is published, the effort of step
@@ -54,11 +54,11 @@ from .endpoints import LATCHED_QOS, publisher, subscription
 from .live_bag import LiveBag
 from .pacer import Pacer
 from .ros_params import declare_plant, DeclaredParams
+from .supervisor import EffortSupervisor, STAT_LABELS
 from .. import config as run_config
-from ..bag import contract
+from ..bag import contract, fixed
 from ..bag.writer import BagWriteError, run_config_text
-from ..simulation import PlantIntegrator, SimulationDiverged
-from ..supervisor import EffortSupervisor, STAT_LABELS
+from ..loop.plant import PlantIntegrator, SimulationDiverged
 from ..systems import get_system
 
 #: wall seconds between checks of the command topic's publishers
@@ -94,10 +94,10 @@ class PlantNode(Node):
         self.supervisor = EffortSupervisor(system.n_inputs, run['watchdog_periods'])
         self.names = list(system.joint_names)
         self.n_joints = len(self.names)
-        self.state_wire = wire.joint_states(self.names)
-        self.command_wire = wire.float_array(system.n_inputs)
-        self.reference_wire = wire.reference(self.names)
-        self.stats_wire = wire.float_array(len(STAT_LABELS), STAT_LABELS)
+        self.state_wire = fixed.joint_states(self.names)
+        self.command_wire = fixed.float_array(system.n_inputs)
+        self.reference_wire = fixed.reference(self.names)
+        self.stats_wire = fixed.float_array(len(STAT_LABELS), STAT_LABELS)
         self.internals_wires = {}  # per controller, learnt from its first valid message
         self.rejects = wire.Rejects(self.get_logger())
         self.step = -1
@@ -221,7 +221,7 @@ class PlantNode(Node):
             labels = [dim.label for dim in msg.layout.dim]
             problem = contract.array_problem(msg.data, labels=labels)
             if problem is None and layout is None:
-                self.internals_wires[name] = wire.float_array(len(msg.data), labels)
+                self.internals_wires[name] = fixed.float_array(len(msg.data), labels)
         if problem:
             return self.rejects(topic, problem)
         self.barrier.heard(name, 'state')

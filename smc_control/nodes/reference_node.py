@@ -23,7 +23,7 @@ from .endpoints import publisher, subscription
 from .process import probe_params, spin_nodes
 from .ros_params import declare_plant, DeclaredParams, honour_sim_time
 from .. import config as run_config
-from ..bag import contract
+from ..bag import contract, fixed
 from ..parameters import Param
 from ..systems import get_system, SYSTEMS
 from ..trajectories import Trajectory
@@ -53,7 +53,7 @@ class ReferenceNode(Node):
                                        on_change=self._on_change)
         self.values = dict(values)
         self.trajectory = Trajectory(self.values)
-        self.wire = wire.reference(self.names)
+        self.wire = fixed.reference(self.names)
         self.publisher = publisher(self, JointTrajectory, contract.REFERENCE)
         self.rejects = wire.Rejects(self.get_logger())
         subscription(self, Clock, contract.CLOCK, self._on_clock, raw=True)

@@ -1,99 +1,19 @@
 """
-The loop's per-step messages encoded and decoded by byte offset.
+What the nodes add to the byte-offset messages of ``bag.fixed``: rclpy's fallback, reject counts.
 
 Converting a message between Python and C costs rclpy 10 to 40 us each way
 (measured: a JointState take 35 us, raw 13 us), several times per control
-step.  Within a run the strings and array lengths of the per-step messages
-stay fixed (joint names, one effort per input), so a :class:`FixedMessage`
-serializes one template message of the bag contract once and locates its
-stamp and float64 arrays with the bag reader's CDR walker
-(:mod:`smc_control.bag.cdr`).  ``encode``
-writes the numbers into a copy of the template's bytes; ``decode`` reads
-them from a received message whose every other byte (the "skeleton": names,
-lengths, padding) equals the template's, and returns None for any other
-message, so that the caller falls back to rclpy's deserializer: the fast path
-never changes what is read.  (rclpy's own serializer leaves its alignment
-padding unset, so messages from other publishers usually take the fallback,
-:func:`deserialize`, which returns None for bytes that are no message.)
+step, so the nodes send and read their per-step messages through
+``bag.fixed.FixedMessage``.  A message its fast path does not fit (rclpy's own
+serializer leaves its alignment padding unset, so messages from other
+publishers usually do not) takes :func:`deserialize`, rclpy's deserializer,
+which returns None for bytes that are no message.
 """
 
 import math
-import struct
 import time
-from typing import Optional, Sequence, Tuple
 
 from rclpy.serialization import deserialize_message
-
-from ..bag import cdr, contract
-
-_STAMP = struct.Struct('<iI')
-_HEADER = 4  # CDR encapsulation header before the payload the walker's offsets count from
-
-
-class FixedMessage:
-    """Encode and decode one message layout: a template's fixed strings, new numbers."""
-
-    def __init__(self, template, fields: Sequence[str]):
-        """Serialize ``template`` (a ``bag.contract`` message) and locate the ``fields``."""
-        self.template = bytes(contract.serialize(template))
-        layout = cdr.walk(self.template, cdr.LAYOUTS[template.__msgtype__])
-        self.stamp_at = _HEADER + layout.stamps['stamp'] if 'stamp' in layout.stamps else None
-        self.arrays = []
-        numeric = [] if self.stamp_at is None else [(self.stamp_at, self.stamp_at + 8)]
-        for name in fields:
-            offset, count = layout.doubles[name]
-            self.arrays.append((_HEADER + offset, struct.Struct(f'<{count}d')))
-            numeric.append((_HEADER + offset, _HEADER + offset + 8 * count))
-        self.skeleton = []
-        start = 0
-        for begin, end in sorted(numeric):
-            if begin > start:
-                self.skeleton.append((start, begin))
-            start = end
-        if start < len(self.template):
-            self.skeleton.append((start, len(self.template)))
-
-    def encode(self, t_ns: Optional[int], *arrays) -> bytes:
-        """Return the CDR bytes of the template with this stamp and these arrays."""
-        buffer = bytearray(self.template)
-        if self.stamp_at is not None:
-            _STAMP.pack_into(buffer, self.stamp_at, *contract.split_ns(t_ns))
-        for (offset, layout), values in zip(self.arrays, arrays):
-            layout.pack_into(buffer, offset, *values)
-        return bytes(buffer)
-
-    def decode(self, data: bytes) -> Optional[Tuple[Optional[int], list]]:
-        """Return (stamp_ns, [array tuple per field]), or None if ``data`` is another layout."""
-        template = self.template
-        if len(data) != len(template):
-            return None
-        for start, end in self.skeleton:
-            if data[start:end] != template[start:end]:
-                return None
-        stamp = None
-        if self.stamp_at is not None:
-            sec, nanosec = _STAMP.unpack_from(data, self.stamp_at)
-            stamp = contract.ns_of(sec, nanosec)
-        return stamp, [layout.unpack_from(data, offset) for offset, layout in self.arrays]
-
-
-def joint_states(names: Sequence[str]) -> FixedMessage:
-    """Return the /joint_states layout of these joints (position, velocity, effort)."""
-    zeros = [0.0] * len(names)
-    return FixedMessage(contract.joint_state(0, names, zeros, zeros, zeros),
-                        ('position', 'velocity', 'effort'))
-
-
-def reference(names: Sequence[str]) -> FixedMessage:
-    """Return the /reference layout of these joints (one point, no effort)."""
-    zeros = [0.0] * len(names)
-    return FixedMessage(contract.trajectory(0, names, zeros, zeros, zeros),
-                        ('points.0.positions', 'points.0.velocities', 'points.0.accelerations'))
-
-
-def float_array(n: int, labels: Sequence[str] = ()) -> FixedMessage:
-    """Return a Float64MultiArray layout of n values: commands, or labelled internals."""
-    return FixedMessage(contract.float_array([0.0] * n, labels), ('data',))
 
 
 class Rejects:

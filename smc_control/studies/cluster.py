@@ -20,7 +20,8 @@ import math
 import re
 from typing import Callable, List, Optional, Sequence
 
-from .batch import BatchResult, merge, simulate_batch
+from ..loop.batch import simulate_batch
+from ..loop.results import BatchResult, merge
 
 #: members per chunk at least (a smaller batch spends its time on per-chunk costs: Python in
 #: the numpy loop, packing and shipping in the compiled one)

@@ -22,8 +22,8 @@ import numpy as np
 from scipy.optimize import differential_evolution
 
 from .cluster import simulate_study
-from .config import RunConfig
 from .robustness import sample_plants
+from ..config import RunConfig
 
 PENALTY = 1e6
 

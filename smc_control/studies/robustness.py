@@ -16,9 +16,9 @@ from typing import List, Optional
 
 import numpy as np
 
-from .analysis.units import labelled
 from .cluster import simulate_study
-from .config import RunConfig
+from ..analysis.units import labelled
+from ..config import RunConfig
 
 
 def perturbed_names(config: RunConfig) -> tuple:

@@ -21,8 +21,8 @@ from typing import Dict, List
 
 import numpy as np
 
-from .analysis.report import format_value as _fmt
-from .analysis.units import EFFORT_UNITS, joint_unit, labelled
+from ..analysis.report import format_value as _fmt
+from ..analysis.units import EFFORT_UNITS, joint_unit, labelled
 
 ARM_TORQUE = EFFORT_UNITS['arm']
 
@@ -148,12 +148,12 @@ STUDY = tuple(
 
 def run_scenario(scenario: Scenario, out: str, duration: float) -> dict:
     """Simulate, record, analyze and plot one scenario; return its summary."""
-    from .analysis import metrics, report
-    from .analysis.plots import plot_run
-    from .bag.reader import read_run
-    from .bag.writer import write_result
-    from .config import build
-    from .simulation import simulate
+    from ..analysis import metrics, report
+    from ..analysis.plots import plot_run
+    from ..bag.reader import read_run
+    from ..bag.writer import write_result
+    from ..config import build
+    from ..loop.single import simulate
     config = build(scenario.system, scenario.controller, overrides=dict(scenario.overrides))
     result = simulate(config, duration=duration)
     bag = os.path.join(out, 'bags', scenario.name)
@@ -192,7 +192,7 @@ def _responses(run) -> dict:
     The settling time of an actual signal is that of its tracking error: the time
     after which |desired - actual| stays within 2 % of the largest |desired|.
     """
-    from .analysis import metrics, response
+    from ..analysis import metrics, response
     out = {}
     for j, joint in enumerate(run.joint_names):
         for quantity, actual, desired in (
@@ -213,7 +213,7 @@ def _responses(run) -> dict:
 
 def _cart_figures(run) -> dict:
     """Return the cart's position and velocity figures, keyed 'cart|position' and so on."""
-    from .analysis import response
+    from ..analysis import response
     j = run.joint_names.index('cart')
     time, desired = run.time, run.ref_position[:, j]
     _, target, _ = response.target_window(time, desired)
@@ -454,7 +454,7 @@ class ScenarioProgress:
 
     def __init__(self):
         """Start the clock."""
-        from .progress import Progress
+        from ..progress import Progress
         self.clock = Progress('reproduce', unit='scenarios')
 
     def __call__(self, done, total, name):

@@ -11,10 +11,7 @@ import functools
 import math
 import sys
 
-import numpy as np
-
-from . import config as run_config
-from .progress import Progress
+from ..progress import Progress
 
 
 class UsageError(Exception):
@@ -56,8 +53,11 @@ def _simulate_parser(sub):
 
 def cmd_simulate(args) -> int:
     """Run ``simulate``."""
-    from .bag.writer import BagWriter, write_result
-    from .simulation import check_affordable, SimulationDiverged, simulate
+    from .. import config as run_config
+    from ..bag.writer import BagWriter, write_result
+    from .preflight import check_affordable
+    from ..loop.plant import SimulationDiverged
+    from ..loop.single import simulate
     if args.list_keys:
         print(key_table(_system(args.system)))
         return 0
@@ -93,7 +93,8 @@ def cmd_simulate(args) -> int:
 
 def key_table(system) -> str:
     """Return every key --set accepts with its type, default, admissible values and meaning."""
-    from .safe_yaml import shown
+    from .. import config as run_config
+    from ..safe_yaml import shown
     rows = [('key', 'type', 'default', 'admissible', 'description')]
     rows += [(key, param.kind, shown(list(param.default) if isinstance(param.default, tuple)
                                      else param.default), param.admissible(),
@@ -116,8 +117,19 @@ def version() -> str:
             return re.search(r'<version>([^<]+)</version>', handle.read()).group(1)
 
 
+class _VersionAction(argparse.Action):
+    """``--version``: print the release, looked up only when asked for."""
+
+    def __init__(self, option_strings, dest, **kwargs):
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS,
+                         help="show the program's version number and exit")
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        parser.exit(message=f'smc_control {version()}\n')
+
+
 def _system(name):
-    from .systems import get_system
+    from ..systems import get_system
     try:
         return get_system(name)
     except ValueError as error:
@@ -126,7 +138,8 @@ def _system(name):
 
 def summary(result) -> str:
     """Short text summary: RMS error over the last 5 s, peak effort, chattering."""
-    from .analysis import metrics
+    import numpy as np
+    from ..analysis import metrics
     time = result.time
     start = max(time[0], time[-1] - 5.0) if len(time) else 0.0
     window = time >= start
@@ -150,7 +163,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog='smc_control', description='Sliding mode and RBF neural adaptive control.',
         formatter_class=_HelpFormatter)
-    parser.add_argument('--version', action='version', version=f'smc_control {version()}')
+    parser.add_argument('--version', action=_VersionAction)
     sub = parser.add_subparsers(dest='command', required=True, parser_class=functools.partial(
         argparse.ArgumentParser, formatter_class=_HelpFormatter))
     _simulate_parser(sub)
@@ -180,7 +193,7 @@ def _add_force(parser):
 
 def _check_outputs(args, **kinds):
     """Refuse every output destination given in ``args`` before any work is done."""
-    from .outputs import check_new
+    from ..outputs import check_new
     for name, kind in kinds.items():
         path = getattr(args, name)
         if path:
@@ -189,7 +202,7 @@ def _check_outputs(args, **kinds):
 
 def _write_plots(plot, directory, force, *args):
     """Write figures with ``plot(*args, directory)`` into a new ``directory``; print a line."""
-    from .outputs import writing
+    from ..outputs import writing
     with writing(directory, 'directory', force) as path:
         written = plot(*args, path)
     print(f'{len(written)} figures in {directory}', file=sys.stderr)
@@ -197,9 +210,9 @@ def _write_plots(plot, directory, force, *args):
 
 def cmd_analyze(args) -> int:
     """Run ``analyze``."""
-    from .analysis import report
-    from .bag.reader import read_run
-    from .outputs import write_text
+    from ..analysis import report
+    from ..bag.reader import read_run
+    from ..outputs import write_text
     if args.t_from is not None and args.t_to is not None and args.t_from > args.t_to:
         raise UsageError(f'--from {args.t_from:g} is after --to {args.t_to:g}')
     _check_outputs(args, json='file', csv='file', plots='directory')
@@ -211,7 +224,7 @@ def cmd_analyze(args) -> int:
     if args.csv:
         write_text(args.csv, report.csv_text(result), args.force)
     if args.plots:
-        from .analysis.plots import plot_run
+        from ..analysis.plots import plot_run
         _write_plots(plot_run, args.plots, args.force, run)
     return 0
 
@@ -228,14 +241,14 @@ def _compare_parser(sub):
 
 def cmd_compare(args) -> int:
     """Run ``compare``."""
-    from .analysis import compare
-    from .bag.reader import read_run
+    from ..analysis import compare
+    from ..bag.reader import read_run
     _check_outputs(args, plots='directory')
     runs = [read_run(path) for path in args.bags]
     table = compare.key_metrics(runs)
     print(compare.render(table, args.format))
     if args.plots:
-        from .analysis.plots import plot_compare
+        from ..analysis.plots import plot_compare
         _write_plots(plot_compare, args.plots, args.force, runs, table['runs'])
     return 0
 
@@ -252,8 +265,8 @@ def _reproduce_parser(sub):
 
 def cmd_reproduce(args) -> int:
     """Run ``reproduce``."""
-    from .outputs import writing
-    from .reproduce import reproduce, ScenarioProgress
+    from ..outputs import writing
+    from ..studies.reproduce import reproduce, ScenarioProgress
     if args.jobs < 1 or not 0 < args.duration <= 3600:
         raise UsageError('--jobs must be >= 1 and --duration in (0, 3600] s')
     with writing(args.out, 'directory', args.force) as path:
@@ -307,7 +320,7 @@ def _add_cluster_options(parser):
 
 def _engine(args):
     """Return the ``cluster.Engine`` that ``--workers`` and ``--scheduler`` ask for."""
-    from .cluster import Engine
+    from ..studies.cluster import Engine
     if not 1 <= args.workers <= 256:
         raise UsageError(f'--workers must be in [1, 256], got {args.workers}')
     if args.scheduler is not None and args.workers != 1:
@@ -330,8 +343,9 @@ def _tune_progress():
 def cmd_tune(args) -> int:
     """Run ``tune``."""
     import yaml
-    from .outputs import write_json, write_text
-    from .tune import params_document, tune
+    from ..outputs import write_json, write_text
+    from ..studies.tune import params_document, tune
+    from .. import config as run_config
     config = run_config.build(args.system, args.controller, args.params,
                               run_config.parse_overrides(args.set))
     if args.budget < 1 or args.samples < 1 or not 0 <= args.spread < 1:
@@ -391,9 +405,10 @@ def _study_duration(args, default: float) -> float:
 
 def cmd_robustness(args) -> int:
     """Run ``robustness``."""
-    from .cluster import chunk_size
-    from .outputs import write_json
-    from .robustness import format_table, plot, study
+    from ..studies.cluster import chunk_size
+    from ..outputs import write_json
+    from ..studies.robustness import format_table, plot, study
+    from .. import config as run_config
     config = run_config.build(args.system, args.controller, args.params,
                               run_config.parse_overrides(args.set))
     if not 1 <= args.samples <= 10_000_000 or not 0 <= args.spread < 1:
@@ -426,7 +441,7 @@ def _recover_parser(sub):
 
 def cmd_recover(args) -> int:
     """Run ``recover``."""
-    from .bag.recover import default_destination, recover
+    from ..bag.recover import default_destination, recover
     out = args.out or default_destination(args.bag)
     report = recover(args.bag, out)
     print(report.summary())
@@ -444,7 +459,8 @@ def _params_parser(sub):
 
 def cmd_params(args) -> int:
     """Run ``params``."""
-    from .outputs import write_text
+    from .. import config as run_config
+    from ..outputs import write_text
     text = run_config.params_file_text(_system(args.system))
     if args.out:
         write_text(args.out, text, args.force)
@@ -463,25 +479,41 @@ def one_line(error: Exception, limit: int = 500) -> str:
     return text if len(text) <= limit else text[:limit] + '...'
 
 
+#: the errors a command reports in one line, by the module that defines them, and the exit
+#: code of each: 2 bad input, 1 a failed run
+_EXPECTED = (('smc_control.config', 'ConfigError', 2), ('smc_control.bag.reader', 'BagError', 2),
+             ('smc_control.outputs', 'OutputError', 2), ('smc_control.outputs', 'WriteFailed', 1),
+             ('smc_control.studies.cluster', 'ClusterError', 1))
+
+
+def exit_code(error: Exception):
+    """
+    Return the exit code of an error a command reports in one line, None for any other.
+
+    Only modules already loaded are looked at: an error can only come from a
+    module that was imported, so the start-up imports nothing for this.
+    """
+    if isinstance(error, UsageError):
+        return 2
+    for module, name, code in _EXPECTED:
+        loaded = sys.modules.get(module)
+        if loaded is not None and isinstance(error, getattr(loaded, name)):
+            return code
+    return None
+
+
 def main(argv=None) -> int:
     """Entry point of the ``smc_control`` console script."""
-    from .bag.reader import BagError
-    from .cluster import ClusterError
-    from .outputs import OutputError, WriteFailed
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except (UsageError, run_config.ConfigError, BagError, OutputError) as error:
+    except Exception as error:
+        code = exit_code(error)
+        if code is None:
+            raise
         print(f'smc_control {args.command}: {one_line(error)}', file=sys.stderr)
-        return 2
-    except (WriteFailed, ClusterError) as error:
-        print(f'smc_control {args.command}: {one_line(error)}', file=sys.stderr)
-        return 1
+        return code
     except KeyboardInterrupt:
         print(f'smc_control {args.command}: interrupted', file=sys.stderr)
         return 130
-
-
-if __name__ == '__main__':
-    sys.exit(main())

@@ -1,26 +1,23 @@
 """
-Offline closed-loop simulation: fixed-step RK4 with the control held over each period.
+The parts every closed loop shares: RK4 integration, saturation and hold, divergence.
 
 Each control period dt = 1 / rate starts with the controller computing the
 effort from the sampled state and the reference at that instant; the effort
 is saturated at ``effort_limit`` and held constant (zero-order hold) while
 ``substeps`` classical Runge-Kutta steps advance the plant by dt.  No
 adaptive step size and no randomness: the same configuration gives
-bit-identical results, and the ROS plant node steps the same
-:class:`PlantIntegrator`, so a lockstep ROS run reproduces an offline one.
+bit-identical results.  The single run, the batch, the compiled loop (which
+follows the same steps in numba) and the ROS plant node all step the plant
+through :class:`PlantIntegrator`, so a lockstep ROS run reproduces an
+offline one.
 """
 
-from dataclasses import dataclass
 import math
-import os
-import shutil
-from typing import Callable, Optional, Tuple
+from typing import Callable
 
 import numpy as np
 
-from . import compiled
-from .config import RunConfig
-from .trajectories import ReferencePoint
+from ..trajectories import ReferencePoint
 
 
 class SimulationDiverged(RuntimeError):
@@ -170,122 +167,3 @@ def closed_loop_step(controller, plant: PlantIntegrator, reference: ReferencePoi
     if plant.retired is None and not math.isfinite(sum(command.tolist())):
         raise SimulationDiverged.non_finite_effort(controller.name, plant.time)
     return command, internals, plant.apply(command)
-
-
-@dataclass
-class SimulationResult:
-    """Sampled signals of one run, one row per control step."""
-
-    config: RunConfig
-    time: np.ndarray
-    state: np.ndarray
-    command: np.ndarray
-    effort: np.ndarray
-    ref_position: np.ndarray
-    ref_velocity: np.ndarray
-    ref_acceleration: np.ndarray
-    internals: np.ndarray
-    labels: Tuple[str, ...]
-
-    @property
-    def n_joints(self) -> int:
-        """Return the number of joints (positions in the state)."""
-        return self.ref_position.shape[1]
-
-    def position(self) -> np.ndarray:
-        """Joint positions, shape (N, n_joints)."""
-        return self.state[:, :self.n_joints]
-
-    def velocity(self) -> np.ndarray:
-        """Joint velocities, shape (N, n_joints)."""
-        return self.state[:, self.n_joints:]
-
-
-def _steps(config: RunConfig, duration: Optional[float]) -> int:
-    duration = config.run['duration'] if duration is None else duration
-    return int(round(duration * config.run['rate']))
-
-
-def _available_memory() -> int:
-    """Return the memory this process may still take [bytes] (MemAvailable, else free RAM)."""
-    try:
-        with open('/proc/meminfo') as meminfo:
-            for line in meminfo:
-                if line.startswith('MemAvailable:'):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    return os.sysconf('SC_AVPHYS_PAGES') * os.sysconf('SC_PAGE_SIZE')
-
-
-def check_affordable(config: RunConfig, bag: Optional[str] = None,
-                     duration: Optional[float] = None) -> None:
-    """
-    Raise ValueError (one line) unless a run of ``config`` fits this machine.
-
-    A run needs at least one control period, its arrays (one row of
-    :class:`SimulationResult` per step) in memory, and, when recorded, room for
-    its bag on the destination's file system (sized from one step's messages).
-    """
-    steps = _steps(config, duration)
-    seconds = steps * config.dt
-    if steps < 1:
-        raise ValueError(f'a run needs at least one control period ({config.dt:g} s); '
-                         'duration 0 (until stopped) is for the ROS nodes')
-    n_states = len(config.run['initial_state'])
-    n_inputs = config.system.n_inputs
-    n_joints = len(config.system.joint_names)
-    labels = tuple(config.build_controller().labels)
-    # time, state, command, effort, three reference arrays, internals: float64 each
-    row = 8 * (1 + n_states + 2 * n_inputs + 3 * n_joints + len(labels))
-    need, have = steps * row, _available_memory()
-    if need > have // 2:
-        raise ValueError(f'a {seconds:g} s run at {config.run["rate"]:g} Hz ({steps} steps) '
-                         f'needs {need / 2**30:.3g} GiB of memory; '
-                         f'{have / 2**30:.3g} GiB are available')
-    if bag:
-        from .bag import writer
-        per_step = writer.bytes_per_step(config, labels)
-        parent = os.path.dirname(os.path.abspath(bag))
-        free = shutil.disk_usage(parent).free if os.path.isdir(parent) else None
-        if free is not None and steps * per_step > free:
-            raise ValueError(f'the bag of a {seconds:g} s run needs about '
-                             f'{steps * per_step / 2**30:.3g} GiB; {parent} has '
-                             f'{free / 2**30:.3g} GiB free')
-
-
-def simulate(config: RunConfig, duration: Optional[float] = None,
-             progress: Optional[Callable[[float], None]] = None) -> SimulationResult:
-    """Run the closed loop of ``config`` for ``duration`` seconds of simulated time."""
-    system = config.system
-    plant = PlantIntegrator(system.build_model(config.simulated_plant()), config.dt,
-                            config.run['substeps'],
-                            config.run['initial_state'], config.run['effort_limit'],
-                            config.run['state_limit'])
-    controller = config.build_controller()
-    trajectory = config.trajectory()
-    steps = _steps(config, duration)
-    n_states, n_inputs = plant.state.size, system.n_inputs
-    labels = tuple(controller.labels)
-    time = np.arange(steps) * config.dt
-    state = np.empty((steps, n_states))
-    command = np.empty((steps, n_inputs))
-    effort = np.empty((steps, n_inputs))
-    refs = trajectory.sample(time)  # the reference depends on time alone
-    internals = np.empty((steps, len(labels)))
-    plan = compiled.plan(plant.model, controller)
-    if plan is not None:
-        compiled.run(plan, plant, refs, steps, (state, command, effort, internals),
-                     controller.name, progress)
-    else:
-        report_every = max(1, steps // 100)
-        for k in range(steps):
-            reference = ReferencePoint(refs.position[k], refs.velocity[k],
-                                       refs.acceleration[k])
-            state[k] = plant.state
-            command[k], values, effort[k] = closed_loop_step(controller, plant, reference)
-            internals[k] = [values[label] for label in labels]
-            if progress and (k + 1) % report_every == 0:
-                progress((k + 1) / steps)
-    controller.close()
-    return SimulationResult(config, time, state, command, effort, *refs, internals, labels)

@@ -1,14 +1,15 @@
 """
 The closed loop of ``simulation`` compiled with numba, for one run or a batch.
 
-The same period as ``simulation.closed_loop_step`` and ``PlantIntegrator``:
-the controller's law on the sampled state, saturation, the effort held over
-``substeps`` classical Runge-Kutta steps, the state checked.  The equations
-are not written here: ``_derivative`` and ``_law`` unpack the packed arrays of
-:class:`smc_control.compiled.Plan` and call the model's and controller's own
-functions, which numba compiles as they are (``register_jitable``).  A batch
-runs its members in parallel threads (``prange``), each member the single-run
-loop plus the metric sums of ``batch.simulate_batch``.
+The same period as ``plant.closed_loop_step`` and ``PlantIntegrator``: the
+controller's law on the sampled state, saturation, the effort held over
+``substeps`` classical Runge-Kutta steps, the state checked.  No equation and
+no model or law is named here: ``registry.derivative`` and ``registry.law``
+turn the codes of :class:`smc_control.loop.compiled.Plan` into calls of the
+model's and the controller's own functions, which numba compiles as they are
+(``register_jitable``).  A batch runs its members in parallel threads
+(``prange``), each member the single-run loop plus the metric sums of
+``batch.simulate_batch``.
 """
 
 import hashlib
@@ -16,6 +17,7 @@ import inspect
 import math
 import os
 from pathlib import Path
+import sys
 import tempfile
 import warnings
 
@@ -23,9 +25,8 @@ import numba
 from numba.extending import register_jitable
 import numpy as np
 
-from . import ARM, ARM_SMC, COMPUTED_TORQUE, EQUATIONS, PENDULUM_SMC
-from ..controllers import arm_backstepping, arm_smc, computed_torque, pendulum_smc, switching
-from ..models import pendulum, two_link_arm
+from . import registry
+from .registry import EQUATIONS
 
 
 def _cache_directory() -> str:
@@ -37,7 +38,8 @@ def _cache_directory() -> str:
     ``NUMBA_CACHE_DIR`` if set, else the user's cache).  '' when none is writable.
     """
     digest = hashlib.sha256()
-    for path in sorted({__file__} | {inspect.getsourcefile(f) for f in EQUATIONS}):
+    sources = {__file__} | {inspect.getsourcefile(f) for f in EQUATIONS + registry.DISPATCH}
+    for path in sorted(sources):
         digest.update(Path(path).read_bytes())
     home = os.environ.get('XDG_CACHE_HOME') or os.path.join(os.path.expanduser('~'), '.cache')
     bases = [os.environ.get('NUMBA_CACHE_DIR') or os.path.join(home, 'smc_control', 'numba'),
@@ -60,83 +62,16 @@ for _function in EQUATIONS:
     register_jitable(inline='always')(_function)
 
 # numba reads its cache folder when a function is decorated: this module's own, then back
-_numba_cache, numba.config.CACHE_DIR = numba.config.CACHE_DIR, _cache_directory()
+#: where the compiled loops are cached ('' where no folder is writable)
+FOLDER = _cache_directory()
+_numba_cache, numba.config.CACHE_DIR = numba.config.CACHE_DIR, FOLDER
 # numpy's error model: a division by zero gives inf or NaN, as in the numpy loop
 _jit = numba.njit(cache=bool(numba.config.CACHE_DIR), nogil=True, error_model='numpy')
 _inline = numba.njit(cache=bool(numba.config.CACHE_DIR), nogil=True, error_model='numpy',
                      inline='always')
-
-
-@_inline
-def _derivative(model, t, x, u, p, out):
-    """Write dx/dt of plant ``model`` (packed parameters p, ``compiled_params``) into out."""
-    if model == ARM:
-        out[0], out[1] = x[2], x[3]
-        out[2], out[3] = two_link_arm.accelerations(
-            t, x[0], x[1], x[2], x[3], u[0], u[1], (p[0], p[1], p[2], p[3], p[4]), p[5],
-            (p[6] != 0.0, p[7]), (p[8] != 0.0, p[9]), math.cos, math.sin, np.sign)
-    else:
-        out[0] = x[1]
-        out[1] = pendulum.acceleration(t, x[0], x[1], u[0], (p[0], p[1], p[2], p[3]), p[4],
-                                       p[5], math.cos, math.sin)
-
-
-@_inline
-def _arm_torque(x, acc, p, out):
-    """Write the nominal arm's H ddq + C dq + G for ddq = acc into out."""
-    out[0], out[1] = two_link_arm.inverse_dynamics(
-        x[0], x[1], x[2], x[3], acc[0], acc[1], (p[0], p[1], p[2], p[3], p[4]), p[5],
-        math.cos, math.sin)
-
-
-@_inline
-def _switch(g, named, n, i, s, gain, state, dt):
-    """
-    Return the switching term of joint i for s (``switching.term``).
-
-    g holds ``named`` gains of n values, then st_alpha, st_beta, the boundary
-    layer and the switching function's index; advances the super-twisting
-    integrator state[i].
-    """
-    kind = int(g[(named + 2) * n + 1])
-    value = switching.term(kind, s, gain, g[(named + 2) * n], g[named * n + i], state[i])
-    if kind == switching.SUPER_TWISTING:
-        state[i] = state[i] + dt * switching.integral_rate(s, g[(named + 1) * n + i])
-    return value
-
-
-@_inline
-def _law(law, t, x, rp, rv, ra, g, nominal, state, dt, u, internals, acc):
-    """Write the command of controller ``law`` (gains g, ``LAWS``) into u, its s into internals."""
-    n = rp.shape[0]
-    if law == PENDULUM_SMC:  # c1, c2, eta, gain_offset; errors x - r
-        e, de = x[0] - rp[0], x[1] - rv[0]
-        s = pendulum_smc.sliding_variable(g[0], e, de)
-        switch = _switch(g, 4, 1, 0, s, g[2], state, dt)
-        constants = (nominal[0], nominal[1], nominal[2], nominal[3])
-        u[0] = pendulum_smc.force(pendulum.drift(x[0], x[1], constants, math.cos, math.sin),
-                                  pendulum.input_gain(x[0], constants, math.cos), e, de, s,
-                                  ra[0], g[0], g[1], g[3], switch)
-        internals[0] = s
-        return
-    for i in range(n):
-        if law == COMPUTED_TORQUE:  # kp, kd
-            e, de = rp[i] - x[i], rv[i] - x[n + i]
-            acc[i] = computed_torque.outer_loop(ra[i], g[i], g[n + i], e, de)
-            internals[i] = computed_torque.filtered_error(g[i], g[n + i], e, de)
-        elif law == ARM_SMC:  # lambda, k
-            e, de = rp[i] - x[i], rv[i] - x[n + i]
-            s = arm_smc.sliding_variable(g[i], e, de)
-            switch = _switch(g, 2, n, i, s, g[n + i], state, dt)
-            acc[i] = arm_smc.acceleration(ra[i], g[i], de, switch)
-            internals[i] = s
-        else:  # backstepping: c1, c2, eta; errors q - q_d
-            e, de = x[i] - rp[i], x[n + i] - rv[i]
-            s = arm_backstepping.sliding_variable(g[i], e, de)
-            switch = _switch(g, 3, n, i, s, g[2 * n + i], state, dt)
-            acc[i] = arm_backstepping.acceleration(ra[i], g[i], g[n + i], e, de, s, switch)
-            internals[i] = s
-    _arm_torque(x, acc, nominal, u)
+# inlined by numba's untyped inliner: the typed one (register_jitable's) grew the compile
+# time several times over when its functions call each other a few levels deep
+_derivative, _law = (_inline(function) for function in registry.DISPATCH)
 
 
 @_inline
@@ -176,8 +111,8 @@ def _within(x, limit):
 
 
 @_jit
-def run(model, law, first, last, x, state, plant, nominal, gains, rp, rv, ra, dt, substeps,
-        effort_limit, state_limit, states, commands, efforts, internals):
+def run(model, law, named, first, last, x, state, plant, nominal, gains, rp, rv, ra, dt,
+        substeps, effort_limit, state_limit, states, commands, efforts, internals):
     """
     Run control periods first..last-1 of one run, logging every period.
 
@@ -188,11 +123,13 @@ def run(model, law, first, last, x, state, plant, nominal, gains, rp, rv, ra, dt
     u = np.empty(n_inputs)
     effort = np.empty(n_inputs)
     acc = np.empty(rp.shape[1])
+    joint_gains = np.empty(max(named, 1))
     buffers = np.empty((5, n_states))
     for k in range(first, last):
         t = k * dt
         states[k] = x
-        _law(law, t, x, rp[k], rv[k], ra[k], gains, nominal, state, dt, u, internals[k], acc)
+        _law(law, x, rp[k], rv[k], ra[k], gains, named, nominal, state, dt, u, internals[k], acc,
+             joint_gains)
         total = 0.0
         for i in range(n_inputs):
             total += u[i]
@@ -209,7 +146,7 @@ def run(model, law, first, last, x, state, plant, nominal, gains, rp, rv, ra, dt
     return 0, last
 
 
-def _members(model, law, first, last, x, state, plant, nominal, gains, rp, rv, ra, dt,
+def _members(model, law, named, first, last, x, state, plant, nominal, gains, rp, rv, ra, dt,
              substeps, effort_limit, state_limit, metrics_first, divergence_error,
              envelope_every, retired, retired_at, sums, previous, envelope, running, record,
              states, efforts):
@@ -233,6 +170,7 @@ def _members(model, law, first, last, x, state, plant, nominal, gains, rp, rv, r
         acc = np.empty(n_joints)
         error = np.empty(n_joints)
         internals = np.empty(n_joints)
+        joint_gains = np.empty(max(named, 1))
         buffers = np.empty((5, n_states))
         squared, weighted = sums[b, 0], sums[b, 1]
         first_sq, last_sq, last_weighted = sums[b, 2], sums[b, 3], sums[b, 4]
@@ -244,8 +182,8 @@ def _members(model, law, first, last, x, state, plant, nominal, gains, rp, rv, r
             if envelope_every > 0 and k % envelope_every == 0:
                 envelope[k // envelope_every, b] = error
                 running[k // envelope_every, b] = not retired[b]
-            _law(law, t, xb, rp[k], rv[k], ra[k], gains[b], nominal, state[b], dt, u,
-                 internals, acc)
+            _law(law, xb, rp[k], rv[k], ra[k], gains[b], named, nominal, state[b], dt, u,
+                 internals, acc, joint_gains)
             for i in range(n_inputs):
                 effort[i] = 0.0 if retired[b] else _saturated(u[i], effort_limit)
             if record:
@@ -283,3 +221,29 @@ run_batch = numba.njit(cache=bool(numba.config.CACHE_DIR), nogil=True, parallel=
                        error_model='numpy')(_members)
 
 numba.config.CACHE_DIR = _numba_cache
+
+#: about how long compiling each loop takes on a 2-core machine [s] (``bench/startup.py``)
+COMPILE_SECONDS = {'run': 30, '_members': 45}
+_announced = set()
+
+
+def is_cached(loop) -> bool:
+    """Return whether numba's cache holds machine code of ``loop`` (an index file is there)."""
+    try:
+        return os.path.isfile(loop._cache._cache_file._index_path)
+    except AttributeError:  # no cache (no writable folder), or another numba's internals
+        return False
+
+
+def announce(loop, stream=None) -> None:
+    """Say once per process, in one line, that ``loop`` must be compiled before it runs."""
+    name = loop.py_func.__name__
+    if name in _announced or is_cached(loop):
+        return
+    _announced.add(name)
+    if FOLDER:
+        text = f'once for this machine, about {COMPILE_SECONDS[name]} s (cached in {FOLDER})'
+    else:
+        text = f'about {COMPILE_SECONDS[name]} s (no writable cache folder: once per process)'
+    print(f'smc_control: compiling the closed loop {text}', file=stream or sys.stderr,
+          flush=True)

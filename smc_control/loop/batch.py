@@ -2,13 +2,13 @@
 Many closed loops at once: one numpy operation steps every member of a batch.
 
 Every model and controller of the core accepts leading batch dimensions, so
-the batched loop is the single-run loop of ``simulation`` with states of
+the batched loop is the single-run loop of ``single`` with states of
 shape (B, n): member k may have its own plant parameters (a ``plant``
 override set: masses, lengths, p-vector, friction, disturbance amplitude...)
 and its own controller gains, while the reference is shared.  Where the plant
 and the controller have a compiled form, ``compiled`` runs every member
 through its loop instead, with the same results.  Member k gives
-the same result as ``simulation.simulate`` with member k's settings (tests
+the same result as ``single.simulate`` with member k's settings (tests
 check this to 1e-12).
 
 Scalar gains of a batch are stored with shape (B, 1) and per-joint gains with
@@ -19,106 +19,14 @@ same for the whole batch.  A member whose state becomes non-finite, leaves
 diverged and frozen; the others go on.
 """
 
-from dataclasses import dataclass
 from typing import Callable, Optional, Sequence
 
 import numpy as np
 
 from . import compiled
-from .config import RunConfig
-from .simulation import closed_loop_step, PlantIntegrator
-
-
-@dataclass
-class BatchResult:
-    """Per-member metrics (always) and trajectories (when recorded)."""
-
-    time: np.ndarray
-    rmse: np.ndarray
-    itae: np.ndarray
-    effort_peak: np.ndarray
-    chattering: np.ndarray
-    diverged: np.ndarray
-    diverged_at: np.ndarray
-    state: Optional[np.ndarray] = None
-    effort: Optional[np.ndarray] = None
-    #: per envelope sample and joint, over the members still running: the minimum, maximum
-    #: and sum of the tracking error and their count, shape (T, 4, n_joints)
-    envelope_parts: Optional[np.ndarray] = None
-    envelope_time: Optional[np.ndarray] = None
-
-    @property
-    def error_envelope(self) -> Optional[np.ndarray]:
-        """Return the tracking error's minimum, mean and maximum over the running members."""
-        if self.envelope_parts is None:
-            return None
-        low, high, total, count = (self.envelope_parts[:, i] for i in range(4))
-        with np.errstate(invalid='ignore', divide='ignore'):
-            return np.stack((low, total / count, high), axis=1)
-
-
-def merge(results: Sequence[BatchResult]) -> BatchResult:
-    """
-    Return the batch of ``results`` one after the other (chunks of one study, in order).
-
-    Member metrics are concatenated; envelopes combine (minimum of minima,
-    sums and counts added in order), so that a study split into chunks gives
-    what it gives in one batch.
-    """
-    first = results[0]
-    joined = {name: np.concatenate([getattr(r, name) for r in results])
-              for name in ('rmse', 'itae', 'effort_peak', 'chattering', 'diverged',
-                           'diverged_at')}
-    parts = None
-    if first.envelope_parts is not None:
-        stacked = np.stack([r.envelope_parts for r in results])
-        # a chunk with no member running at a sample has NaN bounds there: fmin/fmax skip them
-        parts = np.stack((np.fmin.reduce(stacked[:, :, 0]), np.fmax.reduce(stacked[:, :, 1]),
-                          stacked[:, :, 2].sum(axis=0), stacked[:, :, 3].sum(axis=0)), axis=1)
-    return BatchResult(first.time, **joined, envelope_parts=parts,
-                       envelope_time=first.envelope_time)
-
-
-@dataclass
-class Sums:
-    """
-    What a batch loop accumulates per member (numpy's here, or the compiled one).
-
-    Sums over the counted samples (t >= metrics_from) of the squared error and
-    of (t - t0)|e| dt per joint, the first and last squared errors and the last
-    weighted error (None when nothing was counted), the peak effort and the
-    effort's total variation per input; the recorded trajectories; the
-    envelope parts per envelope sample (``envelope_part``) and their times.
-    """
-
-    squared: np.ndarray
-    itae: np.ndarray
-    first_sq: Optional[np.ndarray]
-    last_sq: Optional[np.ndarray]
-    last_weighted: Optional[np.ndarray]
-    peak: np.ndarray
-    variation: np.ndarray
-    counted: int
-    states: Optional[np.ndarray] = None
-    efforts: Optional[np.ndarray] = None
-    envelope: Sequence = ()
-    envelope_time: Sequence = ()
-
-
-def envelope_part(error: np.ndarray, running: np.ndarray) -> np.ndarray:
-    """
-    Return (4, n_joints): min, max, sum and count of the running members' errors.
-
-    error (..., B, n_joints) and running (..., B) may carry leading sample
-    axes: the result then has them too, (..., 4, n_joints).
-    """
-    mask = running[..., None]
-    count = np.broadcast_to(mask, error.shape).sum(axis=-2).astype(float)
-    low = np.where(mask, error, np.inf).min(axis=-2)
-    high = np.where(mask, error, -np.inf).max(axis=-2)
-    empty = count == 0
-    low[empty], high[empty] = np.nan, np.nan
-    return np.stack((low, high, np.where(mask, error, 0.0).sum(axis=-2), count), axis=-2)
+from .plant import closed_loop_step, PlantIntegrator
+from .results import BatchResult, envelope_part, Sums
+from ..config import RunConfig
 
 
 def _stack_plant(config: RunConfig, plants: Sequence[dict]) -> dict:
@@ -187,7 +95,7 @@ def simulate_batch(config: RunConfig, plants: Optional[Sequence[dict]] = None,
                             config.run['effort_limit'], config.run['state_limit'])
     steps = int(round(duration * config.run['rate']))
     time = np.arange(steps) * config.dt
-    plan = compiled.plan(model, controller, members=size)
+    plan = compiled.plan(model, controller, members=size, steps=steps)
     if plan is None:
         sums = _numpy_loop(controller, plant, trajectory, steps, system.n_inputs, metrics_from,
                            divergence_error, envelope_every, record, progress)
@@ -267,7 +175,7 @@ def _numpy_loop(controller, plant, trajectory, steps, n_inputs, metrics_from,
 
 def member_config(config: RunConfig, plant: dict, gains: dict) -> RunConfig:
     """Return the single-run configuration equal to one batch member."""
-    from .config import build
+    from ..config import build
     base = build(config.system.name, config.controller, documents=[config.as_params_file()],
                  overrides={f'{config.controller}.{k}': v for k, v in gains.items()})
     return base.with_true_plant(plant)

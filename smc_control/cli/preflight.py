@@ -1,0 +1,56 @@
+"""Pre-flight checks of the command line: will a run fit this machine before it starts."""
+
+import os
+import shutil
+from typing import Optional
+
+from ..bag import writer
+from ..config import RunConfig
+from ..loop.single import steps_of
+
+
+def _available_memory() -> int:
+    """Return the memory this process may still take [bytes] (MemAvailable, else free RAM)."""
+    try:
+        with open('/proc/meminfo') as meminfo:
+            for line in meminfo:
+                if line.startswith('MemAvailable:'):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return os.sysconf('SC_AVPHYS_PAGES') * os.sysconf('SC_PAGE_SIZE')
+
+
+def check_affordable(config: RunConfig, bag: Optional[str] = None,
+                     duration: Optional[float] = None) -> None:
+    """
+    Raise ValueError (one line) unless a run of ``config`` fits this machine.
+
+    A run needs at least one control period, its arrays (one row of
+    :class:`SimulationResult` per step) in memory, and, when recorded, room for
+    its bag on the destination's file system (sized from one step's messages).
+    """
+    steps = steps_of(config, duration)
+    seconds = steps * config.dt
+    if steps < 1:
+        raise ValueError(f'a run needs at least one control period ({config.dt:g} s); '
+                         'duration 0 (until stopped) is for the ROS nodes')
+    n_states = len(config.run['initial_state'])
+    n_inputs = config.system.n_inputs
+    n_joints = len(config.system.joint_names)
+    labels = tuple(config.build_controller().labels)
+    # time, state, command, effort, three reference arrays, internals: float64 each
+    row = 8 * (1 + n_states + 2 * n_inputs + 3 * n_joints + len(labels))
+    need, have = steps * row, _available_memory()
+    if need > have // 2:
+        raise ValueError(f'a {seconds:g} s run at {config.run["rate"]:g} Hz ({steps} steps) '
+                         f'needs {need / 2**30:.3g} GiB of memory; '
+                         f'{have / 2**30:.3g} GiB are available')
+    if bag:
+        per_step = writer.StepRecord(config, labels).bytes_per_step()
+        parent = os.path.dirname(os.path.abspath(bag))
+        free = shutil.disk_usage(parent).free if os.path.isdir(parent) else None
+        if free is not None and steps * per_step > free:
+            raise ValueError(f'the bag of a {seconds:g} s run needs about '
+                             f'{steps * per_step / 2**30:.3g} GiB; {parent} has '
+                             f'{free / 2**30:.3g} GiB free')

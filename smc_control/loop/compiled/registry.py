@@ -1,0 +1,112 @@
+"""
+The plants and controllers that have a compiled form, and the one place their codes are read.
+
+A model with a compiled form packs its parameters (``compiled_params``),
+which :func:`derivative` unpacks for its equation functions; a compilable
+controller states its law once, as a module function that its numpy
+``update`` calls too (``arm_smc.law``), and names its gains in the order the
+law reads them (``GAINS``).  :func:`derivative` and :func:`law` turn a code
+into those calls; numba compiles them as they are (``kernels``), so adding a
+compiled form touches its own module and this one, not the loops.  An unknown
+code raises in :func:`check`, which runs before every compiled loop; inside
+the loop (where numba's threads cannot raise) it gives NaN, which stops a
+single run and retires a batch member, never another model's or law's
+numbers.  Plain Python: importing this module does not import numba.
+"""
+
+import math
+
+import numpy as np
+
+from ...controllers import arm_backstepping, arm_smc, computed_torque, pendulum_smc, switching
+from ...controllers.arm_backstepping import ArmBackstepping
+from ...controllers.arm_smc import ArmSMC
+from ...controllers.computed_torque import ComputedTorque
+from ...controllers.pendulum_smc import PendulumSMC
+from ...models import pendulum, two_link_arm
+from ...models.pendulum import InvertedPendulum
+from ...models.two_link_arm import TwoLinkArm
+
+ARM, PENDULUM = 0, 1
+#: model classes with a compiled form, and their codes
+MODELS = {TwoLinkArm: ARM, InvertedPendulum: PENDULUM}
+
+ARM_SMC, COMPUTED_TORQUE, ARM_BACKSTEPPING, PENDULUM_SMC = 0, 1, 2, 3
+#: controller classes with a compiled form, and their codes
+LAWS = {ArmSMC: ARM_SMC, ComputedTorque: COMPUTED_TORQUE, ArmBackstepping: ARM_BACKSTEPPING,
+        PendulumSMC: PENDULUM_SMC}
+
+
+def check(model: int, law: int) -> None:
+    """Raise ValueError unless ``model`` and ``law`` are codes of this registry."""
+    if model not in MODELS.values():
+        raise ValueError(f'no compiled model has code {model}')
+    if law not in LAWS.values():
+        raise ValueError(f'no compiled law has code {law}')
+
+
+def derivative(model, t, x, u, p, out):
+    """Write dx/dt of plant ``model`` (p: a row of its ``compiled_params``) into out."""
+    if model == ARM:
+        out[0], out[1] = x[2], x[3]
+        out[2], out[3] = two_link_arm.accelerations(
+            t, x[0], x[1], x[2], x[3], u[0], u[1], (p[0], p[1], p[2], p[3], p[4]), p[5],
+            (p[6] != 0.0, p[7]), (p[8] != 0.0, p[9]), math.cos, math.sin, np.sign)
+    elif model == PENDULUM:
+        out[0] = x[1]
+        out[1] = pendulum.acceleration(t, x[0], x[1], u[0], (p[0], p[1], p[2], p[3]), p[4],
+                                       p[5], math.cos, math.sin)
+    else:
+        out[:] = math.nan
+
+
+def law(code, x, rp, rv, ra, g, named, nominal, state, dt, u, internals, acc, joint_gains):
+    """
+    Write the command of law ``code`` into u and its sliding variables into internals.
+
+    g is one member's row of ``Plan.gains``: the ``named`` gains of the law,
+    n values each (``GAINS`` order), then st_alpha and st_beta (n each), the
+    boundary layer and the switching function's index; ``state`` holds the
+    super-twisting integrators, advanced as ``SwitchingTerm.advance`` does.
+    The arm's laws give a joint acceleration each, which the nominal arm's
+    inverse dynamics turn into torque.  ``acc`` and ``joint_gains`` are scratch.
+    """
+    n = rp.shape[0]
+    layer, kind = g[(named + 2) * n], int(g[(named + 2) * n + 1])
+    for i in range(n):
+        for j in range(named):
+            joint_gains[j] = g[j * n + i]
+        switch = (kind, layer, g[named * n + i], state[i])
+        if code == PENDULUM_SMC:
+            constants = (nominal[0], nominal[1], nominal[2], nominal[3])
+            f = pendulum.drift(x[0], x[1], constants, math.cos, math.sin)
+            b = pendulum.input_gain(x[0], constants, math.cos)
+            u[0], s = pendulum_smc.law(x[0], x[1], rp[0], rv[0], ra[0], joint_gains, switch, f, b)
+        elif code == ARM_SMC:
+            acc[i], s = arm_smc.law(x[i], x[n + i], rp[i], rv[i], ra[i], joint_gains, switch)
+        elif code == COMPUTED_TORQUE:
+            acc[i], s = computed_torque.law(x[i], x[n + i], rp[i], rv[i], ra[i], joint_gains,
+                                            switch)
+        elif code == ARM_BACKSTEPPING:
+            acc[i], s = arm_backstepping.law(x[i], x[n + i], rp[i], rv[i], ra[i], joint_gains,
+                                             switch)
+        else:
+            acc[i], s = math.nan, math.nan
+        internals[i] = s
+        if kind == switching.SUPER_TWISTING:
+            state[i] = state[i] + dt * switching.integral_rate(s, g[(named + 1) * n + i])
+    if code != PENDULUM_SMC:  # the nominal arm: H ddq + C dq + G for ddq = acc
+        u[0], u[1] = two_link_arm.inverse_dynamics(
+            x[0], x[1], x[2], x[3], acc[0], acc[1],
+            (nominal[0], nominal[1], nominal[2], nominal[3], nominal[4]), nominal[5], math.cos,
+            math.sin)
+
+
+#: the equations numba compiles as they are, inlined where the dispatch above calls them
+#: (their files' text keys its cache, with this file's)
+EQUATIONS = (two_link_arm.accelerations, two_link_arm.inverse_dynamics, pendulum.effective_length,
+             pendulum.drift, pendulum.input_gain, pendulum.disturbance, pendulum.acceleration,
+             switching.term, switching.integral_rate, arm_smc.law, computed_torque.law,
+             arm_backstepping.law, pendulum_smc.law)
+#: the dispatch itself
+DISPATCH = (derivative, law)

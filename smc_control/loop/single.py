@@ -1,0 +1,59 @@
+"""
+One offline closed-loop run: the loop of ``plant`` over a whole reference.
+
+Where the plant and the controller have a compiled form the run takes the
+compiled loop (``compiled``), with the same results bit for bit; otherwise
+the numpy loop below steps :func:`plant.closed_loop_step`.
+"""
+
+from typing import Callable, Optional
+
+import numpy as np
+
+from . import compiled
+from .plant import closed_loop_step, PlantIntegrator
+from .results import SimulationResult
+from ..config import RunConfig
+from ..trajectories import ReferencePoint
+
+
+def steps_of(config: RunConfig, duration: Optional[float]) -> int:
+    duration = config.run['duration'] if duration is None else duration
+    return int(round(duration * config.run['rate']))
+
+
+def simulate(config: RunConfig, duration: Optional[float] = None,
+             progress: Optional[Callable[[float], None]] = None) -> SimulationResult:
+    """Run the closed loop of ``config`` for ``duration`` seconds of simulated time."""
+    system = config.system
+    plant = PlantIntegrator(system.build_model(config.simulated_plant()), config.dt,
+                            config.run['substeps'],
+                            config.run['initial_state'], config.run['effort_limit'],
+                            config.run['state_limit'])
+    controller = config.build_controller()
+    trajectory = config.trajectory()
+    steps = steps_of(config, duration)
+    n_states, n_inputs = plant.state.size, system.n_inputs
+    labels = tuple(controller.labels)
+    time = np.arange(steps) * config.dt
+    state = np.empty((steps, n_states))
+    command = np.empty((steps, n_inputs))
+    effort = np.empty((steps, n_inputs))
+    refs = trajectory.sample(time)  # the reference depends on time alone
+    internals = np.empty((steps, len(labels)))
+    plan = compiled.plan(plant.model, controller, steps=steps)
+    if plan is not None:
+        compiled.run(plan, plant, refs, steps, (state, command, effort, internals),
+                     controller.name, progress)
+    else:
+        report_every = max(1, steps // 100)
+        for k in range(steps):
+            reference = ReferencePoint(refs.position[k], refs.velocity[k],
+                                       refs.acceleration[k])
+            state[k] = plant.state
+            command[k], values, effort[k] = closed_loop_step(controller, plant, reference)
+            internals[k] = [values[label] for label in labels]
+            if progress and (k + 1) % report_every == 0:
+                progress((k + 1) / steps)
+    controller.close()
+    return SimulationResult(config, time, state, command, effort, *refs, internals, labels)
