@@ -22,7 +22,7 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml smc_control/systems.py
 	touch $(STAMP)
 
 test: install
-	$(BIN)/python -m pytest -q test
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile --durations=15 test
 
 demo: install
 	$(BIN)/python -m smc_control.demo

@@ -15,9 +15,16 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 _domains = itertools.count(1)
 
 
+#: domain ids per pytest-xdist worker: up to four workers below Fast DDS's limit of 232
+DOMAINS_PER_WORKER = 50
+
+
 def new_domain() -> int:
-    """Return a ROS_DOMAIN_ID no other test of this session uses."""
-    return 10 + (os.getpid() * 7 + next(_domains)) % 90
+    """Return a ROS_DOMAIN_ID no other test of this session uses (each worker has its own)."""
+    worker = os.environ.get('PYTEST_XDIST_WORKER', 'gw0')[2:]
+    block = int(worker) % 4 if worker.isdigit() else 0
+    return 10 + DOMAINS_PER_WORKER * block + (os.getpid() * 7 + next(_domains)) % \
+        DOMAINS_PER_WORKER
 
 
 def ros_env(domain: int) -> dict:

@@ -142,3 +142,55 @@ def test_a_subclass_or_the_switch_sends_a_compiled_pair_to_numpy(monkeypatch):
     assert compiled.plan(model, cfg.build_controller()) is not None
     monkeypatch.setenv('SMC_CONTROL_COMPILED', '0')
     assert compiled.plan(model, cfg.build_controller()) is None
+
+
+def test_each_compilable_law_is_stated_once_for_both_loops(monkeypatch):
+    """The numpy update and the compiled dispatch call the same module function, ``law``."""
+    import sys
+    from smc_control.loop.compiled import registry
+    from smc_control.trajectories import ReferencePoint
+    for cls in registry.LAWS:
+        module = sys.modules[cls.__module__]
+        assert module.law in registry.EQUATIONS, cls.__name__
+        assert cls.GAINS and all(name in {p.name for p in cls.PARAMS} for name in cls.GAINS)
+        system = 'pendulum' if cls.__name__.startswith('Pendulum') else 'arm'
+        cfg = config.build(system, cls.name)
+        controller = cfg.build_controller()
+        calls = []
+
+        def spy(*args, law=module.law):
+            calls.append(args)
+            return law(*args)
+        monkeypatch.setattr(module, 'law', spy)
+        n = len(cfg.system.joint_names)
+        reference = ReferencePoint(np.full(n, 0.1), np.zeros(n), np.zeros(n))
+        controller.update(0.0, np.zeros(2 * n), reference)
+        assert len(calls) == 1, cls.__name__
+        gains = calls[0][5]  # in GAINS order
+        assert [np.asarray(g).tolist() for g in gains] == \
+            [np.asarray(controller.params[name], dtype=float).tolist() for name in cls.GAINS]
+
+
+def test_unknown_codes_raise_and_never_run_another_law():
+    from smc_control.loop.compiled import kernels, registry
+    from smc_control.loop.plant import PlantIntegrator
+    cfg = config.build('arm', 'smc')
+    model, controller = cfg.system.build_model(cfg.plant), cfg.build_controller()
+    for model_code, law_code in ((99, registry.ARM_SMC), (registry.ARM, 99)):
+        with pytest.raises(ValueError, match='no compiled'):
+            registry.check(model_code, law_code)
+        plan = compiled.plan(model, controller)
+        plan.model, plan.law = model_code, law_code
+        plant = PlantIntegrator(model, cfg.dt, 1, cfg.run['initial_state'], 1e6)
+        steps = 5
+        refs = cfg.trajectory().sample(np.arange(steps) * cfg.dt)
+        arrays = (np.empty((steps, 4)), np.empty((steps, 2)), np.empty((steps, 2)),
+                  np.empty((steps, 2)))
+        with pytest.raises(ValueError, match='no compiled'):
+            compiled.run(plan, plant, refs, steps, arrays, controller.name)
+        # inside the loop, where numba's threads cannot raise, an unknown code gives NaN:
+        # a non-finite command (law) or state (model) at the first period, nothing else
+        status, k = kernels.run(model_code, law_code, plan.named, 0, steps, plant.state.copy(),
+                                plan.state[0], plan.plant[0], plan.nominal, plan.gains[0],
+                                *refs, cfg.dt, 1, 1e6, 1e6, *arrays)
+        assert (status, k) == ((1, 0) if law_code == 99 else (2, 0))

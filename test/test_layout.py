@@ -115,3 +115,25 @@ def test_every_system_has_its_plant_executable_and_nothing_else_does():
         assert callable(main) and system.name in main.__doc__
     with pytest.raises(AttributeError):
         launch.no_such_sim
+
+
+HEAVY = ('numpy', 'numba', 'scipy', 'matplotlib', 'rosbags', 'mcap', 'pinocchio', 'dask',
+         'distributed', 'rclpy')
+
+
+def modules_after(argv):
+    """Return the top-level modules loaded by ``smc_control`` with ``argv``, in a new process."""
+    code = ('import sys\nfrom smc_control.cli import main\ntry:\n'
+            f'    main({argv!r})\nexcept SystemExit:\n    pass\n'
+            'print("\\n" + " ".join(sorted({m.split(".")[0] for m in sys.modules})))')
+    done = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                          check=True, env={**__import__('os').environ,
+                                           'SMC_CONTROL_COMPILED': 'auto'})
+    return set(done.stdout.splitlines()[-1].split())
+
+
+def test_help_loads_no_heavy_library_and_a_short_run_only_numpy():
+    assert modules_after(['--help']).isdisjoint(HEAVY)
+    loaded = modules_after(['simulate', '--duration', '1', '--quiet'])
+    assert 'numpy' in loaded and 'smc_control' in loaded
+    assert loaded.isdisjoint(set(HEAVY) - {'numpy'}), loaded & set(HEAVY)

@@ -29,9 +29,14 @@ def _mark_switches(axes, run: RunData):
                       rotation=90, va='top', ha='right', color='grey')
 
 
+#: figure margins (fractions of the figure): fixed, since tight_layout's measuring of every
+#: label cost as much as drawing the figure
+MARGINS = {'left': 0.11, 'right': 0.98, 'bottom': 0.15, 'top': 0.9, 'hspace': 0.25}
+
+
 def _save(fig, directory, name) -> str:
     path = os.path.join(directory, name)
-    fig.tight_layout()
+    fig.subplots_adjust(**MARGINS)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path

@@ -143,6 +143,36 @@ def read_run(path: str, t_from: Optional[float] = None, t_to: Optional[float] = 
     return _assemble(path, raw, t_from, t_to, require_reference)
 
 
+def run_of(result, path: str = '') -> RunData:
+    """
+    Return the run a bag written from offline ``result`` reads as, without the bag.
+
+    The same numbers :func:`read_run` gives for ``bag.writer.write_result``'s
+    bag (a test compares them): stamps of the contract, the recorded effort
+    rule, the controller's commands and internals, the run configuration as
+    /run_config carries it.  So a run is analyzed the same from a simulation
+    as from its bag.
+    """
+    from .. import safe_yaml
+    from .writer import run_config_text
+    config, labels = result.config, tuple(result.labels)
+    system = config.system
+    n = len(system.joint_names)
+    time = contract.seconds(np.array([contract.step_ns(k, config.dt)
+                                      for k in range(len(result.time))], dtype=np.int64))
+    effort = np.array([contract.recorded_effort(row, n) for row in result.effort.tolist()],
+                      dtype=float).reshape(len(time), n)
+    controller = config.controller
+    return RunData(path, system.name, tuple(system.joint_names), time,
+                   result.state[:, :n].copy(), result.state[:, n:].copy(), effort,
+                   result.ref_position, result.ref_velocity, result.ref_acceleration,
+                   commands={controller: Series(time, result.command)},
+                   states={controller: Series(time, result.internals, labels)},
+                   switches=[(0.0, controller)],
+                   run_config=safe_yaml.load(run_config_text(config), contract.RUN_CONFIG),
+                   descriptor=system)
+
+
 def _collect(reader) -> Dict[str, tuple]:
     """Return {topic: (msgtype, [log time ns], [raw bytes])} for the topics used."""
     wanted = {}

@@ -54,7 +54,6 @@ def _simulate_parser(sub):
 def cmd_simulate(args) -> int:
     """Run ``simulate``."""
     from .. import config as run_config
-    from ..bag.writer import BagWriter, write_result
     from .preflight import check_affordable
     from ..loop.plant import SimulationDiverged
     from ..loop.single import simulate
@@ -67,7 +66,10 @@ def cmd_simulate(args) -> int:
     if args.rate is not None:
         overrides['rate'] = args.rate
     config = run_config.build(args.system, args.controller, args.params, overrides)
-    bag = BagWriter(args.bag) if args.bag else None  # a bad destination fails before the run
+    bag = None
+    if args.bag:  # the bag libraries only for a run that records; a bad destination fails
+        from ..bag.writer import BagWriter, write_result  # before the run
+        bag = BagWriter(args.bag)
     try:
         try:
             check_affordable(config, args.bag)
@@ -125,7 +127,8 @@ class _VersionAction(argparse.Action):
                          help="show the program's version number and exit")
 
     def __call__(self, parser, namespace, values, option_string=None):
-        parser.exit(message=f'smc_control {version()}\n')
+        print(f'smc_control {version()}')
+        parser.exit()
 
 
 def _system(name):

@@ -4,7 +4,6 @@ import os
 import shutil
 from typing import Optional
 
-from ..bag import writer
 from ..config import RunConfig
 from ..loop.single import steps_of
 
@@ -47,6 +46,7 @@ def check_affordable(config: RunConfig, bag: Optional[str] = None,
                          f'needs {need / 2**30:.3g} GiB of memory; '
                          f'{have / 2**30:.3g} GiB are available')
     if bag:
+        from ..bag import writer  # the bag libraries, only for a run that records
         per_step = writer.StepRecord(config, labels).bytes_per_step()
         parent = os.path.dirname(os.path.abspath(bag))
         free = shutil.disk_usage(parent).free if os.path.isdir(parent) else None

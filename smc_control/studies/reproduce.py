@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import math
 import os
 import sys
+import time
 from typing import Dict, List
 
 import numpy as np
@@ -150,15 +151,16 @@ def run_scenario(scenario: Scenario, out: str, duration: float) -> dict:
     """Simulate, record, analyze and plot one scenario; return its summary."""
     from ..analysis import metrics, report
     from ..analysis.plots import plot_run
-    from ..bag.reader import read_run
+    from ..bag.reader import run_of
     from ..bag.writer import write_result
     from ..config import build
     from ..loop.single import simulate
+    start = time.monotonic()
     config = build(scenario.system, scenario.controller, overrides=dict(scenario.overrides))
     result = simulate(config, duration=duration)
     bag = os.path.join(out, 'bags', scenario.name)
     write_result(result, bag)
-    run = read_run(bag)
+    run = run_of(result, bag)  # what the bag reads as, without reading it
     analyzed = report.analyze(run)
     figures = [] if scenario.study else plot_run(run, os.path.join(out, 'figures',
                                                                    scenario.name))
@@ -179,7 +181,8 @@ def run_scenario(scenario: Scenario, out: str, duration: float) -> dict:
             'figures': figures, 'segment': segment, 'study': scenario.study, 'steady': steady,
             'responses': figures_of, 'source': scenario.source,
             'config': {'system': scenario.system, 'controller': scenario.controller,
-                       'overrides': dict(scenario.overrides)}}
+                       'overrides': dict(scenario.overrides)},
+            'seconds': time.monotonic() - start}
 
 
 def _responses(run) -> dict:
@@ -241,7 +244,7 @@ def reproduce(out: str, jobs: int = 2, duration: float = 10.0, progress=None) ->
             result = future.result()
             results[result['name']] = result
             if progress:
-                progress(done, len(scenarios), result['name'])
+                progress(done, len(scenarios), result['name'], result['seconds'])
     ordered = [results[s.name] for s in scenarios]
     with open(os.path.join(out, 'REPORT.md'), 'w') as handle:
         handle.write(render_report(ordered, duration, out))
@@ -457,8 +460,8 @@ class ScenarioProgress:
         from ..progress import Progress
         self.clock = Progress('reproduce', unit='scenarios')
 
-    def __call__(self, done, total, name):
-        """Report scenario ``name``, the ``done``-th of ``total``."""
+    def __call__(self, done, total, name, seconds):
+        """Report scenario ``name``, the ``done``-th of ``total``, which took ``seconds``."""
         self.clock.total = total
-        print(f'[{done}/{total}] {name}: {self.clock.line(done / total)}', file=sys.stderr,
-              flush=True)
+        print(f'[{done}/{total}] {name} ({seconds:.1f} s): {self.clock.line(done / total)}',
+              file=sys.stderr, flush=True)
