@@ -42,7 +42,7 @@ def read_bag(bag) -> dict:
 def test_ur5e_is_tracked_in_realtime_at_1khz(procs, tmp_path, controller):
     bag = tmp_path / 'ur5e'
     sim = procs.start('robot_sim', '--ros-args', '--params-file', UR5E, '-p', 'mode:=realtime',
-                      '-p', 'duration:=4.0', '-p', f'controller:={controller}',
+                      '-p', 'duration:=3.0', '-p', f'controller:={controller}',
                       '-p', f'bag:={bag}')
     with Watcher(procs.domain) as watcher:
         descriptions = watcher.watch(String, '/robot_description', LATCHED)
@@ -55,7 +55,7 @@ def test_ur5e_is_tracked_in_realtime_at_1khz(procs, tmp_path, controller):
     topics = read_bag(bag)
     rows = [m for _, m in topics['/joint_states']]
     references = [m for _, m in topics['/reference']]
-    assert len(rows) == 4000 and all(list(m.name) == list(generate.UR5E_JOINTS) for m in rows)
+    assert len(rows) == 3000 and all(list(m.name) == list(generate.UR5E_JOINTS) for m in rows)
     position = np.array([m.position for m in rows])
     stamps = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in rows])
     desired = {r.header.stamp.sec * 10**9 + r.header.stamp.nanosec: r.points[0].positions

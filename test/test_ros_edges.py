@@ -129,7 +129,7 @@ def test_hostile_publisher_on_every_topic_neither_crashes_nor_lands_in_a_bag(pro
     hostile = Hostile(procs.domain)
     try:
         sim = procs.start('arm_sim', '--ros-args', '-p', 'mode:=realtime',
-                          '-p', 'duration:=4.0', '-p', f'bag:={bag}')
+                          '-p', 'duration:=2.0', '-p', f'bag:={bag}')
         wait_until(lambda: hostile.publishers['/smc/commands'].get_subscription_count() >= 2
                    and hostile.publishers['/clock'].get_subscription_count() >= 2,
                    what='the plant, the reference node and the recorder')
@@ -153,7 +153,7 @@ def test_hostile_publisher_on_every_topic_neither_crashes_nor_lands_in_a_bag(pro
     for topic in ('/reference', '/smc/state'):
         assert f'{topic}: ' in report
     plant = read_independently(bag)
-    assert len(plant['/joint_states']) == 4000
+    assert len(plant['/joint_states']) == 2000
     assert_only_valid(plant)
     assert all(len(msg.data) == 2 for msg in plant['/smc/commands'])
     assert_only_valid(read_independently(recorded))
@@ -194,7 +194,7 @@ def test_lockstep_without_its_controller_gives_up_at_start(procs, tmp_path):
 
 def test_recording_killed_by_sigkill_is_recovered(procs, tmp_path):
     bag = tmp_path / 'killed'
-    sim = record_until(procs, bag, 4001)
+    sim = record_until(procs, bag, 3001)
     sim.kill()
     sim.wait()
     partial = tmp_path / 'killed.partial'

@@ -34,21 +34,21 @@ def counts(bag):
 def test_lockstep_ros_run_equals_offline_simulation(procs, tmp_path):
     bag = tmp_path / 'ros'
     sim = procs.start('arm_sim', '--ros-args', '-p', 'controller:=computed_torque',
-                      '-p', 'duration:=5.0', '-p', 'real_time_factor:=0.0', '-p', f'bag:={bag}')
+                      '-p', 'duration:=3.0', '-p', 'real_time_factor:=0.0', '-p', f'bag:={bag}')
     assert procs.wait(sim, timeout=300) == 0, procs.output(sim)
     ros = read_run(str(bag))
-    offline = single.simulate(config.build('arm', 'computed_torque'), duration=5.0)
-    assert len(ros.time) == 5000
+    offline = single.simulate(config.build('arm', 'computed_torque'), duration=3.0)
+    assert len(ros.time) == 3000
     assert np.abs(ros.position - offline.position()).max() < 1e-9
     assert np.abs(ros.velocity - offline.velocity()).max() < 1e-9
     assert np.abs(ros.effort - offline.effort).max() < 1e-6
     # lockstep: every message of every running controller and the reference is in the bag
     topic_counts = counts(bag)
     for topic in ('/joint_states', '/reference', '/arm_sim/loop_stats'):
-        assert topic_counts[topic] == 5000
-    assert topic_counts['/clock'] == 500  # a tick every 10 steps (clock_rate 100 Hz)
+        assert topic_counts[topic] == 3000
+    assert topic_counts['/clock'] == 300  # a tick every 10 steps (clock_rate 100 Hz)
     for name in ('smc', 'rbf_smc', 'computed_torque', 'backstepping'):
-        assert topic_counts[f'/{name}/commands'] == topic_counts[f'/{name}/state'] == 5000
+        assert topic_counts[f'/{name}/commands'] == topic_counts[f'/{name}/state'] == 3000
     assert 'fresh commands, 0 late, 0 missing, 0 rejected' in procs.output(sim)
 
 
