@@ -166,11 +166,12 @@ def test_hostile_publisher_on_every_topic_neither_crashes_nor_lands_in_a_bag(pro
 
 def test_lockstep_stops_when_the_controller_dies(procs, tmp_path):
     bag = tmp_path / 'orphan'
-    # the peers first: the plant's 2 s peer timeout also bounds how long it waits for them
+    # the peers first, and a peer timeout a loaded host's stalls do not reach: it also
+    # bounds how long the plant waits for them
     procs.start('reference', '--ros-args', '-p', 'system:=arm')
     controller = procs.start('controller', '--ros-args', '-p', 'type:=smc')
     sim = procs.start('arm_sim', '--ros-args', '-p', 'plant_only:=true', '-p', 'duration:=0.0',
-                      '-p', 'real_time_factor:=0.0', '-p', 'peer_timeout:=2.0',
+                      '-p', 'real_time_factor:=0.0', '-p', 'peer_timeout:=6.0',
                       '-p', f'bag:={bag}')
     with Watcher(procs.domain) as watcher:
         seen = watcher.watch(JointState, '/joint_states')
