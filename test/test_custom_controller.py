@@ -84,7 +84,7 @@ def test_a_users_pd_node_is_swapped_in_under_lockstep_and_its_silence_ends_the_r
                       '-p', 'real_time_factor:=0.0', '-p', 'peer_timeout:=3.0',
                       '-p', f'bag:={bag}')
     with Watcher(procs.domain) as watcher:
-        pd = swap_in_pd(procs, watcher, sim, 1000)
+        pd = swap_in_pd(procs, watcher, sim, 1500)
     pd.send_signal(signal.SIGKILL)  # the barrier waited for pd; now its peer timeout ends it
     assert procs.wait(sim, timeout=60) == 1
     assert 'pd has not answered step' in procs.output(sim)
@@ -99,7 +99,7 @@ def test_a_users_pd_node_is_swapped_in_under_realtime(procs, tmp_path):
     sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=0.0', '-p', 'mode:=realtime',
                       '-p', f'bag:={bag}')
     with Watcher(procs.domain) as watcher:
-        swap_in_pd(procs, watcher, sim, 1000)
+        swap_in_pd(procs, watcher, sim, 1500)
     sim.send_signal(signal.SIGINT)
     assert procs.wait(sim, timeout=60) == 0, procs.output(sim)
     check_pd_took_over(bag)

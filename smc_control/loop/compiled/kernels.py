@@ -223,7 +223,7 @@ run_batch = numba.njit(cache=bool(numba.config.CACHE_DIR), nogil=True, parallel=
 numba.config.CACHE_DIR = _numba_cache
 
 #: about how long compiling each loop takes on a 2-core machine [s] (``bench/startup.py``)
-COMPILE_SECONDS = {'run': 30, '_members': 45}
+COMPILE_SECONDS = {'run': 25, '_members': 50}
 _announced = set()
 
 
