@@ -102,17 +102,19 @@ def test_the_circle_finder_finds_a_circle_hidden_in_a_function():
     assert any('smc_control.loop.plant' in members for members in circles(graph))
 
 
-def test_every_system_has_its_plant_executable_and_nothing_else_does():
-    """setup.py reads the executables from systems.py: each resolves to its system's loop."""
+def test_every_system_has_its_plant_executable_and_nothing_else_does(monkeypatch):
+    """setup.py reads the executables from systems.py: each runs its own system's loop."""
     from importlib.metadata import entry_points
     from smc_control.nodes import launch
     from smc_control.systems import SYSTEMS
     plants = {entry.name: entry for entry in entry_points(group='console_scripts')
               if entry.value.startswith('smc_control.nodes.launch:')}
     assert set(plants) == {system.executable for system in SYSTEMS.values()}
+    started = []
+    monkeypatch.setattr(launch, 'run_system', lambda name, argv: started.append(name) or 0)
     for system in SYSTEMS.values():
-        main = plants[system.executable].load()
-        assert callable(main) and system.name in main.__doc__
+        assert plants[system.executable].load()() == 0
+        assert started[-1] == system.name, system.executable
     with pytest.raises(AttributeError):
         launch.no_such_sim
 
