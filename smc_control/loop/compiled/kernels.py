@@ -1,5 +1,5 @@
 """
-The closed loop of ``simulation`` compiled with numba, for one run or a batch.
+The closed loop of ``single`` and ``batch`` compiled with numba.
 
 The same period as ``plant.closed_loop_step`` and ``PlantIntegrator``: the
 controller's law on the sampled state, saturation, the effort held over
@@ -7,9 +7,9 @@ controller's law on the sampled state, saturation, the effort held over
 no model or law is named here: ``registry.derivative`` and ``registry.law``
 turn the codes of :class:`smc_control.loop.compiled.Plan` into calls of the
 model's and the controller's own functions, which numba compiles as they are
-(``register_jitable``).  A batch runs its members in parallel threads
-(``prange``), each member the single-run loop plus the metric sums of
-``batch.simulate_batch``.
+(``register_jitable``; the two dispatch functions are inlined as ``njit``).
+A batch runs its members in parallel threads (``prange``), each member the
+single-run loop plus the metric sums of ``batch.simulate_batch``.
 """
 
 import hashlib
@@ -61,14 +61,13 @@ warnings.filterwarnings('ignore', category=numba.errors.NumbaIRAssumptionWarning
 for _function in EQUATIONS:
     register_jitable(inline='always')(_function)
 
-# numba reads its cache folder when a function is decorated: this module's own, then back
 #: where the compiled loops are cached ('' where no folder is writable)
 FOLDER = _cache_directory()
+# numba reads its cache folder when a function is decorated: this module's own, then back
 _numba_cache, numba.config.CACHE_DIR = numba.config.CACHE_DIR, FOLDER
 # numpy's error model: a division by zero gives inf or NaN, as in the numpy loop
-_jit = numba.njit(cache=bool(numba.config.CACHE_DIR), nogil=True, error_model='numpy')
-_inline = numba.njit(cache=bool(numba.config.CACHE_DIR), nogil=True, error_model='numpy',
-                     inline='always')
+_jit = numba.njit(cache=bool(FOLDER), nogil=True, error_model='numpy')
+_inline = numba.njit(cache=bool(FOLDER), nogil=True, error_model='numpy', inline='always')
 # inlined by numba's untyped inliner: the typed one (register_jitable's) grew the compile
 # time several times over when its functions call each other a few levels deep
 _derivative, _law = (_inline(function) for function in registry.DISPATCH)
@@ -217,12 +216,12 @@ def _members(model, law, named, first, last, x, state, plant, nominal, gains, rp
 
 
 #: the batch loop, members spread over numba's threads (``numba.set_num_threads``)
-run_batch = numba.njit(cache=bool(numba.config.CACHE_DIR), nogil=True, parallel=True,
+run_batch = numba.njit(cache=bool(FOLDER), nogil=True, parallel=True,
                        error_model='numpy')(_members)
 
 numba.config.CACHE_DIR = _numba_cache
 
-#: about how long compiling each loop takes on a 2-core machine [s] (``bench/startup.py``)
+#: about how long compiling each loop takes on a 2-core machine [s] (``make install`` prints it)
 COMPILE_SECONDS = {'run': 25, '_members': 50}
 _announced = set()
 
