@@ -28,13 +28,15 @@ from dataclasses import dataclass, field
 from typing import Dict, Iterable, Optional
 
 from . import safe_yaml
+from .inputs import NotARegularFile, open_regular
 from .parameters import Param, resolve
 from .systems import get_system, System
 from .trajectories import Trajectory
 
 
 #: a controller's name, the first token of its topics /<name>/commands and /<name>/state
-CONTROLLER_NAME = r'[A-Za-z][A-Za-z0-9_]*'
+#: a controller's name: one ROS name token, short enough for every topic built from it
+CONTROLLER_NAME = r'[A-Za-z][A-Za-z0-9_]{0,63}'
 #: run parameters every node reads (from the ``/**`` section of a params file)
 SHARED_RUN_KEYS = ('rate', 'clock_rate')
 
@@ -210,11 +212,13 @@ def flatten(mapping: dict, prefix: str = '') -> dict:
 def read_params_file(path: str, system: System) -> dict:
     """Return the flattened keys a params file sets for ``system``'s run."""
     try:
-        with open(path, 'rb') as stream:
+        with open_regular(path) as stream:
             text = stream.read(safe_yaml.MAX_BYTES + 1)
         document = safe_yaml.load(text, f'params file {path}') or {}
     except OSError as error:
         raise ConfigError(f'cannot read params file {path}: {error.strerror}') from None
+    except NotARegularFile as error:
+        raise ConfigError(f'params file {error}') from None
     except safe_yaml.YamlError as error:
         raise ConfigError(str(error)) from None
     return document_keys(document, system, f'params file {path}')

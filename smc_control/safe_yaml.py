@@ -8,6 +8,7 @@ lines whose aliases nest into billions of values) is refused instead of
 exhausting memory in whatever walks the document.  Errors are one line.
 """
 
+import re
 from typing import Any, Union
 
 import yaml
@@ -18,6 +19,21 @@ MAX_BYTES = 1 << 20
 MAX_VALUES = 100_000
 #: characters of a value that an error message repeats
 SHOWN = 200
+
+
+class _Loader(yaml.SafeLoader):
+    """
+    PyYAML's safe loader, reading as floats the literals YAML 1.2 and rcl read as floats.
+
+    YAML 1.1 wants a dot and a signed exponent, so PyYAML reads ``1e5`` and
+    ``1.0e5`` as strings; a user typing ``--set rate=1e5`` means a number.
+    """
+
+
+_Loader.add_implicit_resolver(
+    'tag:yaml.org,2002:float',
+    re.compile(r'^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$'),
+    list('-+0123456789.'))
 
 
 class YamlError(ValueError):
@@ -59,7 +75,7 @@ def load(text: Union[str, bytes], source: str) -> Any:
     elif len(text) > MAX_BYTES:
         raise YamlError(f'{source} is {len(text)} characters; at most {MAX_BYTES} are read')
     try:
-        document = yaml.safe_load(text)
+        document = yaml.load(text, Loader=_Loader)  # SafeLoader with the floats above
     except yaml.YAMLError as error:
         mark = getattr(error, 'problem_mark', None)
         where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''

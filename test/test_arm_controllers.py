@@ -30,7 +30,8 @@ def chattering(result):
                      for j in range(2)])
 
 
-@pytest.mark.parametrize('switching', ['sign', 'saturation', 'tanh', 'super_twisting'])
+@pytest.mark.parametrize('switching', ['sign', 'saturation', 'tanh', 'super_twisting',
+                                       'implicit'])
 def test_smc_tracks_sin_and_cos_on_point_mass_arm(switching):
     result = run('smc', ('smc.switching', switching))
     assert np.all(last_5s_rmse(result) < 5e-4)
@@ -45,6 +46,26 @@ def test_boundary_layer_tanh_and_super_twisting_reduce_chattering():
     twisting = chattering(run('smc', ('smc.switching', 'super_twisting')))
     assert np.all(sign > 100.0 * layer)
     assert np.all(smooth < 2.0 * layer) and np.all(twisting < 2.0 * layer)
+
+
+def test_implicit_switching_removes_the_chattering_of_sampling_with_the_same_gain():
+    # issue 26's goal on the thesis arm: 100x less chattering than sign, RMSE no worse
+    sign = run('smc', ('smc.switching', 'sign'))
+    implicit = run('smc', ('smc.switching', 'implicit'))
+    assert np.all(chattering(sign) > 100.0 * chattering(implicit))
+    assert np.all(last_5s_rmse(implicit) <= last_5s_rmse(sign))
+
+
+def test_implicit_switching_lands_the_nominal_sliding_variable_on_the_surface():
+    # Acary and Brogliato: with |s| <= h k the value cancels s over one period, else it is +-k
+    from smc_control.controllers import switching
+    h, k = 1e-3, np.array([5.0, 2.0])
+    settings = (switching.IMPLICIT, h, None, None)
+    inside = np.array([1e-3, -1.5e-3])
+    assert np.allclose(inside - h * switching.term(settings, inside, k), 0.0, atol=1e-15)
+    outside = np.array([0.1, -0.01])
+    assert np.array_equal(switching.term(settings, outside, k), np.array([5.0, -2.0]))
+    assert switching.term(settings, 0.3, 0.0) == 0.0  # k = 0: no term, no division by zero
 
 
 def test_smc_rejects_liu_friction_and_disturbance():

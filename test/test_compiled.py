@@ -24,6 +24,8 @@ RUNS = [
                     'plant.disturbance': True, 'substeps': 3}),
     ('pendulum', 'smc', {}),
     ('pendulum', 'smc', {'smc.switching': 'super_twisting', 'plant.disturbance': True}),
+    ('arm', 'smc', {'smc.switching': 'implicit'}),
+    ('pendulum', 'smc', {'smc.switching': 'implicit', 'plant.disturbance': True, 'rate': 500.0}),
 ]
 SIGNALS = ('state', 'command', 'effort', 'internals')
 

@@ -77,8 +77,8 @@ CASES = {
     'duration under a period': (['simulate', '--duration', '0.0004'],
                                 'at least one control period'),
     'duration too long for memory': (['simulate', '--duration', '1e6'], 'GiB of memory'),
-    'absurd duration': (['simulate', '--duration', '1e9'], 'GiB of memory'),
-    'NaN duration': (['simulate', '--duration', 'nan'], 'duration must be finite'),
+    'absurd duration': (['simulate', '--duration', '1e6'], 'GiB of memory'),
+    'NaN duration': (['simulate', '--duration', 'nan'], 'nan is not a finite number'),
     'params not UTF-8': (['simulate', '--params', '{latin1}'], 'is not UTF-8 text'),
     'params alias bomb': (['simulate', '--params', '{bomb}'], 'expands to more than'),
     'params not YAML': (['simulate', '--params', '{broken}'], 'is not valid YAML'),
@@ -123,6 +123,23 @@ CASES = {
     'run config of no system': (['analyze', '{no_system}'], 'names no known system'),
     'recover onto an existing bag': (['recover', '{bag}', '--out', '{existing_dir}'],
                                      'exists already'),
+    # every numeric flag: NaN, infinity, sign and range (issue 25)
+    'tune weight nan': (['tune', '--controller', 'smc', '--w-peak', 'nan'],
+                        'nan is not a finite number in [0, 1e+06]'),
+    'analyze cutoff nan': (['analyze', '{bag}', '--cutoff', 'nan'], 'not a finite number in (0'),
+    'analyze window inf': (['analyze', '{bag}', '--from', 'inf'], 'inf is not a finite number'),
+    'simulate negative duration': (['simulate', '--duration', '-1'], 'not a finite number'),
+    'simulate rate out of range': (['simulate', '--rate', '1e9'], 'not a finite number in [1,'),
+    'negative seed': (['robustness', '--controller', 'smc', '--seed', '-1'],
+                      '-1 is not in [0, 4294967295]'),
+    'zero budget': (['tune', '--controller', 'smc', '--budget', '0'], '0 is not in [1,'),
+    'fractional samples': (['robustness', '--controller', 'smc', '--samples', '1.5'],
+                           "'1.5' is not an integer"),
+    'spread of one': (['robustness', '--controller', 'smc', '--spread', '1'],
+                      'not a finite number in [0, 0.99]'),
+    'divergence bound zero': (['robustness', '--controller', 'smc', '--divergence-error', '0'],
+                              'not a finite number in (0'),
+    'sampling period nan': (['sampling', '--periods', 'nan', '1e-3'], 'not a finite number'),
 }
 
 
@@ -168,6 +185,14 @@ def test_bad_input_is_one_line_exit_2_and_nothing_overwritten(case, places):
     assert len(lines) == 1 and len(lines[0]) < 700, done.stderr[:2000]
     assert expected in done.stderr, done.stderr
     assert files_under(places['tmp']) == before  # nothing written, changed or left behind
+
+
+def test_every_float_literal_a_user_types_is_a_number():
+    # YAML 1.1 reads 1e5 as a string: --set rate=1e5 was "must be a number"
+    for literal in ('1e5', '1.0e5', '1E5'):
+        assert config.parse_overrides([f'rate={literal}'])['rate'] == 100000.0
+    done = cli('simulate', '--set', 'rate=1e4', '--duration', '0.001', '--quiet')
+    assert done.returncode == 0 and '10 steps at 10000 Hz' in done.stdout, done.stderr
 
 
 def test_force_replaces_an_output_whole(bag, tmp_path):

@@ -62,6 +62,17 @@ def test_reproduced_numbers_within_tolerance(reproduced):
     sign = rows(study, '| sign |')[0]
     layer = rows(study, '| layer_0.05 |')[0]
     assert value(sign, 4) > 50 * value(layer, 4)  # chattering index u0
+    implicit = rows(study, '| implicit |')[0]
+    assert value(sign, 4) > 100 * value(implicit, 4)  # the same gains, no layer to tune
+
+
+def test_implicit_switching_on_chap6_1_removes_the_chattering_of_sign(reproduced):
+    report = (reproduced / 'REPORT.md').read_text()
+
+    def u0_chattering(name):
+        section = report.split(f'### {name}:')[1].split('###')[0]
+        return value(rows(section, '| u0 |')[0], 4)
+    assert u0_chattering('liu_chap6_1') > 100 * u0_chattering('liu_chap6_1_implicit')
 
 
 def test_existing_output_is_refused(reproduced, capsys):

@@ -17,7 +17,9 @@ from rclpy.node import Node
 from ros_helpers import record_until, wait_until, Watcher
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from smc_control import config
 from smc_control.bag.reader import read_run
+from smc_control.loop import single
 from smc_control.nodes.endpoints import LATCHED_QOS, STEP_QOS
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -77,7 +79,7 @@ class Hostile:
         self.second = self.node.create_publisher(Float64MultiArray, '/smc/commands', STEP_QOS)
         self.sent = {}
 
-    def send_round(self):
+    def send_round(self, valid_second=True):
         for topic, (_, _, invalid) in HOSTILE.items():
             for payload in GARBAGE + invalid:
                 try:
@@ -85,7 +87,8 @@ class Hostile:
                 except RCLError:  # Fast DDS refuses bytes beyond a bounded type's size (Clock)
                     continue
                 self.sent[topic] = self.sent.get(topic, 0) + 1
-        self.second.publish(Float64MultiArray(data=[0.5, -0.5]))
+        if valid_second:
+            self.second.publish(Float64MultiArray(data=[0.5, -0.5]))
 
     def close(self):
         self.node.destroy_node()
@@ -162,6 +165,39 @@ def test_hostile_publisher_on_every_topic_neither_crashes_nor_lands_in_a_bag(pro
     assert run.loop_stats.column('publishers').max() >= 2
     assert 'rejected a message on' in procs.output(recorder)
     read_run(str(recorded), require_reference=False)
+
+
+def test_lockstep_runs_stay_bit_identical_under_a_flood_of_invalid_messages(procs, tmp_path):
+    # issue 25: a rejected (NaN) command used to answer its step, so a flooded lockstep run
+    # took the previous effort for it: "2 late" and 50 N m off the deterministic run
+    offline = single.simulate(config.build('arm', 'smc'), duration=1.0)
+    hostile = Hostile(procs.domain)
+    runs = []
+    try:
+        for attempt in range(2):
+            bag = tmp_path / f'flooded{attempt}'
+            sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=1.0',
+                              '-p', 'real_time_factor:=0.0', '-p', f'bag:={bag}')
+            wait_until(lambda: hostile.publishers['/smc/commands'].get_subscription_count()
+                       >= 1, what='the plant')
+            rounds = 0
+            while sim.poll() is None:
+                hostile.send_round(valid_second=False)  # invalid messages only
+                rounds += 1
+                time.sleep(0.01)  # the pace of the realtime flood above
+            assert procs.wait(sim, timeout=120) == 0, procs.output(sim)
+            assert rounds > 20 and 'rejected a message on /smc/commands' in procs.output(sim)
+            assert '0 late, 0 missing' in procs.output(sim)
+            runs.append(read_run(str(bag)))
+    finally:
+        hostile.close()
+    for run in runs:
+        assert len(run.time) == 1000
+        assert np.abs(run.position - offline.position()).max() < 1e-9
+        assert np.abs(run.effort - offline.effort).max() < 1e-6
+    assert np.array_equal(runs[0].position, runs[1].position)
+    assert np.array_equal(runs[0].effort, runs[1].effort)
+    assert np.array_equal(runs[0].states['smc'].values, runs[1].states['smc'].values)
 
 
 def test_lockstep_stops_when_the_controller_dies(procs, tmp_path):

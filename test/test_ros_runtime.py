@@ -32,12 +32,15 @@ def counts(bag):
 
 
 def test_lockstep_ros_run_equals_offline_simulation(procs, tmp_path):
+    # the implicit switching law (issue 26) over ROS gives what it gives offline
     bag = tmp_path / 'ros'
-    sim = procs.start('arm_sim', '--ros-args', '-p', 'controller:=computed_torque',
-                      '-p', 'duration:=3.0', '-p', 'real_time_factor:=0.0', '-p', f'bag:={bag}')
+    sim = procs.start('arm_sim', '--ros-args', '-p', 'controller:=smc',
+                      '-p', 'smc:switching:=implicit', '-p', 'duration:=3.0',
+                      '-p', 'real_time_factor:=0.0', '-p', f'bag:={bag}')
     assert procs.wait(sim, timeout=300) == 0, procs.output(sim)
     ros = read_run(str(bag))
-    offline = single.simulate(config.build('arm', 'computed_torque'), duration=3.0)
+    offline = single.simulate(config.build('arm', 'smc', overrides={
+        'smc.switching': 'implicit'}), duration=3.0)
     assert len(ros.time) == 3000
     assert np.abs(ros.position - offline.position()).max() < 1e-9
     assert np.abs(ros.velocity - offline.velocity()).max() < 1e-9
@@ -128,8 +131,8 @@ def test_gain_changes_are_validated_over_the_parameter_service(procs):
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
 
-        def call(name, value):
-            future = client.call_async(SetParameters.Request(
+        def call(name, value, service=client):
+            future = service.call_async(SetParameters.Request(
                 parameters=[Parameter(name, value=value).to_parameter_msg()]))
             executor.spin_until_future_complete(future, timeout_sec=30.0)
             return future.result().results[0]
@@ -139,6 +142,14 @@ def test_gain_changes_are_validated_over_the_parameter_service(procs):
         assert good.successful
         frozen = call('lambda', 'x')
         assert not frozen.successful
+        # names rclpy cannot turn into a topic (issue 25: a 250-character one killed the
+        # plant in count_publishers) are refused in one line, and the plant runs on
+        plant = node.create_client(SetParameters, '/arm_sim/set_parameters')
+        assert plant.wait_for_service(timeout_sec=60.0)
+        for name in ('a' * 250, 'b' * 10_000, 'c' * 64, 'x/y', ''):
+            refused = call('controller', name, plant)
+            assert not refused.successful and '\n' not in refused.reason, name[:10]
+            assert len(refused.reason) < 400
     finally:
         node.destroy_node()
         rclpy.shutdown(context=context)

@@ -15,6 +15,7 @@ from typing import Dict, List, Optional, Tuple
 import numpy as np
 
 from . import cdr, contract
+from ..inputs import check_regular, NotARegularFile
 
 
 def _known_joints() -> Dict[Tuple[str, ...], str]:
@@ -83,6 +84,16 @@ def _open_reader(path: str):
         raise BagError(f'no such bag: {path}')
     if os.path.isdir(path) and not os.path.exists(os.path.join(path, 'metadata.yaml')):
         raise BagError(f'{path} is not a rosbag2 bag (no metadata.yaml)')
+    files = [os.path.join(path, name) for name in os.listdir(path)] if os.path.isdir(path) \
+        else [path]
+    for name in files:  # a FIFO or a device would block the reader, or never end
+        if name.endswith(('.yaml', '.mcap')) or name == path:
+            try:
+                check_regular(name)
+            except NotARegularFile as error:
+                raise BagError(f'not a bag: {error}') from None
+            except OSError:
+                continue  # a dangling link, say: the reader says what it misses
     try:
         reader = Reader(path)
         reader.open()

@@ -22,6 +22,7 @@ from . import contract
 from .reader import BagError
 from .storage import PARTIAL_SUFFIX, RECOVERING_SUFFIX
 from .writer import BagWriter
+from ..inputs import kind_of, open_regular
 
 
 @dataclass
@@ -61,6 +62,8 @@ def mcap_file(path: str) -> str:
     if os.path.isfile(path):
         return path
     if not os.path.isdir(path):
+        if os.path.exists(path):  # a FIFO or a device, say: reading it would never end
+            raise BagError(f'{path} is {kind_of(os.stat(path).st_mode)}, not a bag')
         raise BagError(f'no such bag: {path}')
     files = sorted(glob.glob(os.path.join(glob.escape(path), '*.mcap')))
     if len(files) != 1:
@@ -83,7 +86,7 @@ def recover(source: str, out: str) -> Recovery:
     path = mcap_file(source)
     result = Recovery(source, out, os.path.getsize(path))
     schemas, channels = {}, {}
-    with open(path, 'rb') as stream, BagWriter(out, partial_suffix=RECOVERING_SUFFIX) as bag:
+    with open_regular(path) as stream, BagWriter(out, partial_suffix=RECOVERING_SUFFIX) as bag:
         reader = StreamReader(stream, emit_chunks=True, record_size_limit=1 << 30)
         records = reader.records
         while True:

@@ -9,7 +9,9 @@ message on stderr and no traceback.
 import argparse
 import functools
 import math
+import signal
 import sys
+import threading
 
 from ..progress import Progress
 
@@ -31,6 +33,55 @@ class _HelpFormatter(argparse.HelpFormatter):
         return text
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (the usage is a --help away)."""
+
+    def error(self, message):
+        """Print ``prog: message`` and exit with code 2."""
+        self.exit(2, f'{self.prog}: {message} (see --help)\n')
+
+
+def number(low: float = -math.inf, high: float = math.inf, above: bool = False):
+    """
+    Return an argparse type: a finite float in [low, high] ((low, high] with ``above``).
+
+    Every float literal a user types is taken (1e5, 1E-3, .5); NaN and
+    infinities are refused, as are values out of the range.
+    """
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f'{text!r} is not a number') from None
+        inside = (value > low if above else value >= low) and value <= high
+        if not math.isfinite(value) or not inside:
+            bounds = f'{"(" if above else "["}{low:g}, {high:g}]'
+            raise argparse.ArgumentTypeError(f'{text} is not a finite number in {bounds}')
+        return value
+    return parse
+
+
+def integer(low: int, high: int):
+    """Return an argparse type: an integer in [low, high]."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f'{text!r} is not an integer') from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f'{value} is not in [{low}, {high}]')
+        return value
+    return parse
+
+
+#: the bounds of the flags every study shares
+SEED = integer(0, 2**32 - 1)
+COUNT = integer(1, 10_000_000)
+SECONDS = number(0.0, 1e7)
+WEIGHT = number(0.0, 1e6)
+#: process counts: any integer here, bounded by the machine (``preflight.check_processes``)
+PROCESSES = integer(-2**63, 2**63 - 1)
+
 SYSTEM_HELP = 'arm, pendulum, cartpole or urdf (any URDF arm: --set plant.urdf=FILE or name)'
 
 
@@ -42,8 +93,8 @@ def _simulate_parser(sub):
                         help='ROS 2 params file (repeatable; later files win)')
     parser.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
                         help='override one key, e.g. smc.k=[2,2] (repeatable)')
-    parser.add_argument('--duration', type=float, help='simulated seconds')
-    parser.add_argument('--rate', type=float, help='control rate [Hz]')
+    parser.add_argument('--duration', type=SECONDS, help='simulated seconds')
+    parser.add_argument('--rate', type=number(1.0, 100000.0), help='control rate [Hz]')
     parser.add_argument('--bag', help='write the run to this new bag directory')
     parser.add_argument('--list-keys', action='store_true',
                         help='print every key --set accepts and exit')
@@ -163,12 +214,12 @@ def summary(result) -> str:
 
 def build_parser() -> argparse.ArgumentParser:
     """Return the argument parser with every subcommand."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog='smc_control', description='Sliding mode and RBF neural adaptive control.',
         formatter_class=_HelpFormatter)
     parser.add_argument('--version', action=_VersionAction)
     sub = parser.add_subparsers(dest='command', required=True, parser_class=functools.partial(
-        argparse.ArgumentParser, formatter_class=_HelpFormatter))
+        _Parser, formatter_class=_HelpFormatter))
     _simulate_parser(sub)
     for register in _EXTRA_COMMANDS:
         register(sub)
@@ -178,12 +229,12 @@ def build_parser() -> argparse.ArgumentParser:
 def _analyze_parser(sub):
     parser = sub.add_parser('analyze', help='metrics, tables and plots of a recorded run')
     parser.add_argument('bag')
-    parser.add_argument('--from', dest='t_from', type=float, help='start of the window [s]')
-    parser.add_argument('--to', dest='t_to', type=float, help='end of the window [s]')
+    parser.add_argument('--from', dest='t_from', type=number(), help='start of the window [s]')
+    parser.add_argument('--to', dest='t_to', type=number(), help='end of the window [s]')
     parser.add_argument('--json', help='write the report as JSON')
     parser.add_argument('--csv', help='write the report as CSV (one row per metric)')
     parser.add_argument('--plots', help='write PNG figures into this directory')
-    parser.add_argument('--cutoff', type=float, default=50.0,
+    parser.add_argument('--cutoff', type=number(0.0, 1e6, above=True), default=50.0,
                         help='high-frequency share cutoff [Hz] (default 50)')
     _add_force(parser)
     parser.set_defaults(func=cmd_analyze)
@@ -260,8 +311,9 @@ def _reproduce_parser(sub):
     parser = sub.add_parser('reproduce', help='run every thesis chapter 5 scenario, '
                             'write bags, figures and REPORT.md')
     parser.add_argument('--out', default='runs/reproduce', help='output directory (new)')
-    parser.add_argument('--jobs', type=int, default=2, help='parallel processes')
-    parser.add_argument('--duration', type=float, default=10.0, help='seconds per scenario')
+    parser.add_argument('--jobs', type=PROCESSES, default=2, help='parallel processes')
+    parser.add_argument('--duration', type=number(), default=10.0,
+                        help='seconds per scenario')
     _add_force(parser)
     parser.set_defaults(func=cmd_reproduce)
 
@@ -270,8 +322,13 @@ def cmd_reproduce(args) -> int:
     """Run ``reproduce``."""
     from ..outputs import writing
     from ..studies.reproduce import reproduce, ScenarioProgress
-    if args.jobs < 1 or not 0 < args.duration <= 3600:
-        raise UsageError('--jobs must be >= 1 and --duration in (0, 3600] s')
+    from .preflight import check_processes
+    if not 0.1 <= args.duration <= 3600:  # a scenario needs some periods of its reference
+        raise UsageError(f'--duration must be in [0.1, 3600] s, got {args.duration:g}')
+    try:
+        check_processes(args.jobs, '--jobs')
+    except ValueError as error:
+        raise UsageError(str(error)) from None
     with writing(args.out, 'directory', args.force) as path:
         results = reproduce(path, args.jobs, args.duration, progress=ScenarioProgress())
     print(f'{len(results)} scenarios; report: {args.out}/REPORT.md')
@@ -285,8 +342,8 @@ def _add_run_options(parser):
                         help='ROS 2 params file (repeatable; later files win)')
     parser.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
                         help='override one key (repeatable)')
-    parser.add_argument('--duration', type=float, help='simulated seconds per run')
-    parser.add_argument('--seed', type=int, default=0, help='random seed (same seed, '
+    parser.add_argument('--duration', type=SECONDS, help='simulated seconds per run')
+    parser.add_argument('--seed', type=SEED, default=0, help='random seed (same seed, '
                         'same result)')
 
 
@@ -295,14 +352,14 @@ def _tune_parser(sub):
     _add_run_options(parser)
     parser.add_argument('--objective', choices=('itae', 'rmse'), default='itae',
                         help='tracking term of the objective')
-    parser.add_argument('--budget', type=int, default=300, help='simulations to spend')
-    parser.add_argument('--samples', type=int, default=1,
+    parser.add_argument('--budget', type=COUNT, default=300, help='simulations to spend')
+    parser.add_argument('--samples', type=COUNT, default=1,
                         help='perturbed plants each gain set is scored on (robust tuning)')
-    parser.add_argument('--spread', type=float, default=0.2,
+    parser.add_argument('--spread', type=number(0.0, 0.99), default=0.2,
                         help='relative spread of the perturbed plant parameters')
-    parser.add_argument('--w-chattering', type=float, default=0.1,
+    parser.add_argument('--w-chattering', type=WEIGHT, default=0.1,
                         help='weight of the chattering index in the objective')
-    parser.add_argument('--w-peak', type=float, default=0.1,
+    parser.add_argument('--w-peak', type=WEIGHT, default=0.1,
                         help='weight of the peak effort in the objective')
     parser.add_argument('--out', help='write the tuned gains as a params YAML')
     parser.add_argument('--json', help='write the full result (gains, objectives, counts) '
@@ -313,7 +370,7 @@ def _tune_parser(sub):
 
 
 def _add_cluster_options(parser):
-    parser.add_argument('--workers', type=int, default=1,
+    parser.add_argument('--workers', type=PROCESSES, default=1,
                         help='run the chunks on a local Dask cluster of this many worker '
                         'processes (1: in this process)')
     parser.add_argument('--scheduler', metavar='ADDRESS',
@@ -324,8 +381,11 @@ def _add_cluster_options(parser):
 def _engine(args):
     """Return the ``cluster.Engine`` that ``--workers`` and ``--scheduler`` ask for."""
     from ..studies.cluster import Engine
-    if not 1 <= args.workers <= 256:
-        raise UsageError(f'--workers must be in [1, 256], got {args.workers}')
+    from .preflight import check_processes
+    try:
+        check_processes(args.workers, '--workers')
+    except ValueError as error:
+        raise UsageError(str(error)) from None
     if args.scheduler is not None and args.workers != 1:
         raise UsageError('give --workers or --scheduler, not both')
     engine = Engine(args.workers, args.scheduler)
@@ -385,10 +445,10 @@ def cmd_tune(args) -> int:
 def _robustness_parser(sub):
     parser = sub.add_parser('robustness', help='Monte Carlo over plant parameters')
     _add_run_options(parser)
-    parser.add_argument('--samples', type=int, default=200, help='perturbed plants to run')
-    parser.add_argument('--spread', type=float, default=0.2,
+    parser.add_argument('--samples', type=COUNT, default=200, help='perturbed plants to run')
+    parser.add_argument('--spread', type=number(0.0, 0.99), default=0.2,
                         help='relative spread of every perturbable plant parameter')
-    parser.add_argument('--divergence-error', type=float, default=2.0,
+    parser.add_argument('--divergence-error', type=number(0.0, 1e6, above=True), default=2.0,
                         help='a run whose tracking error exceeds this has diverged')
     parser.add_argument('--plots', help='write histograms and the error envelope here')
     parser.add_argument('--json', help='write the summary and every sample (plant, metrics) '
@@ -433,6 +493,51 @@ def cmd_robustness(args) -> int:
     return 0
 
 
+def _sampling_parser(sub):
+    parser = sub.add_parser('sampling', help='accuracy of each switching law against the '
+                            'control period (log-log slopes)')
+    parser.add_argument('--periods', type=number(), nargs='+', metavar='S',
+                        help='control periods [s] (default: 10 ms to 0.05 ms)')
+    parser.add_argument('--laws', nargs='+', metavar='NAME',
+                        help='switching functions (default: sign, saturation, '
+                        'super_twisting, implicit)')
+    parser.add_argument('--duration', type=number(), default=4.0,
+                        help='simulated seconds per run; the last half is measured')
+    parser.add_argument('--json', help='write the figures and slopes as JSON')
+    parser.add_argument('--plots', help='write sampling.png into this directory')
+    _add_force(parser)
+    parser.set_defaults(func=cmd_sampling)
+
+
+def cmd_sampling(args) -> int:
+    """Run ``sampling``."""
+    from ..controllers.switching import KINDS
+    from ..outputs import write_json
+    from ..studies import sampling
+    periods = tuple(args.periods or sampling.PERIODS)
+    laws = tuple(args.laws or sampling.LAWS)
+    try:
+        sampling.check_periods(periods)
+    except ValueError as error:
+        raise UsageError(str(error)) from None
+    unknown = [law for law in laws if law not in KINDS]
+    if unknown or len(set(laws)) != len(laws):
+        raise UsageError(f'--laws takes distinct names of {", ".join(KINDS)}; got '
+                         f'{" ".join(laws)}')
+    if not 0.1 <= args.duration <= 60:
+        raise UsageError(f'--duration must be in [0.1, 60] s, got {args.duration:g}')
+    _check_outputs(args, json='file', plots='directory')
+    runs = len(periods) * len(laws)
+    summary = sampling.study(laws, periods, args.duration,
+                             progress=Progress('sampling', total=runs, unit='runs'))
+    print(sampling.format_table(summary))
+    if args.json:
+        write_json(args.json, summary, args.force)
+    if args.plots:
+        _write_plots(sampling.plot, args.plots, args.force, summary)
+    return 0
+
+
 def _recover_parser(sub):
     parser = sub.add_parser('recover', help='rebuild a readable bag from one cut short '
                             '(a recording killed before it closed)')
@@ -473,7 +578,7 @@ def cmd_params(args) -> int:
 
 
 _EXTRA_COMMANDS = [_analyze_parser, _compare_parser, _reproduce_parser, _tune_parser,
-                   _robustness_parser, _recover_parser, _params_parser]
+                   _robustness_parser, _sampling_parser, _recover_parser, _params_parser]
 
 
 def one_line(error: Exception, limit: int = 500) -> str:
@@ -505,10 +610,22 @@ def exit_code(error: Exception):
     return None
 
 
+class Terminated(BaseException):
+    """SIGTERM: unwinds like Ctrl-C, so every command stops its processes and cleans up."""
+
+
+def _terminate(signum, frame):
+    raise Terminated()
+
+
 def main(argv=None) -> int:
     """Entry point of the ``smc_control`` console script."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _terminate)
+    else:
+        previous = None
     try:
         return args.func(args)
     except Exception as error:
@@ -520,3 +637,9 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print(f'smc_control {args.command}: interrupted', file=sys.stderr)
         return 130
+    except Terminated:
+        print(f'smc_control {args.command}: terminated', file=sys.stderr)
+        return 128 + signal.SIGTERM
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)

@@ -20,6 +20,27 @@ def _available_memory() -> int:
     return os.sysconf('SC_AVPHYS_PAGES') * os.sysconf('SC_PAGE_SIZE')
 
 
+#: what one worker process of a study may take: a reproduce worker reaches about 280 MB
+PROCESS_BYTES = 300 * 2**20
+#: worker processes per core beyond which more only queue for the cores
+PROCESSES_PER_CORE = 4
+
+
+def process_limit() -> int:
+    """Return how many worker processes this machine can hold: its memory, its cores."""
+    cores = os.cpu_count() or 1
+    return max(1, min(PROCESSES_PER_CORE * cores, _available_memory() // PROCESS_BYTES))
+
+
+def check_processes(count: int, flag: str) -> None:
+    """Raise ValueError (one line) unless ``count`` worker processes fit this machine."""
+    limit = process_limit()
+    if not 1 <= count <= limit:
+        raise ValueError(f'{flag} must be in [1, {limit}] on this machine ({os.cpu_count()} '
+                         f'cores, {_available_memory() / 2**30:.3g} GiB available, about '
+                         f'{PROCESS_BYTES // 2**20} MB a process); got {count}')
+
+
 def check_affordable(config: RunConfig, bag: Optional[str] = None,
                      duration: Optional[float] = None) -> None:
     """

@@ -18,13 +18,18 @@ so that weights are only ever loaded into the network they were learned by.
 """
 
 import os
+from typing import Dict
+import zipfile
 
 import numpy as np
 
+from ..inputs import NotARegularFile, open_regular
 from ..outputs import OutputError, writing
 
 #: largest weights file :func:`load` reads [bytes]
 MAX_FILE_BYTES = 64 * 2**20
+#: the most an .npy member's header (magic, version, dict, padding) takes here
+NPY_HEADER_BYTES = 4096
 
 
 class RBFNetwork:
@@ -126,6 +131,32 @@ def save(path: str, network: RBFNetwork, **layout) -> str:
     return path
 
 
+def _read_members(handle, counts: Dict[str, int], refuse) -> Dict[str, np.ndarray]:
+    """
+    Read the arrays named in ``counts`` from an .npz archive, and nothing else.
+
+    Each member's declared size is checked against what ``counts`` elements
+    can take before a byte of it is inflated: a small archive that inflates
+    to gigabytes is refused, and members the loader does not use stay unread.
+    """
+    with zipfile.ZipFile(handle) as archive:
+        members = {info.filename[:-len('.npy')]: info for info in archive.infolist()
+                   if info.filename.endswith('.npy')}
+        missing = sorted(set(counts) - set(members))
+        if missing:
+            raise refuse(f'not a weights file (no {", ".join(missing)})')
+        stored = {}
+        for name, count in counts.items():
+            info = members[name]
+            bound = 8 * count + NPY_HEADER_BYTES
+            if info.file_size > bound:
+                raise refuse(f'member {name} declares {info.file_size} bytes; its {count} '
+                             f'values take at most {bound}')
+            with archive.open(info) as member:
+                stored[name] = np.lib.format.read_array(member, allow_pickle=False)
+    return stored
+
+
 def load(path: str, network: RBFNetwork, **layout) -> np.ndarray:
     """
     Read weights saved by :func:`save` for this very network; return them.
@@ -136,22 +167,23 @@ def load(path: str, network: RBFNetwork, **layout) -> np.ndarray:
     """
     def refuse(reason):
         return OutputError(f'weights file {path}: {reason}')
+    expected = _layout(network, layout)
+    counts = {name: value.size for name, value in expected.items()}
+    counts['weights'] = int(np.prod(network.shape))
     try:
-        size = os.path.getsize(path)
-        if size > MAX_FILE_BYTES:
-            raise refuse(f'{size} bytes; at most {MAX_FILE_BYTES} are read')
-        with np.load(path, allow_pickle=False) as data:
-            stored = {name: data[name] for name in data.files}
+        with open_regular(path) as handle:
+            size = os.fstat(handle.fileno()).st_size
+            if size > MAX_FILE_BYTES:
+                raise refuse(f'{size} bytes; at most {MAX_FILE_BYTES} are read')
+            stored = _read_members(handle, counts, refuse)
     except OutputError:
         raise
+    except NotARegularFile as error:
+        raise OutputError(f'weights file {error}') from None
     except OSError as error:
         raise refuse(error.strerror or str(error)) from None
     except Exception as error:  # zipfile, format and pickle errors of a file that is not ours
         raise refuse(f'not a weights file ({type(error).__name__})') from None
-    expected = _layout(network, layout)
-    missing = sorted((set(expected) | {'weights'}) - set(stored))
-    if missing:
-        raise refuse(f'not a weights file (no {", ".join(missing)})')
     for name, value in expected.items():
         have = stored[name]
         if have.shape != value.shape or have.dtype.kind not in 'fb' or not np.allclose(

@@ -10,19 +10,27 @@ usual continuous approximations are offered too:
 * ``super_twisting``: the second-order sliding mode algorithm (thesis 1.9 [6]),
   alpha sqrt|s| sgn(s) + w with dw/dt = beta sgn(s); the discontinuity acts on
   dw/dt only, so the term itself is continuous.  Its internal state w is
-  integrated with the control period.
+  integrated with the control period;
+* ``implicit``: the backward-Euler (implicit) discretization of k sgn(s)
+  (Acary and Brogliato, Systems & Control Letters 59(5), 2010; Huber, Acary,
+  Brogliato and Plestan, CDC 2014).  On the nominal plant the law gives
+  ds/dt = -k v with v in Sgn(s); solving s_next = s - h k v with v in Sgn(s_next)
+  over one period h gives v = proj_[-1, 1](s / (h k)): the value that lands the
+  predicted s on the surface when |s| <= h k, the full gain otherwise.  The
+  sign law overshoots the surface every period (chattering from sampling, not
+  from the law); this one does not, with no parameter beyond k.
 
 Each returns the term that multiplies into the control law where the thesis
-writes k sgn(s): ``gain * sgn(s)`` for the first three, and the super-twisting
-output (which carries its own gains) for the last.
+writes k sgn(s): ``gain * sgn(s)`` or a bounded approximation of it, and for
+super-twisting its output (which carries its own gains).
 """
 
 import numpy as np
 
 from ..parameters import Param
 
-KINDS = ('sign', 'saturation', 'tanh', 'super_twisting')
-SIGN, SATURATION, TANH, SUPER_TWISTING = range(len(KINDS))
+KINDS = ('sign', 'saturation', 'tanh', 'super_twisting', 'implicit')
+SIGN, SATURATION, TANH, SUPER_TWISTING, IMPLICIT = range(len(KINDS))
 
 
 def params(n: int, alpha: float = 5.0, beta: float = 20.0):
@@ -40,7 +48,8 @@ def term(settings, s, gain):
     """
     Return the switching term for s, settings = (kind, layer, alpha, integral), elementwise.
 
-    ``KINDS[kind]`` names the function; the boundary layer width, the
+    ``KINDS[kind]`` names the function; the layer (:func:`layer`: the
+    boundary layer width, or the control period for ``implicit``), the
     super-twisting gain alpha and its integrator w serve the kinds that use
     them.  The laws call this where the thesis writes k sgn(s).  One formula
     for every path: s and the gains are arrays (one run or a batch) or floats
@@ -53,7 +62,14 @@ def term(settings, s, gain):
         return gain * np.minimum(np.maximum(s / layer, -1.0), 1.0)
     if kind == TANH:
         return gain * np.tanh(s / layer)
+    if kind == IMPLICIT:  # k proj(s / (h k)), written so that k = 0 needs no division
+        return np.minimum(np.maximum(s / layer, -gain), gain)
     return alpha * np.sqrt(np.abs(s)) * np.sign(s) + integral
+
+
+def layer(params: dict, dt: float):
+    """Return the width :func:`term` divides s by: the period dt for ``implicit``, else phi."""
+    return dt if params['switching'] == 'implicit' else params['boundary_layer']
 
 
 def integral_rate(s, beta):
@@ -77,7 +93,7 @@ class SwitchingTerm:
         """Return the (kind, layer, alpha, integral) that :func:`term` takes."""
         kind = KINDS.index(params['switching'])
         if kind != SUPER_TWISTING:
-            return kind, params['boundary_layer'], None, None
+            return kind, layer(params, self.dt), None, None
         return kind, None, np.asarray(params['st_alpha']), self.integral
 
     def advance(self, s: np.ndarray, params: dict) -> None:

@@ -33,6 +33,7 @@ import xml.etree.ElementTree as ElementTree
 import numpy as np
 
 from ..descriptions import path_of, shipped
+from ..inputs import check_regular, NotARegularFile, open_regular
 from ..parameters import Param
 
 #: a description larger than this is refused before it is parsed [bytes]
@@ -171,8 +172,11 @@ def _load_file(path: str, mtime_ns: int, size: int) -> Description:
     if size > MAX_BYTES:
         raise ValueError(f'{path} is {size} bytes; robot descriptions over {MAX_BYTES} are '
                          'refused')
-    with open(path, 'rb') as stream:
-        data = stream.read(MAX_BYTES + 1)
+    try:
+        with open_regular(path) as stream:
+            data = stream.read(MAX_BYTES + 1)
+    except OSError as error:
+        raise ValueError(f'cannot read robot description {path}: {error.strerror}') from None
     try:
         text = data.decode('utf-8')
     except UnicodeDecodeError:
@@ -184,9 +188,11 @@ def load(urdf: str) -> Description:
     """Return the validated description of a shipped name or a .urdf path."""
     path = path_of(urdf)
     try:
-        status = os.stat(path)
+        status = check_regular(path)
     except OSError as error:
         raise ValueError(f'cannot read robot description {path}: {error.strerror}') from None
+    except NotARegularFile as error:
+        raise ValueError(f'robot description {error}') from None
     return _load_file(os.path.abspath(path), status.st_mtime_ns, status.st_size)
 
 

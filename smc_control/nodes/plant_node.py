@@ -196,16 +196,13 @@ class PlantNode(Node):
             msg = wire.deserialize(data, Float64MultiArray)
             values = None if msg is None else msg.data
         reason = self.supervisor.offer(name, values, self.step, arrival)
-        if reason:
-            self.rejects(contract.commands_topic(name), reason)
-            if values is None:
-                return  # bytes that are no message are no answer either
+        if reason:  # a rejected command answers no step: lockstep waits for a valid one
+            return self.rejects(contract.commands_topic(name), reason)
         self.barrier.heard(name, 'commands')
         if self.tick_due and name == self.active:
             self._tick()  # the step's answer is in: the loop is idle until the next step
-        if reason is None:  # only valid commands reach the bag, as the integrator
-            self._record_raw(contract.commands_topic(name), contract.ARRAY_TYPE, data,
-                             self.step)
+        # only valid commands reach the bag, as the integrator
+        self._record_raw(contract.commands_topic(name), contract.ARRAY_TYPE, data, self.step)
 
     def _on_controller_state(self, name, data):
         self.callbacks_served += 1

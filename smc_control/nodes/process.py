@@ -19,6 +19,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from .executor import loop_executor
 from .ros_params import DeclaredParams, use_command_line
+from ..inputs import check_regular, NotARegularFile
 from ..outputs import OutputError, WriteFailed
 
 #: prctl(2) option: the calling thread's timer slack in nanoseconds
@@ -63,8 +64,30 @@ def apply_thread_priority(priority: int, logger) -> None:
         logger.info(f'threads under SCHED_FIFO priority {priority}')
 
 
+def params_file_problem(argv):
+    """Return why a ``--params-file`` of ``argv``'s --ros-args cannot be read, or None."""
+    tokens = list(argv or [])
+    for flag, path in zip(tokens, tokens[1:]):
+        if flag == '--params-file':
+            try:
+                check_regular(path)
+            except OSError as error:
+                return f'cannot read params file {path}: {error.strerror}'
+            except NotARegularFile as error:  # rcl would block reading a FIFO
+                return f'params file {error}'
+    return None
+
+
 def init(argv):
-    """Start rclpy for ``argv`` (its --ros-args), with this process's own signal handling."""
+    """
+    Start rclpy for ``argv`` (its --ros-args), with this process's own signal handling.
+
+    A params file that is not a regular file ends the process with one line
+    and exit code 2 before rcl reads it.
+    """
+    problem = params_file_problem(argv)
+    if problem:
+        sys.exit(fail(argv[0] if argv else 'smc_control', problem))
     tighten_timer_slack()
     use_command_line(argv)
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)

@@ -134,22 +134,32 @@ class DeclaredParams:
 
     def _on_set(self, parameters) -> SetParametersResult:
         validated = []
+        # any error refuses the request and keeps the node: a value may pass our check and
+        # still make the client library raise (a name it cannot turn into a topic)
         for parameter in parameters:
             param = self.table.get(parameter.name)
             if param is None:
                 continue
             try:
                 validated.append((parameter.name, param.validate(_python(parameter.value))))
-            except ValueError as error:
-                return SetParametersResult(successful=False, reason=str(error))
+            except Exception as error:  # a refusal, never a crash of the node
+                return _refused(error)
         for name, value in validated:
             handler = self.handlers.get(name)
             if handler:
                 try:
                     handler(name, value)
-                except ValueError as error:
-                    return SetParametersResult(successful=False, reason=str(error))
+                except Exception as error:  # a refusal, never a crash of the node
+                    return _refused(error)
         return SetParametersResult(successful=True)
+
+
+def _refused(error: Exception) -> SetParametersResult:
+    """Return the refusal of a parameter change that raised ``error``, in one line."""
+    text = ' '.join(str(error).split())[:300] or type(error).__name__
+    if not isinstance(error, ValueError):
+        text = f'{type(error).__name__}: {text}'
+    return SetParametersResult(successful=False, reason=text)
 
 
 def _python(value):

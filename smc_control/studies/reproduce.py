@@ -13,9 +13,10 @@ and 5.1.2 follow, as Liu sets them up (``Scenario.source`` says where from).
 """
 
 from concurrent.futures import as_completed, ProcessPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import math
 import os
+import signal
 import sys
 import time
 from typing import Dict, List
@@ -81,6 +82,17 @@ class Scenario:
     source: str = ''
 
 
+#: Liu's example that thesis 5.2.1 follows, run as Liu sets it up
+LIU_CHAP6_1 = Scenario(
+    'liu_chap6_1', 'pendulum', 'smc', 'Liu chap6_1: backstepping SMC of the pendulum, '
+    'disturbance 10 sin t', {
+        'initial_state': (math.pi / 60.0, 0.0), 'smc.c1': 35.0, 'smc.c2': 35.0,
+        'smc.eta': 10.1, 'smc.gain_offset': 0.001, 'smc.switching': 'sign',
+        'plant.disturbance': True, 'plant.disturbance_amplitude': 10.0,
+        'plant.disturbance_omega': 1.0},
+    source='J. Liu, MATLAB example chap6_1 (controller chap6_1ctrl.m): c1 = c2 = 35, '
+    'xite = D + 0.1 with D = 10, ut divided by gx + 0.001; x0 = [pi/60, 0], '
+    'x1d = 0.1 sin(pi t); on the plant the disturbance 10 sin t that D bounds')
 SCENARIOS = (
     Scenario('arm_smc', 'arm', 'smc', '5.1.1 SMC, point-mass arm (3.55)'),
     Scenario('arm_rbf_smc', 'arm', 'rbf_smc', '5.1.2 RBF-SMC, Liu arm with friction and '
@@ -106,15 +118,11 @@ SCENARIOS = (
     for controller, section in (('smc', '5.1.1 SMC'), ('rbf_smc', '5.1.2 RBF-SMC'),
                                 ('computed_torque', '5.1.3 feedback linearization'))
 ) + (
-    Scenario('liu_chap6_1', 'pendulum', 'smc', 'Liu chap6_1: backstepping SMC of the '
-             'pendulum, disturbance 10 sin t', {
-                 'initial_state': (math.pi / 60.0, 0.0), 'smc.c1': 35.0, 'smc.c2': 35.0,
-                 'smc.eta': 10.1, 'smc.gain_offset': 0.001, 'smc.switching': 'sign',
-                 'plant.disturbance': True, 'plant.disturbance_amplitude': 10.0,
-                 'plant.disturbance_omega': 1.0},
-             source='J. Liu, MATLAB example chap6_1 (controller chap6_1ctrl.m): c1 = c2 = 35, '
-             'xite = D + 0.1 with D = 10, ut divided by gx + 0.001; x0 = [pi/60, 0], '
-             'x1d = 0.1 sin(pi t); on the plant the disturbance 10 sin t that D bounds'),
+    LIU_CHAP6_1,
+    replace(LIU_CHAP6_1, name='liu_chap6_1_implicit', section='Liu chap6_1 with the implicit '
+            'switching law (Acary and Brogliato 2010) in place of sign, same gains',
+            overrides=dict(LIU_CHAP6_1.overrides, **{'smc.switching': 'implicit'}),
+            source=LIU_CHAP6_1.source + '; switching: implicit instead of sign'),
     Scenario('liu_chap9_7', 'arm', 'rbf_smc', 'Liu chap9_7: RBF adaptive SMC of the arm, '
              'one network per joint', {
                  'plant.model': 'p_vector', 'plant.friction': True,
@@ -144,7 +152,8 @@ STUDY = tuple(
         ('layer_0.05', {'smc.switching': 'saturation', 'smc.boundary_layer': 0.05}),
         ('layer_0.2', {'smc.switching': 'saturation', 'smc.boundary_layer': 0.2}),
         ('tanh_0.05', {'smc.switching': 'tanh', 'smc.boundary_layer': 0.05}),
-        ('super_twisting', {'smc.switching': 'super_twisting'})))
+        ('super_twisting', {'smc.switching': 'super_twisting'}),
+        ('implicit', {'smc.switching': 'implicit'})))
 
 
 def run_scenario(scenario: Scenario, out: str, duration: float) -> dict:
@@ -238,18 +247,40 @@ def reproduce(out: str, jobs: int = 2, duration: float = 10.0, progress=None) ->
     os.makedirs(os.path.join(out, 'bags'))
     scenarios = SCENARIOS + STUDY
     results = {}
-    with ProcessPoolExecutor(max_workers=max(1, jobs)) as pool:
+    pool = ProcessPoolExecutor(max_workers=max(1, jobs), initializer=_ignore_interrupts)
+    try:
         futures = {pool.submit(run_scenario, s, out, duration): s for s in scenarios}
         for done, future in enumerate(as_completed(futures), start=1):
             result = future.result()
             results[result['name']] = result
             if progress:
                 progress(done, len(scenarios), result['name'], result['seconds'])
+    except BaseException:  # an error, SIGINT or SIGTERM: no worker outlives the command
+        _stop_workers(pool)
+        raise
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
     ordered = [results[s.name] for s in scenarios]
     with open(os.path.join(out, 'REPORT.md'), 'w') as handle:
         handle.write(render_report(ordered, duration, out))
     _chattering_plot(ordered, os.path.join(out, 'figures', 'chattering_study.png'))
     return ordered
+
+
+def _ignore_interrupts() -> None:
+    """Leave SIGINT to the parent, which stops the workers (one message, not one a worker)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """Terminate the pool's worker processes and wait for them."""
+    # the executor offers no public handle on its processes before Python 3.14
+    workers = list((getattr(pool, '_processes', None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for worker in workers:
+        worker.terminate()
+    for worker in workers:
+        worker.join(timeout=10)
 
 
 def render_report(results: List[dict], duration: float, out: str) -> str:
@@ -285,8 +316,8 @@ def render_report(results: List[dict], duration: float, out: str) -> str:
                   'of the tracking error, into 2 % of the largest |desired|.', '',
                   '| signal | figure | ours (standard) | ours (thesis-style) | thesis |',
                   '|---|---|---|---|---|']
-        for signal, values in published.items():
-            quantity = 'position' if signal == 'x1' else 'velocity'
+        for row, values in published.items():
+            quantity = 'position' if row == 'x1' else 'velocity'
             for which in ('actual', 'desired'):
                 for figure, value in zip(CART_FIGURES, values):
                     if which == 'desired' and figure == 'settling_time':
@@ -294,7 +325,7 @@ def render_report(results: List[dict], duration: float, out: str) -> str:
                     cells = [_response_cell(result, f'pole|{quantity}|{which}', style, figure)
                              for style in ('standard', 'thesis')]
                     thesis = _fmt(value) if which == 'actual' else ''
-                    lines.append(f'| {signal} {which} | {figure} | {cells[0]} | {cells[1]} | '
+                    lines.append(f'| {row} {which} | {figure} | {cells[0]} | {cells[1]} | '
                                  f'{thesis} |')
         lines.append('')
     for table, (name, published) in CART_TABLES.items():

@@ -94,7 +94,7 @@ def plan(plant_model, controller, members: int = 1, steps: Optional[int] = None)
     if isinstance(controller, SlidingModeController):
         columns += [_per_member(params['st_alpha'], members, n),
                     _per_member(params['st_beta'], members, n),
-                    _per_member(params['boundary_layer'], members, 1),
+                    _per_member(switching.layer(params, controller.dt), members, 1),
                     np.full((members, 1), float(switching.KINDS.index(params['switching'])))]
     else:  # no switching term: the same layout
         columns += [np.zeros((members, 2 * n + 1)), np.full((members, 1), float(switching.SIGN))]
