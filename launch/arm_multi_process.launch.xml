@@ -14,7 +14,7 @@
   <arg name="duration" default="10.0" description="simulated seconds (0: until stopped)"/>
   <arg name="record" default="false" description="start the recorder too"/>
   <arg name="bag" default="runs/multi" description="the recorder's new bag directory"/>
-  <node pkg="smc_control" exec="arm_sim" name="arm_sim" output="screen">
+  <node pkg="smc_control" exec="arm_sim" name="arm_sim" output="screen" on_exit="shutdown">
     <param from="$(var params_file)"/>
     <param name="plant_only" value="true"/>
     <param name="controller" value="$(var controller)"/>

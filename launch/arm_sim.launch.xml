@@ -1,6 +1,7 @@
 <!--
   The one-process layout: arm_sim runs the plant /arm_sim, the reference node and
-  every arm controller as separate nodes in one process.
+  every arm controller as separate nodes in one process; the launch ends when the
+  plant does (a finite run).
   ros2 launch smc_control arm_sim.launch.xml duration:=5.0 bag:=runs/one
 -->
 <launch>
@@ -13,7 +14,7 @@
   <arg name="duration" default="10.0" description="simulated seconds (0: until stopped)"/>
   <arg name="bag" default="" description="record the run to this new bag directory"/>
   <!-- no name=: launch would remap every node of the process to it -->
-  <node pkg="smc_control" exec="arm_sim" output="screen">
+  <node pkg="smc_control" exec="arm_sim" output="screen" on_exit="shutdown">
     <param from="$(var params_file)"/>
     <param name="controller" value="$(var controller)"/>
     <param name="mode" value="$(var mode)"/>

@@ -7,6 +7,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import xml.etree.ElementTree as ElementTree
 
 import pytest
@@ -14,6 +15,7 @@ from ros_helpers import new_domain, ROOT, ros_env
 from smc_control.bag.reader import read_run
 from smc_control.descriptions import shipped
 from smc_control.systems import SYSTEMS
+import yaml
 
 SETUP = open(os.path.join(ROOT, 'setup.py')).read()
 #: the console scripts setup.py lists, and one per system (setup.py reads them from systems.py)
@@ -91,12 +93,29 @@ def installed_env(prefix, domain=None):
     return env
 
 
-def launch_commands(path, prefix, **given):
+def launch_value(text):
     """
-    Return the command line of every node ``path`` starts, as ros2 launch would run them.
+    Return a ``<param value=>`` as launch types it: by YAML rules, '' kept as ''.
 
-    Only what the package's files use is understood (arg, node, param, if); anything
-    else fails the test, so a file cannot say more than this reading checks.
+    ros2/launch ``launch/utilities/type_utils.py`` (jazzy), ``coerce_to_type`` with no
+    data type: ``convert_as_yaml`` forwards an empty string, else ``yaml.safe_load``.
+    """
+    return yaml.safe_load(text) if text else text
+
+
+def launch_commands(path, prefix, folder, **given):
+    """
+    Return the command line of every node ``path`` starts, exactly as ros2 launch builds it.
+
+    From ros2/launch_ros ``launch_ros/actions/node.py`` (jazzy): the command is the
+    executable, then ``--ros-args``, then ``-r __node:=NAME`` when the node has a
+    ``name=``; each ``<param from=>`` adds ``--params-file FILE``; each ``<param name=
+    value=>`` is a parameter dict of its own (``Node.parse_nested_parameters``) that
+    ``_create_params_file_from_dict`` dumps into a new file (here: in ``folder``) under
+    the node's full name when it has a name and a namespace, else under ``/**``, and
+    passes as ``--params-file`` in document order.  Only what the package's files use
+    is understood (arg, node, param, if); anything else fails the test, so a file
+    cannot say more than this reading checks.
     """
     root = ElementTree.parse(path).getroot()
     assert root.tag == 'launch'
@@ -114,7 +133,9 @@ def launch_commands(path, prefix, **given):
             args[element.get('name')] = str(given.pop(element.get('name'),
                                                       element.get('default')))
             continue
-        assert set(element.attrib) <= {'pkg', 'exec', 'name', 'output', 'if'}
+        assert set(element.attrib) <= {'pkg', 'exec', 'name', 'output', 'if', 'on_exit'}
+        # ExecuteProcess.parse (ros2/launch, execute_process.py): only 'shutdown' exists
+        assert element.get('on_exit') in (None, 'shutdown')
         condition = element.get('if')
         if condition is not None and substitute(condition).lower() not in ('true', '1'):
             continue
@@ -130,8 +151,13 @@ def launch_commands(path, prefix, **given):
                 assert params_file.startswith(str(share / 'smc_control')), params_file
                 assert os.path.isfile(params_file), params_file
                 argv += ['--params-file', params_file]
-            else:
-                argv += ['-p', f'{param.get("name")}:={substitute(param.get("value"))}']
+            else:  # no namespace= in our files: the node's name is not fully specified
+                with tempfile.NamedTemporaryFile('w', prefix='launch_params_', dir=folder,
+                                                 delete=False) as handle:
+                    yaml.dump({'/**': {'ros__parameters': {
+                        param.get('name'): launch_value(substitute(param.get('value')))}}},
+                        handle, default_flow_style=False)
+                argv += ['--params-file', handle.name]
         commands.append(argv)
     assert not given, f'no such launch arguments: {given}'
     return commands
@@ -166,19 +192,43 @@ def output(processes, i):
     return log.read()
 
 
+def ends_the_launch(path):
+    """Return the executables whose exit shuts the launch down (``on_exit="shutdown"``)."""
+    return [node.get('exec') for node in ElementTree.parse(path).getroot().iter('node')
+            if node.get('on_exit') == 'shutdown']
+
+
+def recorded_settings(bag, node='arm_sim'):
+    """Return the run parameters a bag's /run_config says its plant ran with."""
+    return read_run(str(bag)).run_config['params'][node]['ros__parameters']
+
+
 @pytest.mark.ros
 def test_one_process_launch_file_runs_as_written(workspace, tmp_path):
+    # issue 24: launch_ros passes <param> entries as a /** file after config/arm.yaml, whose
+    # own arm_sim section used to win: the run took 10 s and wrote no bag
     ws, _ = workspace
     prefix = ws / 'install' / 'smc_control'
+    bag = tmp_path / 'one'
     commands = launch_commands(prefix / 'share' / 'smc_control' / 'launch' / 'arm_sim.launch.xml',
-                               prefix, duration=2.0, bag=tmp_path / 'one')
+                               prefix, tmp_path, duration=2.0, bag=bag, controller='rbf_smc',
+                               real_time_factor=0.0, mode='lockstep')
     assert [os.path.basename(c[0]) for c in commands] == ['arm_sim']
+    assert '-p' not in commands[0]  # launch passes every <param> as a file
+    assert ends_the_launch(prefix / 'share' / 'smc_control' / 'launch' / 'arm_sim.launch.xml') \
+        == ['arm_sim']
     processes = start_all(commands, prefix, new_domain(), tmp_path)
     try:
         assert processes[0][0].wait(timeout=120) == 0, output(processes, 0)
     finally:
         stop_all(processes)
-    assert len(read_run(str(tmp_path / 'one')).time) == 2000
+    run = read_run(str(bag))
+    assert len(run.time) == 2000
+    assert [name for _, name in run.switches] == ['rbf_smc']
+    settings = recorded_settings(bag)
+    assert (settings['duration'], settings['controller'], settings['mode'],
+            settings['real_time_factor'], settings['bag']) == (2.0, 'rbf_smc', 'lockstep', 0.0,
+                                                               str(bag))
 
 
 @pytest.mark.ros
@@ -186,12 +236,14 @@ def test_multi_process_launch_file_runs_as_written(workspace, tmp_path):
     ws, _ = workspace
     prefix = ws / 'install' / 'smc_control'
     launch = prefix / 'share' / 'smc_control' / 'launch' / 'arm_multi_process.launch.xml'
-    assert 'recorder' not in [os.path.basename(c[0]) for c in launch_commands(launch, prefix)]
-    commands = launch_commands(launch, prefix, duration=2.0, record='true',
-                               bag=tmp_path / 'multi')
+    assert 'recorder' not in [os.path.basename(c[0])
+                              for c in launch_commands(launch, prefix, tmp_path)]
+    commands = launch_commands(launch, prefix, tmp_path, duration=2.0, record='true',
+                               bag=tmp_path / 'multi', controller='computed_torque')
     assert [os.path.basename(c[0]) for c in commands] == [
         'arm_sim', 'reference', 'controller', 'controller', 'controller', 'controller',
         'recorder']
+    assert ends_the_launch(launch) == ['arm_sim']  # stop_all below: launch's Shutdown
     processes = start_all(commands, prefix, new_domain(), tmp_path)
     try:
         assert processes[0][0].wait(timeout=120) == 0, output(processes, 0)
@@ -201,4 +253,29 @@ def test_multi_process_launch_file_runs_as_written(workspace, tmp_path):
         assert proc.returncode == 0, output(processes, i)
     run = read_run(str(tmp_path / 'multi'))
     assert set(run.commands) == {'smc', 'rbf_smc', 'computed_torque', 'backstepping'}
-    assert len(run.time) > 1000 and [name for _, name in run.switches] == ['smc']
+    assert len(run.time) > 1000 and [name for _, name in run.switches] == ['computed_torque']
+    settings = recorded_settings(tmp_path / 'multi')
+    assert (settings['duration'], settings['plant_only']) == (2.0, True)
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize('system', [s for s in SYSTEMS.values() if s.executable != 'arm_sim'],
+                         ids=lambda s: s.executable)
+def test_every_plant_has_a_launch_file_that_runs_as_written(workspace, tmp_path, system):
+    ws, _ = workspace
+    prefix = ws / 'install' / 'smc_control'
+    launch = prefix / 'share' / 'smc_control' / 'launch' / f'{system.executable}.launch.xml'
+    bag = tmp_path / 'run'
+    commands = launch_commands(launch, prefix, tmp_path, duration=0.5, bag=bag,
+                               controller='rbf_smc')
+    assert [os.path.basename(c[0]) for c in commands] == [system.executable]
+    assert ends_the_launch(launch) == [system.executable]
+    processes = start_all(commands, prefix, new_domain(), tmp_path)
+    try:
+        assert processes[0][0].wait(timeout=180) == 0, output(processes, 0)
+    finally:
+        stop_all(processes)
+    run = read_run(str(bag))
+    assert len(run.time) == 500 and [name for _, name in run.switches] == ['rbf_smc']
+    settings = recorded_settings(bag, system.executable)
+    assert (settings['duration'], settings['controller']) == (0.5, 'rbf_smc')

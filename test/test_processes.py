@@ -39,10 +39,12 @@ def test_process_counts_beyond_the_machine_are_refused_in_one_line(argv, tmp_pat
     assert len(err.splitlines()) == 1 and not (tmp_path / 'r').exists()
 
 
-@pytest.mark.parametrize('duration', ['1e-9', '0', 'nan', '-1'])
-def test_a_reproduction_too_short_to_measure_is_refused(duration, tmp_path, capsys):
+@pytest.mark.parametrize('duration, message', [
+    ('1e-9', '--duration must be in [0.1, 3600] s'), ('0', '--duration must be in [0.1, 3600]'),
+    ('-1', '--duration must be in [0.1, 3600] s'), ('nan', 'nan is not a finite number')])
+def test_a_reproduction_too_short_to_measure_is_refused(duration, message, tmp_path, capsys):
     assert main(['reproduce', '--out', str(tmp_path / 'r'), '--duration', duration]) == 2
-    assert '--duration must be in [0.1, 3600] s' in capsys.readouterr().err
+    assert message in capsys.readouterr().err and not (tmp_path / 'r').exists()
 
 
 @pytest.mark.parametrize('signum, code', [(signal.SIGTERM, 143), (signal.SIGINT, 130)])

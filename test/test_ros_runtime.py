@@ -150,6 +150,12 @@ def test_gain_changes_are_validated_over_the_parameter_service(procs):
             refused = call('controller', name, plant)
             assert not refused.successful and '\n' not in refused.reason, name[:10]
             assert len(refused.reason) < 400
+        # what a running plant cannot apply is read-only, not accepted and ignored (issue 25)
+        for name, value in (('plant.m1', 5.0), ('reference.amplitude', [3.0, 3.0]),
+                            ('mode', 'lockstep'), ('initial_state', [0.0] * 4)):
+            refused = call(name, value, plant)
+            assert not refused.successful and 'read-only' in refused.reason, name
+        assert call('duration', 0.0, plant).successful  # one it applies
     finally:
         node.destroy_node()
         rclpy.shutdown(context=context)

@@ -42,11 +42,11 @@ def test_the_command_writes_the_table_json_and_plot(tmp_path, capsys):
 
 @pytest.mark.parametrize('argv, message', [
     (['--periods', '1e-3'], 'at least two'),
-    (['--periods', 'nan', '1e-3'], 'outside'),
+    (['--periods', 'nan', '1e-3'], 'not a finite number'),
     (['--periods', '0', '1e-3'], 'outside'),
     (['--periods', '1e-3', '1e-3'], 'repeats'),
     (['--laws', 'sign', 'bogus'], '--laws takes'),
-    (['--duration', 'inf'], '--duration'),
+    (['--duration', 'inf'], 'argument --duration: inf is not a finite number'),
 ])
 def test_bad_input_is_refused_in_one_line(argv, message, capsys):
     assert main(['sampling'] + argv) == 2

@@ -192,14 +192,11 @@ def test_progress_gives_rate_and_time_left():
 def test_version_help_defaults_and_key_table(capsys):
     import re
     from smc_control.cli import main
-    with pytest.raises(SystemExit) as done:
-        main(['--version'])
-    assert done.value.code == 0
+    assert main(['--version']) == 0
     package_xml = open(os.path.join(os.path.dirname(__file__), '..', 'package.xml')).read()
     version = re.search(r'<version>([^<]+)</version>', package_xml).group(1)
     assert capsys.readouterr().out.strip() == f'smc_control {version}'
-    with pytest.raises(SystemExit):
-        main(['robustness', '--help'])
+    assert main(['robustness', '--help']) == 0
     help_text = capsys.readouterr().out
     for default in ('(default: 200)', '(default: 0.2)', '(default: arm)', '(default: 0)'):
         assert default in help_text

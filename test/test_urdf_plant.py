@@ -185,6 +185,22 @@ BAD = {
                    '<inertia ixx="nan" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>'
                    '</link><joint name="j" type="revolute"><parent link="a"/><child link="b"/>'
                    '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>',
+    'negative inertia': '<robot name="x"><link name="a"/><link name="b"><inertial>'
+                        '<mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="-5" iyz="0" '
+                        'izz="1"/></inertial></link><joint name="j" type="revolute"><parent '
+                        'link="a"/><child link="b"/><axis xyz="0 0 1"/><limit lower="-1" '
+                        'upper="1" effort="1" velocity="1"/></joint></robot>',
+    'inertia off the triangle': '<robot name="x"><link name="a"/><link name="b"><inertial>'
+                                '<mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" '
+                                'iyz="0" izz="3"/></inertial></link><joint name="j" '
+                                'type="revolute"><parent link="a"/><child link="b"/><axis '
+                                'xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" '
+                                'velocity="1"/></joint></robot>',
+    'a thousand joints': '<robot name="x"><link name="l0"/>' + ''.join(
+        f'<link name="l{i + 1}"><inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" '
+        f'iyy="1" iyz="0" izz="1"/></inertial></link><joint name="j{i}" type="revolute">'
+        f'<parent link="l{i}"/><child link="l{i + 1}"/><axis xyz="0 0 1"/><limit lower="-1" '
+        'upper="1" effort="1" velocity="1"/></joint>' for i in range(1000)) + '</robot>',
     'no joint': '<robot name="x"><link name="a"/></robot>',
     'massless': '<robot name="x"><link name="a"/><link name="b"/><joint name="j" '
                 'type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/>'

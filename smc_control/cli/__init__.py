@@ -621,7 +621,10 @@ def _terminate(signum, frame):
 def main(argv=None) -> int:
     """Entry point of the ``smc_control`` console script."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as stop:  # --help, --version, or a usage error already printed
+        return stop.code
     if threading.current_thread() is threading.main_thread():
         previous = signal.signal(signal.SIGTERM, _terminate)
     else:

@@ -101,8 +101,15 @@ def chain(robot: str, base: str, joints: Sequence[Joint],
 
 
 def _planar_inertia(iyy: float) -> Inertia:
-    """Inertia of a planar link: only the moment about the joint axis (y) matters."""
-    return (0.0, 0.0, 0.0, float(iyy), 0.0, 0.0)
+    """
+    Inertia of a planar link: only the moment about the joint axis (y) enters its dynamics.
+
+    The other two moments are those of a lamina in the plane of motion (xz),
+    iyy / 2 each, so that the tensor is one a rigid body can have (the
+    triangle inequality ``urdf_arm.check_inertia`` asks for); they do not act
+    while every joint turns about y.
+    """
+    return (float(iyy) / 2.0, 0.0, 0.0, float(iyy), 0.0, float(iyy) / 2.0)
 
 
 def arm(plant: dict, robot: str = 'two_link_arm') -> str:

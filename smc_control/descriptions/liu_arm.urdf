@@ -11,7 +11,7 @@
   </joint>
   <link name="link1">
     <inertial><origin xyz="0.5 0.0 0.0" rpy="0.0 0.0 0.0"/><mass value="4.08"/>
-      <inertia ixx="0.0" ixy="0.0" ixz="0.0" iyy="0.8799999999999999" iyz="0.0" izz="0.0"/></inertial>
+      <inertia ixx="0.43999999999999995" ixy="0.0" ixz="0.0" iyy="0.8799999999999999" iyz="0.0" izz="0.43999999999999995"/></inertial>
     <visual><origin xyz="0.5 0.0 0.0" rpy="0.0 1.5707963267948966 0.0"/><geometry><cylinder length="1.0" radius="0.02"/></geometry></visual>
   </link>
   <joint name="joint2" type="revolute">
@@ -23,7 +23,7 @@
   </joint>
   <link name="link2">
     <inertial><origin xyz="0.87 0.0 0.0" rpy="0.0 0.0 0.0"/><mass value="1.0"/>
-      <inertia ixx="0.0" ixy="0.0" ixz="0.0" iyy="0.0030999999999999917" iyz="0.0" izz="0.0"/></inertial>
+      <inertia ixx="0.0015499999999999958" ixy="0.0" ixz="0.0" iyy="0.0030999999999999917" iyz="0.0" izz="0.0015499999999999958"/></inertial>
     <visual><origin xyz="0.87 0.0 0.0" rpy="0.0 1.5707963267948966 0.0"/><geometry><cylinder length="1.74" radius="0.02"/></geometry></visual>
   </link>
 </robot>

@@ -11,7 +11,7 @@
   </joint>
   <link name="pole_link">
     <inertial><origin xyz="0.0 0.0 0.5" rpy="0.0 0.0 0.0"/><mass value="0.1"/>
-      <inertia ixx="0.0" ixy="0.0" ixz="0.0" iyy="0.008333333333333333" iyz="0.0" izz="0.0"/></inertial>
+      <inertia ixx="0.004166666666666667" ixy="0.0" ixz="0.0" iyy="0.008333333333333333" iyz="0.0" izz="0.004166666666666667"/></inertial>
     <visual><origin xyz="0.0 0.0 0.5" rpy="0.0 0.0 0.0"/><geometry><cylinder length="1.0" radius="0.01"/></geometry></visual>
   </link>
 </robot>

@@ -38,6 +38,8 @@ from ..parameters import Param
 
 #: a description larger than this is refused before it is parsed [bytes]
 MAX_BYTES = 16 * 2 ** 20
+#: the most a description may have before a model of it is built
+MAX_JOINTS, MAX_LINKS = 32, 128
 MOVABLE = ('revolute', 'prismatic')
 
 PARAMS = (
@@ -95,6 +97,26 @@ def _number(element, attribute: str, where: str, default: float = None) -> float
     return value
 
 
+def check_inertia(where: str, ixx, ixy, ixz, iyy, iyz, izz) -> None:
+    """
+    Raise ValueError unless the tensor is one a rigid body can have.
+
+    Its principal moments must be >= 0 (zero: a point mass) and each at most the
+    sum of the other two (the triangle inequality of a body's mass distribution).
+    The mass matrix at one pose does not show a bad link: at another it can.
+    """
+    tensor = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]], dtype=float)
+    moments = np.linalg.eigvalsh(tensor)
+    tolerance = 1e-9 * max(1.0, float(np.max(np.abs(moments))))
+    if moments[0] < -tolerance:
+        raise ValueError(f'{where}: its inertia tensor has a negative principal moment '
+                         f'({moments[0]:.6g} kg m^2); no body has one')
+    if moments[2] > moments[0] + moments[1] + tolerance:
+        raise ValueError(f'{where}: its principal moments {moments[0]:.6g}, {moments[1]:.6g}, '
+                         f'{moments[2]:.6g} kg m^2 break the triangle inequality (the largest '
+                         'must not exceed the sum of the others)')
+
+
 def parse(text: str, name: str) -> Description:
     """Validate URDF ``text`` as a fixed-base serial arm; raise ValueError (one line) if not."""
     if '<!DOCTYPE' in text or '<!ENTITY' in text:
@@ -105,7 +127,13 @@ def parse(text: str, name: str) -> Description:
         raise ValueError(f'{name} is not valid XML: {error}') from None
     if robot.tag != 'robot':
         raise ValueError(f'{name}: the root element must be <robot>, got <{robot.tag}>')
-    for link in robot.findall('link'):
+    links, all_joints = robot.findall('link'), robot.findall('joint')
+    movable = sum(joint.get('type') in MOVABLE for joint in all_joints)
+    if movable > MAX_JOINTS or len(links) > MAX_LINKS or len(all_joints) >= MAX_LINKS:
+        raise ValueError(f'{name}: {movable} movable joints and {len(links)} links; at most '
+                         f'{MAX_JOINTS} movable joints and {MAX_LINKS} links are built (the '
+                         'memory and time a model takes grow with each)')
+    for link in links:
         inertial = link.find('inertial')
         if inertial is None:
             continue
@@ -116,8 +144,8 @@ def parse(text: str, name: str) -> Description:
         inertia = inertial.find('inertia')
         if inertia is None:
             raise ValueError(f'{where}: needs an <inertia>')
-        for attribute in ('ixx', 'ixy', 'ixz', 'iyy', 'iyz', 'izz'):
-            _number(inertia, attribute, where)
+        check_inertia(where, *(_number(inertia, attribute, where)
+                               for attribute in ('ixx', 'ixy', 'ixz', 'iyy', 'iyz', 'izz')))
     joints, children = [], {}
     for joint in robot.findall('joint'):
         kind, joint_name = joint.get('type'), joint.get('name')

@@ -77,6 +77,9 @@ class ControllerNode(Node):
         self.states = {}
         self.references = {}
         self.last_done = -1
+        #: the last answer: (stamp, command bytes, internals bytes or None), sent again when
+        #: the plant sends that state again
+        self.answer = None
         self._recorded_checked, self._recorded_now = -1.0, True
         self._held_states = collections.deque(maxlen=HELD)
         self._held_references = collections.deque(maxlen=HELD)
@@ -227,19 +230,26 @@ class ControllerNode(Node):
                 return
             self.get_logger().info('no active controller announced; assuming this one')
             self.announced, self.controller.in_loop = True, True
-        ready = sorted(self.states.keys() & self.references.keys())
-        if not ready:
-            return
+        ready = [t for t in sorted(self.states.keys() & self.references.keys())
+                 if t > self.last_done]
+        if not ready and self.answer and self.answer[0] in self.states:
+            # the plant sent again a state this node answered: the answer was lost (a flood
+            # can push it out of a reader's queue); the same answer, the law not run twice
+            for publisher, data in zip((self.commands_pub, self.state_pub), self.answer[1:]):
+                if data is not None:
+                    publisher.publish(data)
         for t_ns in ready:
-            if t_ns > self.last_done:
-                x = self.states[t_ns]
-                effort, internals = self.controller.update(contract.seconds(t_ns), x,
-                                                           self.references[t_ns])
-                self.commands_pub.publish(self.command_wire.encode(None, effort.tolist()))
-                if self.state_pub.get_subscription_count() > 0:  # a publish costs a step's worth
-                    self.state_pub.publish(self.internals_wire.encode(
-                        None, [float(internals[label]) for label in self.controller.labels]))
-                self.last_done = t_ns
+            x = self.states[t_ns]
+            effort, internals = self.controller.update(contract.seconds(t_ns), x,
+                                                       self.references[t_ns])
+            command = self.command_wire.encode(None, effort.tolist())
+            self.commands_pub.publish(command)
+            state = None
+            if self.state_pub.get_subscription_count() > 0:  # a publish costs a step's worth
+                state = self.internals_wire.encode(
+                    None, [float(internals[label]) for label in self.controller.labels])
+                self.state_pub.publish(state)
+            self.last_done, self.answer = t_ns, (t_ns, command, state)
         for table in (self.states, self.references):
             for t_ns in [t for t in table if t <= self.last_done]:
                 del table[t_ns]

@@ -81,7 +81,8 @@ class PlantNode(Node):
         self.declared = DeclaredParams(self)
         system, plant = declare_plant(self.declared, system)  # a URDF's joints size the rest
         self.system = system
-        run = self.declared.declare(run_config.run_params(system), on_change=self._on_change)
+        run = self.declared.declare(run_config.run_params(system), on_change=self._on_change,
+                                    changeable=self.RUNTIME)
         reference = self.declared.declare(system.reference_params, prefix='reference.')
         model = system.build_model(plant)  # rejects a non-physical plant before anything runs
         self.config = run_config.RunConfig(system, run['controller'], run, plant, reference)
@@ -126,6 +127,8 @@ class PlantNode(Node):
         self.diagnostics = LoopDiagnostics(self.get_name(), run['rate'], run['mode'])
         self.builtin_names = [c for c in system.controllers if c != 'none']
         self.controller_names = []  # every controller subscribed to, built-in or not
+        #: (controller, commands or state) -> (step, bytes) of the last answer recorded
+        self.recorded_answers = {}
         self.barrier = StepBarrier(self, self.controller_names, self.builtin_names,
                                    recording=self.bag is not None, run=run)
         for name in self.builtin_names + [self.active]:
@@ -160,6 +163,9 @@ class PlantNode(Node):
                          lambda data: self._on_controller_state(name, data), raw=True)
 
     # parameters -----------------------------------------------------------------------
+    #: the run parameters a running plant applies (the others are read-only)
+    RUNTIME = ('controller', 'watchdog_periods', 'duration', 'effort_limit', 'state_limit')
+
     def _on_change(self, name, value):
         if name == 'controller':
             topic = contract.commands_topic(value)
@@ -201,8 +207,12 @@ class PlantNode(Node):
         self.barrier.heard(name, 'commands')
         if self.tick_due and name == self.active:
             self._tick()  # the step's answer is in: the loop is idle until the next step
-        # only valid commands reach the bag, as the integrator
-        self._record_raw(contract.commands_topic(name), contract.ARRAY_TYPE, data, self.step)
+        # only valid commands reach the bag, as the integrator, and an answer sent again
+        # to a nudge only once
+        if self.recorded_answers.get((name, 'commands')) != (self.step, bytes(data)):
+            self.recorded_answers[(name, 'commands')] = (self.step, bytes(data))
+            self._record_raw(contract.commands_topic(name), contract.ARRAY_TYPE, data,
+                             self.step)
 
     def _on_controller_state(self, name, data):
         self.callbacks_served += 1
@@ -222,7 +232,9 @@ class PlantNode(Node):
         if problem:
             return self.rejects(topic, problem)
         self.barrier.heard(name, 'state')
-        self._record_raw(topic, contract.ARRAY_TYPE, data, self.step)
+        if self.recorded_answers.get((name, 'state')) != (self.step, bytes(data)):
+            self.recorded_answers[(name, 'state')] = (self.step, bytes(data))
+            self._record_raw(topic, contract.ARRAY_TYPE, data, self.step)
 
     def _on_reference(self, data):
         self.callbacks_served += 1

@@ -1,10 +1,17 @@
 """
 Declare :class:`~smc_control.parameters.Param` lists as validated ROS 2 parameters.
 
-Precedence.  rcl files a command-line ``-p name:=value`` under ``/**``, so a
-params file's section for the node itself (``arm_sim:``) would beat it; users
-expect the command line to win over the shipped files.  So the process's own
-``-p`` values (:func:`use_command_line`) are applied last, over every file.
+Precedence, as users of ``ros2 run`` and ``ros2 launch`` expect it: a later
+``--params-file`` wins over an earlier one, and ``-p`` wins over every file.
+rcl merges the files by node name instead: a ``/**`` section comes before the
+node's own section if any file had a ``/**`` first, whatever file holds it.
+launch_ros writes a node's ``<param name= value=/>`` entries into a temporary
+file under ``/**`` (or the node's full name, with ``name=`` and ``namespace=``)
+and passes it after the ``from=`` file (``launch_ros/actions/node.py``,
+``_create_params_file_from_dict``), so the shipped ``config/arm.yaml``, whose
+``/**`` section comes first, would win over every launch argument.  So the
+process's own files, in order, then its ``-p`` values (:func:`use_command_line`)
+are applied over what rcl resolved.  Sections with other wildcards are left to rcl.
 """
 
 from typing import Callable, Dict, Iterable, List, Optional, Tuple
@@ -15,22 +22,57 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from .. import safe_yaml
+from ..config import flatten
+from ..inputs import open_regular
 from ..parameters import Param
 
 _BIG = 1.0e300
 #: the ``-p`` values of this process's --ros-args: (node name or None, name, value)
 _COMMAND_LINE: List[Tuple[Optional[str], str, object]] = []
+#: the values of its ``--params-file`` files, in order: (node name or None, name, value)
+_FILES: List[Tuple[Optional[str], str, object]] = []
+
+
+def file_values(path: str) -> List[Tuple[Optional[str], str, object]]:
+    """
+    Return the (node name or None for ``/**``, name, value) entries of a params file.
+
+    A file that cannot be read gives none: rcl reports it.  In a file, ``/**``
+    comes before the node sections, as rcl applies a node's own section over it.
+    """
+    try:
+        with open_regular(path) as stream:
+            document = safe_yaml.load(stream.read(safe_yaml.MAX_BYTES + 1), path)
+    except (OSError, ValueError):
+        return []
+    if not isinstance(document, dict):
+        return []
+    entries = []
+    for key in sorted(document, key=lambda k: k != '/**'):
+        section = document[key]
+        if not isinstance(key, str) or not isinstance(section, dict) \
+                or not isinstance(section.get('ros__parameters'), dict):
+            continue
+        if key != '/**' and '*' in key:
+            continue  # other wildcards: rcl's resolution stands
+        node = None if key == '/**' else key.lstrip('/')
+        entries += [(node, name, value)
+                    for name, value in flatten(section['ros__parameters']).items()]
+    return entries
 
 
 def use_command_line(argv) -> None:
-    """Remember the ``-p``/``--param`` values of ``argv``'s --ros-args sections."""
+    """Remember the ``-p``/``--param`` values and params files of ``argv``'s --ros-args."""
     _COMMAND_LINE.clear()
+    _FILES.clear()
     inside, tokens = False, list(argv or [])
     for i, token in enumerate(tokens):
         if token == '--ros-args':
             inside = True
         elif token == '--':
             inside = False
+        elif inside and token == '--params-file' and i + 1 < len(tokens):
+            _FILES.extend(file_values(tokens[i + 1]))
         elif inside and token in ('-p', '--param') and i + 1 < len(tokens):
             target, sep, text = tokens[i + 1].partition(':=')
             if not sep:
@@ -43,11 +85,11 @@ def use_command_line(argv) -> None:
             _COMMAND_LINE.append((node.lstrip('/') or None, name, value))
 
 
-def command_line_value(node: Node, name: str) -> Tuple[bool, object]:
-    """Return (found, value) of the last ``-p`` for ``name`` that applies to ``node``."""
+def given_value(node: Node, name: str) -> Tuple[bool, object]:
+    """Return (found, value) of the last file entry, then ``-p``, for ``name`` of ``node``."""
     found, value = False, None
     own = {node.get_name(), node.get_fully_qualified_name().lstrip('/')}
-    for target, key, given in _COMMAND_LINE:
+    for target, key, given in _FILES + _COMMAND_LINE:
         if key == name and (target is None or target in own):
             found, value = True, given
     return found, value
@@ -62,7 +104,7 @@ def honour_sim_time(node: Node) -> None:
     It is false unless the user sets it, as for any ROS node (sim time would add
     a /clock callback per node and tick).
     """
-    found, value = command_line_value(node, 'use_sim_time')
+    found, value = given_value(node, 'use_sim_time')
     if found:
         node.set_parameters([Parameter('use_sim_time', value=bool(value))])
 
@@ -73,14 +115,15 @@ def declare_plant(declared: 'DeclaredParams', system) -> tuple:
     return system.specialize(plant), plant
 
 
-def descriptor(param: Param, name: str) -> ParameterDescriptor:
-    """Return the descriptor of ``param``: description, range, read-only flag."""
+def descriptor(param: Param, name: str, read_only: Optional[bool] = None) -> ParameterDescriptor:
+    """Return the descriptor of ``param``: description, range, read-only flag (its own)."""
+    read_only = param.read_only if read_only is None else read_only
     text = param.description
     if param.choices:
         text += f' (one of: {", ".join(param.choices)})'
     if param.pattern:
         text += f' (matching {param.pattern})'
-    result = ParameterDescriptor(name=name, description=text, read_only=param.read_only,
+    result = ParameterDescriptor(name=name, description=text, read_only=read_only,
                                  dynamic_typing=True)
     if param.low is not None or param.high is not None:
         low = -_BIG if param.low is None else param.low
@@ -112,23 +155,33 @@ class DeclaredParams:
 
     def declare(self, params: Iterable[Param], prefix: str = '',
                 defaults: Optional[dict] = None,
-                on_change: Optional[Callable[[str, object], None]] = None) -> dict:
-        """Declare ``params`` (names prefixed); return their validated values."""
+                on_change: Optional[Callable[[str, object], None]] = None,
+                changeable: Optional[Iterable[str]] = None) -> dict:
+        """
+        Declare ``params`` (names prefixed); return their validated values.
+
+        A change of one of them goes to ``on_change`` once validated; the others,
+        and every one of those not named in ``changeable`` (when given), are
+        read-only: nothing reads them after the start.
+        """
+        changeable = None if changeable is None else set(changeable)
         values = {}
         for param in params:
             name = prefix + param.name
             self.table[name] = param
             default = (defaults or {}).get(param.name, param.default)
-            given, value = command_line_value(self.node, name)
+            given, value = given_value(self.node, name)
+            # a value nothing reads after the start is read-only: a change could only be
+            # accepted and ignored
+            fixed = on_change is None or (changeable is not None and param.name not in changeable)
+            described = descriptor(param, name, read_only=param.read_only or fixed)
             if given:  # over any params file (module docstring)
                 declared = self.node.declare_parameter(name, ros_value(param.validate(value)),
-                                                       descriptor(param, name),
-                                                       ignore_override=True)
+                                                       described, ignore_override=True)
             else:
-                declared = self.node.declare_parameter(name, ros_value(default),
-                                                       descriptor(param, name))
+                declared = self.node.declare_parameter(name, ros_value(default), described)
             values[param.name] = param.validate(_python(declared.value))
-            if on_change:
+            if not fixed:
                 self.handlers[name] = on_change
         return values
 

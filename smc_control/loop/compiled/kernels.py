@@ -222,7 +222,7 @@ run_batch = numba.njit(cache=bool(FOLDER), nogil=True, parallel=True,
 numba.config.CACHE_DIR = _numba_cache
 
 #: about how long compiling each loop takes on a 2-core machine [s] (``make install`` prints it)
-COMPILE_SECONDS = {'run': 25, '_members': 50}
+COMPILE_SECONDS = {'run': 30, '_members': 60}
 _announced = set()
 
 
