@@ -235,9 +235,9 @@ class ControllerNode(Node):
         if not ready and self.answer and self.answer[0] in self.states:
             # the plant sent again a state this node answered: the answer was lost (a flood
             # can push it out of a reader's queue); the same answer, the law not run twice
-            for publisher, data in zip((self.commands_pub, self.state_pub), self.answer[1:]):
+            for sender, data in zip((self.commands_pub, self.state_pub), self.answer[1:]):
                 if data is not None:
-                    publisher.publish(data)
+                    sender.publish(data)
         for t_ns in ready:
             x = self.states[t_ns]
             effort, internals = self.controller.update(contract.seconds(t_ns), x,
