@@ -223,3 +223,21 @@ def test_text_tables_and_figures_carry_units(tmp_path):
     class Arm:
         system, descriptor = 'arm', SYSTEMS['arm']
     assert _estimate_label(Arm, {'||f_hat||': None}) == '||f||, ||f_hat|| [N m]'
+
+
+@pytest.mark.parametrize('plots', [False, True])
+def test_bags_of_different_systems_are_compared_each_with_its_own(tmp_path, plots, capsys):
+    # issue 25: with --plots, an arm and a pendulum bag together ended in an IndexError
+    for system in ('arm', 'pendulum'):
+        assert main(['simulate', '--quiet', '--system', system, '--duration', '0.3',
+                     '--bag', str(tmp_path / system)]) == 0
+    capsys.readouterr()
+    extra = ['--plots', str(tmp_path / 'plots')] if plots else []
+    assert main(['compare', str(tmp_path / 'arm'), str(tmp_path / 'pendulum')] + extra) == 0
+    table = capsys.readouterr().out
+    assert '| joint1 RMSE [rad] |' in table and '| pole RMSE [rad] |' in table
+    if plots:
+        assert sorted(os.listdir(tmp_path / 'plots')) == [
+            'compare_arm_effort_u0.png', 'compare_arm_effort_u1.png', 'compare_arm_joint1.png',
+            'compare_arm_joint2.png', 'compare_pendulum_effort_u0.png',
+            'compare_pendulum_pole.png']

@@ -78,9 +78,10 @@ def _scheduler(tmp_path, workers):
         [f'{BIN}/dask', 'worker', address, '--nthreads', '1', '--no-nanny',
          '--no-dashboard', '--name', f'w{i}'], stdout=subprocess.DEVNULL,
         stderr=open(tmp_path / f'worker{i}.log', 'w')) for i in range(workers)]
-    from distributed import Client
-    with Client(address, timeout='30s') as client:
-        client.wait_for_workers(workers, timeout=60)
+    if workers:
+        from distributed import Client
+        with Client(address, timeout='30s') as client:
+            client.wait_for_workers(workers, timeout=60)
     return address, scheduler, started
 
 
@@ -124,8 +125,8 @@ def test_a_study_gives_the_same_numbers_wherever_it_runs(tmp_path, cluster):
 
 def test_a_worker_killed_mid_study_costs_its_chunks_not_the_study(tmp_path, cluster):
     address, workers = cluster
-    # six chunks of 500 arms, each about a second on the compiled loop
-    study = ['robustness', '--controller', 'smc', '--samples', '3000', '--duration', '2.0']
+    # three chunks of 500 arms: the first progress line comes with two still to go
+    study = ['robustness', '--controller', 'smc', '--samples', '1500', '--duration', '1.0']
     assert main(study + ['--json', str(tmp_path / 'here.json')]) == 0
     run = subprocess.Popen(
         [f'{BIN}/smc_control'] + study + ['--scheduler', address, '--json',
@@ -158,3 +159,89 @@ def test_bad_cluster_options_are_one_line_errors(capsys):
     messages = [line for line in errors if line.startswith('smc_control robustness:')]
     assert len(messages) == 4, errors
     assert 'cannot reach the Dask scheduler' in messages[-1]
+
+
+def _study(*extra):
+    return subprocess.Popen(
+        [f'{BIN}/smc_control', 'robustness', '--controller', 'smc', '--samples', '20',
+         '--duration', '0.2'] + list(extra), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        text=True, env=dict(os.environ, PYTHONUNBUFFERED='1'))
+
+
+def test_a_scheduler_without_workers_is_waited_for_then_given_up_in_one_line(tmp_path):
+    address, scheduler, _ = _scheduler(tmp_path, 0)
+    try:
+        run = _study('--scheduler', address, '--stall-timeout', '3')
+        out, err = run.communicate(timeout=120)
+    finally:
+        _stop(scheduler)
+    assert run.returncode == 1, err
+    lines = err.strip().splitlines()
+    assert any(line.startswith('waiting for workers: the cluster has none') for line in lines)
+    assert lines[-1].startswith('smc_control robustness: no chunk finished in 3 s '
+                                '(--stall-timeout); the cluster has 0 worker(s)'), err
+    assert 'Traceback' not in err
+
+
+def test_a_cluster_that_gains_a_worker_in_time_goes_on(tmp_path):
+    address, scheduler, _ = _scheduler(tmp_path, 0)
+    worker = None
+    try:
+        run = _study('--scheduler', address, '--stall-timeout', '120')
+        for line in run.stderr:
+            if line.startswith('waiting for workers'):
+                break
+        worker = subprocess.Popen([f'{BIN}/dask', 'worker', address, '--nthreads', '1',
+                                   '--no-nanny', '--no-dashboard'], stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.DEVNULL)
+        out, err = run.communicate(timeout=180)
+    finally:
+        _stop(*([worker] if worker else []), scheduler)
+    assert run.returncode == 0, err
+    assert 'worker(s) joined; going on' in err and 'RMSE' in out
+
+
+class FakeScheduler:
+    """A TCP peer on localhost that accepts and then stays silent, or sends ``reply``."""
+
+    def __init__(self, reply=None):
+        import socket
+        import threading
+        self.server = socket.create_server(('127.0.0.1', 0))
+        self.address = f'tcp://127.0.0.1:{self.server.getsockname()[1]}'
+        self.reply, self.connections = reply, []
+        threading.Thread(target=self._serve, daemon=True).start()
+
+    def _serve(self):
+        while True:
+            try:
+                connection, _ = self.server.accept()
+            except OSError:
+                return
+            self.connections.append(connection)
+            if self.reply:
+                connection.sendall(self.reply)
+
+    def close(self):
+        for connection in self.connections:
+            connection.close()
+        self.server.close()
+
+
+@pytest.mark.parametrize('reply, message', [
+    (None, 'accepted the connection but did not answer in 10 s'),
+    (bytes(range(256)) * 40, 'answered as no Dask scheduler does'),
+    # distributed's frame header: the number of frames, then each frame's length (2^62)
+    ((1).to_bytes(8, 'little') + (2 ** 62).to_bytes(8, 'little') + b'x' * 64,
+     'answered as no Dask scheduler does'),
+], ids=['silent', 'garbage', 'huge frame'])
+def test_a_peer_that_is_no_scheduler_is_refused_in_one_line(reply, message):
+    peer = FakeScheduler(reply)
+    try:
+        run = _study('--scheduler', peer.address)
+        out, err = run.communicate(timeout=120)
+    finally:
+        peer.close()
+    assert run.returncode == 1
+    lines = [line for line in err.strip().splitlines() if line]
+    assert len(lines) == 1 and message in lines[0], err

@@ -115,3 +115,46 @@ def test_a_warm_network_starts_near_the_function_it_learned(tmp_path):
             assert relative == pytest.approx(1.0)  # cold: f_hat = 0
         else:
             assert relative < most
+
+
+def test_a_weights_member_that_inflates_beyond_its_shape_is_refused_unread(tmp_path, monkeypatch):
+    import zipfile
+    path, config = trained(tmp_path, seconds=0.01)
+    network, scale = config.build_controller().network, config.build_controller().scale
+    with np.load(path) as data:
+        arrays = {name: data[name] for name in data.files}
+    # members the loader does not use are never opened, however large they inflate
+    padded = tmp_path / 'padded.npz'
+    np.savez_compressed(padded, junk=np.zeros(20_000_000), **arrays)  # 160 MB, 150 kB on disk
+    opened = []
+    real_open = zipfile.ZipFile.open
+    monkeypatch.setattr(zipfile.ZipFile, 'open', lambda self, name, *a, **k: (
+        opened.append(getattr(name, 'filename', name)), real_open(self, name, *a, **k))[1])
+    np.testing.assert_array_equal(rbf_network.load(str(padded), network, scale=scale),
+                                  arrays['weights'])
+    assert 'junk.npy' not in opened and 'weights.npy' in opened
+    # a member that declares more bytes than its values can take is refused before inflating
+    bomb = tmp_path / 'bomb.npz'
+    np.savez_compressed(bomb, **dict(arrays, weights=np.zeros((4000, 4000))))
+    opened.clear()
+    with pytest.raises(OutputError, match='member weights declares 128000128 bytes'):
+        rbf_network.load(str(bomb), network, scale=scale)
+    assert 'weights.npy' not in opened
+
+
+def test_a_weights_target_that_appears_during_the_run_keeps_the_run(tmp_path, capsys):
+    target = tmp_path / 'w.npz'
+    config = build('arm', 'rbf_smc', overrides=dict(LIU_ARM, **{
+        'rbf_smc.save_weights': str(target)}))
+
+    def appear(fraction):
+        if fraction >= 0.5 and not target.exists():
+            target.write_bytes(b'not ours')
+    result = simulate(config, duration=0.2, progress=appear)
+    assert len(result.time) == 200  # the run is kept: its bag can be written
+    assert target.read_bytes() == b'not ours'
+    moved = tmp_path / 'w-1.npz'
+    assert moved.is_file() and 'the learned weights are in' in capsys.readouterr().err
+    with np.load(moved) as data:
+        assert data['weights'].shape == build('arm', 'rbf_smc', overrides=LIU_ARM
+                                              ).build_controller().network.shape

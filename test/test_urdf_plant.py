@@ -201,6 +201,12 @@ BAD = {
         f'iyy="1" iyz="0" izz="1"/></inertial></link><joint name="j{i}" type="revolute">'
         f'<parent link="l{i}"/><child link="l{i + 1}"/><axis xyz="0 0 1"/><limit lower="-1" '
         'upper="1" effort="1" velocity="1"/></joint>' for i in range(1000)) + '</robot>',
+    'unknown parent link': '<robot name="x"><link name="a"/><link name="b"><inertial>'
+                           '<mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" '
+                           'iyz="0" izz="1"/></inertial></link><joint name="j" '
+                           'type="revolute"><parent link="zz"/><child link="b"/><axis '
+                           'xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" '
+                           'velocity="1"/></joint></robot>',  # urdfdom's own stderr: no more
     'no joint': '<robot name="x"><link name="a"/></robot>',
     'massless': '<robot name="x"><link name="a"/><link name="b"/><joint name="j" '
                 'type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/>'

@@ -152,8 +152,32 @@ def _true_function(run: RunData, controller: str):
 
 
 def plot_compare(runs: List[RunData], names: List[str], directory: str) -> List[str]:
-    """Overlay the runs' positions, errors and efforts; one figure per joint or input."""
+    """
+    Overlay the runs' positions, errors and efforts; one figure per joint or input.
+
+    Runs of different systems (other joints) are overlaid with the runs of their
+    own system only, in figures named after it (``compare_pendulum_pole.png``).
+    """
     os.makedirs(directory, exist_ok=True)
+    groups = {}
+    for run, name in zip(runs, names):
+        key = (tuple(run.joint_names), len(input_names(run)))
+        groups.setdefault(key, []).append((run, name))
+    written, used = [], set()
+    for k, members in enumerate(groups.values()):
+        prefix = 'compare_'
+        if len(groups) > 1:  # two URDF arms are both 'urdf': the second gets its number
+            system = getattr(members[0][0].descriptor, 'name', None) or 'system'
+            label = system if system not in used else f'{system}{k}'
+            used.add(label)
+            prefix += f'{label}_'
+        written += _compare_group([run for run, _ in members], [name for _, name in members],
+                                  directory, prefix)
+    return written
+
+
+def _compare_group(runs, names, directory: str, prefix: str) -> List[str]:
+    """Write the comparison figures of runs that share their joints and inputs."""
     written = []
     first = runs[0]
     for j, joint in enumerate(first.joint_names):
@@ -166,7 +190,7 @@ def plot_compare(runs: List[RunData], names: List[str], directory: str) -> List[
         axes[0].set(ylabel=f'{joint} [{unit}]', title=f'{joint}: comparison')
         axes[1].set(xlabel='time [s]', ylabel=f'error [{unit}]')
         axes[0].legend(fontsize=8)
-        written.append(_save(fig, directory, f'compare_{joint}.png'))
+        written.append(_save(fig, directory, f'{prefix}{joint}.png'))
     for i in range(len(input_names(first))):
         fig, axes = plt.subplots(figsize=(7, 3.2))
         for run, name in zip(runs, names):
@@ -174,5 +198,5 @@ def plot_compare(runs: List[RunData], names: List[str], directory: str) -> List[
         axes.set(xlabel='time [s]', ylabel=f'u{i} [{effort_unit(first.descriptor)}]',
                  title=f'Control input u{i}: comparison')
         axes.legend(fontsize=8)
-        written.append(_save(fig, directory, f'compare_effort_u{i}.png'))
+        written.append(_save(fig, directory, f'{prefix}effort_u{i}.png'))
     return written

@@ -376,6 +376,8 @@ def _add_cluster_options(parser):
     parser.add_argument('--scheduler', metavar='ADDRESS',
                         help='run the chunks on a running Dask cluster (tcp://HOST:PORT of '
                         '`dask scheduler`; its workers need this package)')
+    parser.add_argument('--stall-timeout', type=number(1.0, 1e6), default=300.0, metavar='S',
+                        help='on a cluster, give up when no chunk finishes for this long [s]')
 
 
 def _engine(args):
@@ -388,7 +390,8 @@ def _engine(args):
         raise UsageError(str(error)) from None
     if args.scheduler is not None and args.workers != 1:
         raise UsageError('give --workers or --scheduler, not both')
-    engine = Engine(args.workers, args.scheduler)
+    engine = Engine(args.workers, args.scheduler, stall_timeout=args.stall_timeout,
+                    say=lambda line: print(line, file=sys.stderr))
     print(f'running {engine.describe()}', file=sys.stderr)
     return engine
 

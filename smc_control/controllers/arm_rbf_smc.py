@@ -46,12 +46,15 @@ from them instead of ``initial_weight``, so a controller swapped in mid-run
 need not start cold.  A file saved for another layout is refused.
 """
 
+import os
+import sys
+
 import numpy as np
 
 from . import rbf_network, switching
 from .base import PerJoint, SlidingModeController
 from .rbf_network import RBFNetwork, reference_centres
-from ..outputs import check_new
+from ..outputs import check_new, OutputError, WriteFailed
 from ..parameters import gain, Param
 
 
@@ -154,9 +157,33 @@ class ArmRBFSMC(PerJoint, SlidingModeController):
         self.network.reset()
 
     def close(self):
-        """Write the learned weights to ``save_weights``, if set."""
-        if self.params['save_weights']:
-            rbf_network.save(self.params['save_weights'], self.network, scale=self.scale)
+        """
+        Write the learned weights to ``save_weights``, if set; say where if not there.
+
+        The target was free when the run began; if a file of that name appeared
+        since, the weights go to the first free ``NAME-1.npz``, ``NAME-2.npz`` ...
+        beside it.  Where they cannot be written, one line says why: the run
+        itself, and its bag, are kept either way.
+        """
+        target = self.params['save_weights']
+        if not target:
+            return
+        stem, suffix = os.path.splitext(target)
+        reason = f'{target} and {stem}-1{suffix} to {stem}-99{suffix} all exist'
+        for attempt in range(100):
+            path = target if attempt == 0 else f'{stem}-{attempt}{suffix}'
+            try:
+                rbf_network.save(path, self.network, scale=self.scale)
+            except (OutputError, WriteFailed) as error:
+                if os.path.lexists(path):
+                    continue  # taken since the start: the next name
+                reason = str(error)
+                break
+            if path != target:
+                print(f'smc_control: {target} appeared during the run; the learned weights '
+                      f'are in {path}', file=sys.stderr)
+            return
+        print(f'smc_control: the learned weights were not saved: {reason}', file=sys.stderr)
 
     def network_input(self, x, reference):
         """Return the scaled network input [e, de, q_d, dq_d, ddq_d] (3.61), e and de."""

@@ -23,10 +23,13 @@ arrays of shape (B,): every method then evaluates B arms on states of shape
 (B, 2 n), one Pinocchio model per member.
 """
 
+import contextlib
 from dataclasses import dataclass
 import functools
 import math
 import os
+import sys
+import tempfile
 from typing import Tuple
 import xml.etree.ElementTree as ElementTree
 
@@ -175,10 +178,16 @@ def parse(text: str, name: str) -> Description:
     if len(set(names)) != len(names):
         raise ValueError(f'{name}: a joint name is used twice')
     description = Description(name, text, names, kinds, damping, friction)
-    try:
-        model = description.pinocchio_model()
-    except (RuntimeError, ValueError) as error:
-        raise ValueError(f'{name}: Pinocchio cannot build it: {error}') from None
+    with _native_stderr() as said:  # urdfdom prints its reasons to stderr itself
+        try:
+            model = description.pinocchio_model()
+        except (RuntimeError, ValueError) as error:
+            problem = error
+        else:
+            problem = None
+    if problem is not None:
+        reason = ' '.join(said()[:1]) or str(problem)
+        raise ValueError(f'{name}: Pinocchio cannot build it: {reason}') from None
     if tuple(model.names)[1:] != names or model.nq != model.nv:
         raise ValueError(f'{name}: Pinocchio orders the joints {tuple(model.names)[1:]}; '
                          'expected one serial chain')
@@ -186,6 +195,32 @@ def parse(text: str, name: str) -> Description:
     if not np.all(np.linalg.eigvalsh(inertia) > 0.0):
         raise ValueError(f'{name}: the joint-space inertia is singular (a joint moves no mass)')
     return description
+
+
+@contextlib.contextmanager
+def _native_stderr():
+    """
+    Capture what native code writes to file descriptor 2 inside the block.
+
+    Yields a function that returns the captured lines that say something
+    (urdfdom's "Error: ..." and the like), so that a refusal is one line
+    instead of a C++ library's lines followed by ours.
+    """
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as sink:
+        os.dup2(sink.fileno(), 2)
+        lines = []
+        try:
+            yield lambda: lines
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            sink.seek(0)
+            text = sink.read(65536).decode('utf-8', 'replace')
+            lines += [' '.join(line.split()).removeprefix('Error: ').strip()
+                      for line in text.splitlines()
+                      if line.strip() and not line.strip().startswith('at line')]
 
 
 def _crba(model, data, q: np.ndarray) -> np.ndarray:

@@ -18,6 +18,8 @@ chunks it held: the scheduler runs them again on another worker (up to its
 
 import math
 import re
+import threading
+import time
 from typing import Callable, List, Optional, Sequence
 
 from ..loop.batch import simulate_batch
@@ -29,8 +31,12 @@ MIN_CHUNK = 500
 #: chunks a large study is split into at most: enough to balance workers, few enough that
 #: each is worth shipping
 MAX_CHUNKS = 16
-#: seconds to wait for a scheduler to answer
-CONNECT_TIMEOUT = 5
+#: seconds to wait for a scheduler to answer (and a margin for the handshake after it)
+CONNECT_TIMEOUT, CONNECT_MARGIN = 5, 5
+#: seconds without a finished chunk after which a study on a cluster gives up, by default
+STALL_TIMEOUT = 300.0
+#: seconds between looks at a cluster that has nothing finished
+POLL_SECONDS = 1.0
 _ADDRESS = re.compile(r'^(tcp|tls|inproc|ucx|ws|wss)://[\w.\-\[\]:]+$|^[\w.\-]+:\d{1,5}$')
 
 
@@ -52,15 +58,20 @@ class Engine:
     """Run a study's chunks here, on a local Dask cluster, or on a running one."""
 
     def __init__(self, workers: int = 1, scheduler: Optional[str] = None,
-                 local_cluster: Optional[bool] = None):
+                 local_cluster: Optional[bool] = None, stall_timeout: float = STALL_TIMEOUT,
+                 say: Callable[[str], None] = print):
         """
         Start a local cluster of ``workers`` processes or connect to ``scheduler``.
 
         A local cluster is started when ``local_cluster`` says so (by default
         for more than one worker); otherwise the chunks run in this process.
+        On a cluster, a study gives up (ClusterError) when no chunk is done for
+        ``stall_timeout`` seconds; ``say`` tells what it waits for meanwhile.
         """
         self.client = self._cluster = None
         self.workers = workers
+        self.stall_timeout = stall_timeout
+        self.say = say
         if local_cluster is None:
             local_cluster = workers > 1
         if scheduler is None and not local_cluster:
@@ -73,12 +84,8 @@ class Engine:
             if not _ADDRESS.match(scheduler):
                 raise ClusterError(f'--scheduler {scheduler[:200]!r} is not a scheduler '
                                    'address (tcp://HOST:PORT, as dask scheduler prints it)')
-            try:
-                self.client = Client(scheduler, timeout=CONNECT_TIMEOUT)
-            except (OSError, TimeoutError) as error:
-                raise ClusterError(f'cannot reach the Dask scheduler at {scheduler}: '
-                                   f'{error}') from None
-            self.workers = len(self.client.scheduler_info(n_workers=-1)['workers'])
+            self.client = _connect(Client, scheduler)
+            self.workers = self.worker_count()
         else:
             self._cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
                                          processes=True, dashboard_address=':0')
@@ -106,15 +113,55 @@ class Engine:
                 results.append(function(*item, progress=_within(progress, done, size, total)))
                 done += size
             return results
-        from distributed import as_completed
         futures = [self.client.submit(function, *item, pure=False) for item in items]
         weight = {future.key: size for future, size in zip(futures, sizes)}
-        done = 0.0
-        for future in as_completed(futures):
-            done += weight[future.key]
-            if progress:
-                progress(done / total)
+        self._wait(futures, weight, total, progress)
         return self.client.gather(futures)
+
+    def worker_count(self) -> int:
+        """Return how many workers the cluster has now."""
+        return len(self.client.scheduler_info(n_workers=-1)['workers'])
+
+    def _wait(self, futures, weight, total, progress) -> None:
+        """
+        Wait until every future is done, reporting progress; give up after a stall.
+
+        A stall is ``stall_timeout`` seconds in which no chunk finished; while
+        the cluster has no worker, one line says so (and when workers come back).
+        A chunk that failed raises when its result is gathered.
+        """
+        from distributed import wait
+        pending, done = set(futures), 0.0
+        last = time.monotonic()
+        waiting_said = False
+        while pending:
+            try:
+                finished = wait(list(pending), timeout=min(POLL_SECONDS, self.stall_timeout),
+                                return_when='FIRST_COMPLETED').done
+            except TimeoutError:  # distributed's way of saying: none of them yet
+                finished = set()
+            now = time.monotonic()
+            if finished:
+                if waiting_said:
+                    self.say(f'{self.worker_count()} worker(s) joined; going on')
+                    waiting_said = False
+                pending -= finished
+                done += sum(weight[future.key] for future in finished)
+                last = now
+                if progress:
+                    progress(done / total)
+                continue
+            workers = self.worker_count()
+            if workers == 0 and not waiting_said:
+                self.say(f'waiting for workers: the cluster has none; giving up after '
+                         f'{self.stall_timeout:g} s without one chunk done (--stall-timeout)')
+            elif workers and waiting_said:
+                self.say(f'{workers} worker(s) joined; going on')
+            waiting_said = workers == 0
+            if now - last > self.stall_timeout:
+                raise ClusterError(f'no chunk finished in {self.stall_timeout:g} s '
+                                   f'(--stall-timeout); the cluster has {workers} worker(s) '
+                                   f'and {len(pending)} of {len(futures)} chunks to go')
 
     def close(self) -> None:
         """Close the client and the local cluster (idempotent)."""
@@ -131,6 +178,38 @@ class Engine:
     def __exit__(self, *exc):
         """Close on the way out."""
         self.close()
+
+
+def _connect(client_type, scheduler: str):
+    """
+    Return a client of ``scheduler``, or raise ClusterError in one line.
+
+    The client is made in a thread of its own and waited for at most
+    CONNECT_TIMEOUT and a margin: a peer that accepts the connection and never
+    answers would hold ``Client()`` itself for ever.  A peer that answers with
+    what no scheduler sends (garbage, a frame of 2^62 bytes) is refused too.
+    """
+    outcome = {}
+
+    def attempt():
+        try:
+            outcome['client'] = client_type(scheduler, timeout=CONNECT_TIMEOUT)
+        except BaseException as error:  # reported below, whatever the peer made it raise
+            outcome['error'] = error
+    thread = threading.Thread(target=attempt, name='dask-connect', daemon=True)
+    thread.start()
+    thread.join(CONNECT_TIMEOUT + CONNECT_MARGIN)
+    if thread.is_alive():
+        raise ClusterError(f'the Dask scheduler at {scheduler} accepted the connection but '
+                           f'did not answer in {CONNECT_TIMEOUT + CONNECT_MARGIN:g} s')
+    error = outcome.get('error')
+    if isinstance(error, (OSError, TimeoutError)):
+        raise ClusterError(f'cannot reach the Dask scheduler at {scheduler}: {error}')
+    if error is not None:
+        text = ' '.join(str(error).split())[:200] or type(error).__name__
+        raise ClusterError(f'{scheduler} answered as no Dask scheduler does '
+                           f'({type(error).__name__}: {text})')
+    return outcome['client']
 
 
 def _within(progress, done, size, total):
