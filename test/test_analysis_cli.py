@@ -42,7 +42,7 @@ def test_analyze_prints_tables_and_writes_json_csv_plots(bags, tmp_path):
     for word in ('segment rbf_smc', 'rmse', 'delay_time', 'chattering', 'approximation of f'):
         assert word in done.stdout
     report = json.loads((tmp_path / 'r.json').read_text())
-    assert report['schema'] == 1 and report['system'] == 'arm'
+    assert report['schema'] == 2 and report['system'] == 'arm'
     segment = report['segments'][0]
     assert set(segment['joints']) == {'joint1', 'joint2'}
     # f against f_hat, recomputed here from the bag's states and the true plant

@@ -248,3 +248,21 @@ def test_recording_killed_by_sigkill_is_recovered(procs, tmp_path):
     assert len(run.time) > 1000
     assert np.all(np.diff(run.time) > 0) and np.all(np.isfinite(run.position))
     assert set(run.commands) == {'smc', 'rbf_smc', 'computed_torque', 'backstepping'}
+
+
+def test_two_plants_of_one_name_say_so_and_their_bags_report_it(procs, tmp_path):
+    # issue 25: they applied each other's commands, exited 0 and analyzed as healthy
+    first, second = tmp_path / 'first', tmp_path / 'second'
+    sims = [procs.start('arm_sim', '--ros-args', '-p', 'mode:=realtime', '-p', 'duration:=3.0',
+                        '-p', f'bag:={bag}') for bag in (first, second)]
+    for sim in sims:
+        procs.wait(sim, timeout=120)
+    outputs = [procs.output(sim) for sim in sims]
+    assert any('nodes are named /arm_sim on this domain' in text for text in outputs), outputs
+    reports = []
+    for bag in (first, second):
+        done = subprocess.run([sys.executable, '-m', 'smc_control.cli', 'analyze', str(bag)],
+                              capture_output=True, text=True, timeout=120)
+        assert done.returncode == 0, done.stderr
+        reports.append(done.stdout)
+    assert any('WARNING: 2 plants of this name were on the domain' in text for text in reports)

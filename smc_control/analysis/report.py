@@ -15,7 +15,7 @@ from ``/<plant>/loop_stats``.
 
 JSON layout (stable; ``schema`` is bumped on any change)::
 
-    {"schema": 1, "bag": str, "system": str|null, "joints": [str],
+    {"schema": 2, "bag": str, "system": str|null, "joints": [str],
      "definitions": {name: text},
      "segments": [{"controller": str, "t_start": s, "t_end": s,
                    "joints": {joint: {"tracking": {...}, "response":
@@ -23,7 +23,13 @@ JSON layout (stable; ``schema`` is bumped on any change)::
                    "effort": {"u0": {...}, ...},
                    "approximation": {name: {"rmse": x, "reference_rms": x}} | null,
                    "loop": {"latency_ms": {"p50", "p90", "p99", "max"}, "fresh_fraction",
-                            "late", "missing", "rejected"} | null}]}
+                            "late", "missing", "rejected",
+                            "extra": int|null, "namesakes": int|null} | null}]}
+
+Schema 2 added ``extra`` (valid commands beyond one a step from the active
+controller: another plant of the same name or a second publisher) and
+``namesakes`` (the most nodes of the plant's name seen on the domain); both
+are null for bags recorded before them.
 """
 
 import csv
@@ -39,7 +45,7 @@ from .units import effort_unit, input_names, joint_unit, metric_header
 from ..bag.reader import RunData
 from ..outputs import json_safe
 
-SCHEMA = 1
+SCHEMA = 2
 DEFINITIONS = {
     'rmse': 'sqrt(1/T integral e^2 dt), e = desired - actual',
     'iae / ise / itae': 'integral of |e|, e^2, (t - t0)|e| over the segment',
@@ -144,11 +150,14 @@ def _loop(run: RunData, a: float, b: float) -> Optional[dict]:
         column = stats.column(label)
         before = column[first - 1] if first > 0 else 0.0
         return int(column[last] - before)
+    newer = {'extra', 'namesakes'} <= set(stats.labels)  # bags before schema 2 lack them
     return {'latency_ms': {'p50': percentiles[0], 'p90': percentiles[1],
                            'p99': percentiles[2],
                            'max': float(latency.max()) if latency.size else math.nan},
             'fresh_fraction': float(np.mean(fresh)),
-            'late': delta('late'), 'missing': delta('missing'), 'rejected': delta('rejected')}
+            'late': delta('late'), 'missing': delta('missing'), 'rejected': delta('rejected'),
+            'extra': delta('extra') if newer else None,
+            'namesakes': int(np.max(stats.column('namesakes')[mask])) if newer else None}
 
 
 def analyze(run: RunData, cutoff_hz: float = 50.0) -> dict:
@@ -242,6 +251,11 @@ def format_text(report: dict) -> str:
                          f'{loop["late"]}, missing {loop["missing"]}, rejected '
                          f'{loop["rejected"]}; latency ms ' + ' '.join(
                              f'{k} {format_value(lat[k])}' for k in ('p50', 'p90', 'p99', 'max')))
+            if (loop['namesakes'] or 0) > 1 or loop['extra']:
+                lines.append(f'WARNING: {loop["namesakes"]} plants of this name were on the '
+                             f'domain and {loop["extra"]} commands answered a step already '
+                             'answered: another plant\'s commands were applied; this run is '
+                             'not the one it claims')
     return '\n'.join(lines)
 
 

@@ -301,11 +301,25 @@ class PlantNode(Node):
         if self.active == 'none' or now - self._publishers_checked < GRAPH_CHECK_PERIOD:
             return
         self._publishers_checked = now
+        self._check_namesakes()
         count = self.count_publishers(contract.commands_topic(self.active))
         if self.supervisor.observe_publishers(count):
             self.get_logger().warn(f'{count} publishers on '
                                    f'{contract.commands_topic(self.active)}: commands from '
                                    'all of them are applied', throttle_duration_sec=10.0)
+
+    def _check_namesakes(self):
+        """Count the nodes of this plant's name and namespace; say loudly when not alone."""
+        own = (self.get_name(), self.get_namespace())
+        count = sum((name, namespace) == own
+                    for name, namespace in self.get_node_names_and_namespaces())
+        if count > 1 and count > self.supervisor.namesakes:
+            self.get_logger().error(
+                f'{count} nodes are named {self.get_fully_qualified_name()} on this domain: '
+                'their controllers answer on the same topics, so this run is not the one it '
+                'claims (commands of another plant are applied); give each plant its own name '
+                '(-r __node:=NAME) or domain (ROS_DOMAIN_ID)')
+        self.supervisor.namesakes = max(self.supervisor.namesakes, count)
 
     def _state_bytes(self, effort) -> bytes:
         x = self.integrator.state.tolist()

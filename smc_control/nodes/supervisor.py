@@ -20,7 +20,10 @@ import numpy as np
 
 #: labels of the per-step loop statistics (the plant's /<plant>/loop_stats topic);
 #: ``publishers`` counts the publishers of the active controller's command topic
-STAT_LABELS = ('latency', 'fresh', 'late', 'missing', 'rejected', 'watchdog', 'publishers')
+#: ``extra``: valid commands beyond one a step from a controller (another plant of this name,
+#: or a second publisher, answers on the same topic); ``namesakes``: nodes of the plant's name
+STAT_LABELS = ('latency', 'fresh', 'late', 'missing', 'rejected', 'watchdog', 'publishers',
+               'extra', 'namesakes')
 
 
 class LatencyHistogram:
@@ -73,6 +76,8 @@ class EffortSupervisor:
     late: int = 0
     missing: int = 0
     rejected: int = 0
+    extra: int = 0
+    namesakes: int = 1
     watchdog_trips: int = 0
     publishers: int = 0
     most_publishers: int = 0
@@ -107,6 +112,9 @@ class EffortSupervisor:
         if not all(map(math.isfinite, values)):
             self.rejected += 1
             return f'command from {controller} is not finite: {values}'
+        held = self.latest.get(controller)
+        if held is not None and held.step == step and held.effort.tolist() != values:
+            self.extra += 1  # a second, different answer to this step: not attributable
         self.latest[controller] = _Latest(np.array(values), step, arrival)
         return None
 
@@ -116,7 +124,7 @@ class EffortSupervisor:
         zero = np.zeros(self.n_inputs)
         if controller is None:  # the passive plant
             return zero, (math.nan, 1.0, self.late, self.missing, self.rejected, 0.0,
-                          float(self.publishers))
+                          float(self.publishers), self.extra, float(self.namesakes))
         entry = self.latest.get(controller)
         fresh = entry is not None and entry.step == step
         latency = math.nan
@@ -133,5 +141,6 @@ class EffortSupervisor:
         self._watchdog_on = silent and entry is not None
         effort = zero if (entry is None or self._watchdog_on) else entry.effort
         row = (latency, float(fresh), self.late, self.missing, self.rejected,
-               float(self._watchdog_on), float(self.publishers))
+               float(self._watchdog_on), float(self.publishers), self.extra,
+               float(self.namesakes))
         return effort, row
