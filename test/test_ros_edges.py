@@ -14,6 +14,7 @@ import pytest
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.node import Node
+from rclpy.serialization import serialize_message
 from ros_helpers import record_until, wait_until, Watcher
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -52,13 +53,25 @@ def nan_array(labels=()):
     return msg
 
 
+def malformed_labels():
+    """Finite commands whose dim labels rclpy decodes and rosbags refuses (issue 25)."""
+    msg = Float64MultiArray(data=[0.5, -0.5])
+    msg.layout.dim = [MultiArrayDimension(label='ab', size=2, stride=2)]
+    good = serialize_message(msg)
+    at = good.index(b'ab\x00')
+    no_nul = good[:at + 2] + b'x' + good[at + 3:]
+    bad_utf8 = good[:at] + b'\xff' + good[at + 1:]
+    return [no_nul, bad_utf8]
+
+
 #: topic -> (type, QoS, the well-formed but invalid messages sent beside the garbage)
 HOSTILE = {
     '/joint_states': (JointState, STEP_QOS, [nan_state()]),
     '/reference': (JointTrajectory, STEP_QOS, [nan_reference(), JointTrajectory()]),
     '/clock': (Clock, STEP_QOS, []),
     '/smc/commands': (Float64MultiArray, STEP_QOS,
-                      [nan_array(), Float64MultiArray(data=[1.0, 2.0, 3.0])]),
+                      [nan_array(), Float64MultiArray(data=[1.0, 2.0, 3.0])]
+                      + malformed_labels()),
     '/smc/state': (Float64MultiArray, STEP_QOS, [nan_array(['s1', 's2']),
                                                  nan_array(['only one'])]),
     '/rbf_smc/state': (Float64MultiArray, STEP_QOS, [nan_array()]),

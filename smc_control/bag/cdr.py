@@ -13,12 +13,14 @@ deserializer, so the result never depends on the fast path.
 
 from dataclasses import dataclass
 import struct
-from typing import Dict, List, Sequence, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
 from . import contract
 
+#: padding bytes the decoders accept after a message (rosbags: up to 3)
+MAX_TRAILING = 3
 # Field kinds of the walker: 'time', 'string', 'strings', 'doubles', 'uint32',
 # and ('structs', [fields]) for a sequence of structures.
 HEADER = [('stamp', 'time'), ('frame_id', 'string')]
@@ -46,14 +48,21 @@ class Layout:
     doubles: Dict[str, Tuple[int, int]]
     stamps: Dict[str, int]
     strings: Dict[str, List[str]]
+    #: where the message ends (header included); the bytes after it are padding
+    end: int = 0
 
 
 def _align(offset: int, size: int) -> int:
     return (offset + size - 1) // size * size
 
 
-def walk(data: bytes, fields) -> Layout:
-    """Walk one little-endian CDR message (with its 4-byte encapsulation header)."""
+def walk(data: bytes, fields, strict: bool = False) -> Layout:
+    """
+    Walk one little-endian CDR message (with its 4-byte encapsulation header).
+
+    ``strict`` also checks what the standard decoders check (``problem``): every
+    string NUL-terminated and inside the message.
+    """
     payload = memoryview(data)[4:]
     doubles, stamps, strings = {}, {}, {}
     offset = 0
@@ -64,6 +73,10 @@ def walk(data: bytes, fields) -> Layout:
     def read_string(at):
         at = _align(at, 4)
         length = uint32(at)
+        if strict and (length == 0 or at + 4 + length > len(payload)
+                       or payload[at + 3 + length] != 0):
+            raise ValueError(f'a string at byte {at + 4} is not NUL-terminated inside the '
+                             'message')
         text = bytes(payload[at + 4:at + 4 + max(length - 1, 0)]).decode()
         return text, at + 4 + length
 
@@ -105,7 +118,38 @@ def walk(data: bytes, fields) -> Layout:
     end = visit(fields, offset, '')
     if end > len(payload):
         raise ValueError('message shorter than its layout')
-    return Layout(len(data), doubles, stamps, strings)
+    return Layout(len(data), doubles, stamps, strings, end + 4)
+
+
+def problem(data: bytes, msgtype: str) -> Optional[str]:
+    """
+    Return why ``data`` is no ``msgtype`` the standard decoders read (or None if it is one).
+
+    rclpy's deserializer takes bytes that rosbags, mcap_ros2 and Foxglove's
+    reader refuse (a string without its NUL or past the end, invalid UTF-8);
+    what a node records must be readable by all of them, so it must pass this
+    too.  Every field of the type is checked, not only those read.  Bytes after
+    the message are no problem here (Fast DDS leaves 4 to 12 of them after its
+    own messages); :func:`exact` drops them before a message is recorded.
+    """
+    if len(data) < 4 or bytes(data[:2]) != b'\x00\x01':
+        return 'not little-endian CDR (encapsulation header)'
+    try:
+        walk(data, LAYOUTS[msgtype], strict=True)
+    except (ValueError, struct.error) as error:  # UnicodeDecodeError is a ValueError
+        return f'malformed CDR: {error}'
+    return None
+
+
+def exact(data: bytes, msgtype: str) -> bytes:
+    """
+    Return a well-formed message (``problem`` is None) without the bytes after it.
+
+    rosbags refuses a message followed by more than 3 bytes, so a message
+    recorded from another publisher is recorded as far as it goes.
+    """
+    end = walk(data, LAYOUTS[msgtype]).end
+    return data if end + MAX_TRAILING >= len(data) else bytes(data[:end])
 
 
 def decode(raw: Sequence[bytes], msgtype: str, fallback) -> Tuple[np.ndarray, Dict]:

@@ -56,7 +56,7 @@ from .pacer import Pacer
 from .ros_params import declare_plant, DeclaredParams
 from .supervisor import EffortSupervisor, STAT_LABELS
 from .. import config as run_config
-from ..bag import contract, fixed
+from ..bag import cdr, contract, fixed
 from ..bag.writer import BagWriteError, run_config_text
 from ..loop.plant import PlantIntegrator, SimulationDiverged
 from ..systems import get_system
@@ -201,6 +201,8 @@ class PlantNode(Node):
         else:  # another publisher's: the full deserializer, None for malformed bytes
             msg = wire.deserialize(data, Float64MultiArray)
             values = None if msg is None else msg.data
+            if msg is not None:
+                data = cdr.exact(data, contract.ARRAY_TYPE)  # recorded as decoders read it
         reason = self.supervisor.offer(name, values, self.step, arrival)
         if reason:  # a rejected command answers no step: lockstep waits for a valid one
             return self.rejects(contract.commands_topic(name), reason)
@@ -225,6 +227,7 @@ class PlantNode(Node):
             msg = wire.deserialize(data, Float64MultiArray)
             if msg is None:
                 return self.rejects(topic, 'not a Float64MultiArray')
+            data = cdr.exact(data, contract.ARRAY_TYPE)
             labels = [dim.label for dim in msg.layout.dim]
             problem = contract.array_problem(msg.data, labels=labels)
             if problem is None and layout is None:
@@ -246,6 +249,7 @@ class PlantNode(Node):
             msg = wire.deserialize(data, JointTrajectory)
             if msg is None or not msg.points:
                 return self.rejects(contract.REFERENCE, 'not a JointTrajectory with a point')
+            data = cdr.exact(data, contract.TRAJECTORY_TYPE)
             point = msg.points[0]
             t_ns = contract.stamp_ns(msg.header.stamp)
             problem = (contract.reference_problem(msg.joint_names, point.positions,

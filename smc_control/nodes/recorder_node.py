@@ -34,7 +34,7 @@ from .endpoints import LATCHED_QOS, STEP_QOS, subscription
 from .live_bag import LiveBag
 from .process import spin_nodes
 from .ros_params import DeclaredParams
-from ..bag import contract
+from ..bag import cdr, contract
 from ..outputs import WriteFailed
 from ..parameters import Param
 
@@ -91,6 +91,8 @@ class RecorderNode(Node):
                    else _problem(msgtype, msg))
         if problem:
             return self.rejects(topic, problem)
+        if msgtype in cdr.LAYOUTS:  # recorded as every decoder reads it
+            data = cdr.exact(data, msgtype)
         if msgtype == contract.CLOCK_TYPE:
             self.clock_ns = contract.stamp_ns(msg.clock)
             self.bag.write_raw(topic, msgtype, self.clock_ns, data)

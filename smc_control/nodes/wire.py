@@ -15,6 +15,8 @@ import time
 
 from rclpy.serialization import deserialize_message
 
+from ..bag import cdr
+
 
 class Rejects:
     """Count the messages a node refuses, per topic, and warn (once a second per topic)."""
@@ -40,8 +42,22 @@ class Rejects:
         return ', '.join(f'{topic}: {count}' for topic, count in sorted(self.counts.items()))
 
 
+def type_name(msg_type) -> str:
+    """Return the ROS name of an rclpy message class: ``std_msgs/msg/Float64MultiArray``."""
+    return f'{msg_type.__module__.split(".")[0]}/msg/{msg_type.__name__}'
+
+
 def deserialize(data: bytes, msg_type):
-    """Return the rclpy message ``data`` holds, or None if it is no ``msg_type``."""
+    """
+    Return the rclpy message ``data`` holds, or None if it is no ``msg_type``.
+
+    The contract's types must also be well-formed as the bag's later readers
+    check them (``cdr.problem``), which is stricter than rclpy: what a node
+    takes, it may record.
+    """
+    name = type_name(msg_type)
+    if name in cdr.LAYOUTS and cdr.problem(data, name):
+        return None
     try:
         return deserialize_message(data, msg_type)
     except Exception:  # rclpy raises bare RuntimeErrors, among others, for malformed bytes
