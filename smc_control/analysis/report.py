@@ -254,7 +254,7 @@ def format_text(report: dict) -> str:
             if (loop['namesakes'] or 0) > 1 or loop['extra']:
                 lines.append(f'WARNING: {loop["namesakes"]} plants of this name were on the '
                              f'domain and {loop["extra"]} commands answered a step already '
-                             'answered: another plant\'s commands were applied; this run is '
+                             'answered: commands of another plant were applied; this run is '
                              'not the one it claims')
     return '\n'.join(lines)
 
