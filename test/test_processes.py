@@ -12,11 +12,19 @@ from smc_control.cli.preflight import process_limit
 
 
 def children(pid):
+    """Return the child processes of ``pid``, started from any of its threads."""
+    found = []
     try:
-        with open(f'/proc/{pid}/task/{pid}/children') as handle:
-            return [int(p) for p in handle.read().split()]
+        tasks = os.listdir(f'/proc/{pid}/task')
     except OSError:
-        return []
+        return found
+    for task in tasks:
+        try:
+            with open(f'/proc/{pid}/task/{task}/children') as handle:
+                found += [int(p) for p in handle.read().split()]
+        except OSError:
+            continue
+    return found
 
 
 def alive(pid):
@@ -47,17 +55,28 @@ def test_a_reproduction_too_short_to_measure_is_refused(duration, message, tmp_p
     assert message in capsys.readouterr().err and not (tmp_path / 'r').exists()
 
 
+STOPPED = {
+    'reproduce': ['reproduce', '--out', 'r', '--jobs', '2', '--duration', '5'],
+    'local cluster': ['robustness', '--controller', 'smc', '--samples', '20000', '--duration',
+                      '5', '--workers', '2', '--json', 'r.json'],
+}
+
+
+@pytest.mark.parametrize('command', sorted(STOPPED))
 @pytest.mark.parametrize('signum, code', [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
-def test_a_stopped_reproduction_ends_its_workers_and_leaves_nothing(signum, code, tmp_path):
-    run = subprocess.Popen([f'{BIN}/smc_control', 'reproduce', '--out', str(tmp_path / 'r'),
-                            '--jobs', '2', '--duration', '5'],
+def test_a_stopped_command_ends_its_processes_and_leaves_nothing(command, signum, code,
+                                                                 tmp_path):
+    run = subprocess.Popen([f'{BIN}/smc_control'] + STOPPED[command], cwd=tmp_path,
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
     while len(children(run.pid)) < 2 and time.monotonic() < deadline:
         time.sleep(0.05)  # the workers exist and are at work
-    workers = children(run.pid)
+    time.sleep(2.0)  # at work: well inside the first scenarios or chunks
+    workers, queue = [], children(run.pid)
+    while queue:  # and their children (a local cluster's nannies start the workers)
+        workers.append(queue.pop())
+        queue += children(workers[-1])
     assert len(workers) >= 2, run.stderr.read() if run.poll() is not None else workers
-    time.sleep(1.0)  # well inside the first scenarios
     run.send_signal(signum)
     out, err = run.communicate(timeout=60)
     assert run.returncode == code, err

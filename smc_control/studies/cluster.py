@@ -16,6 +16,7 @@ chunks it held: the scheduler runs them again on another worker (up to its
 ``distributed.scheduler.allowed-failures`` times, 3 by default).
 """
 
+import logging
 import math
 import re
 import threading
@@ -33,6 +34,8 @@ MIN_CHUNK = 500
 MAX_CHUNKS = 16
 #: seconds to wait for a scheduler to answer (and a margin for the handshake after it)
 CONNECT_TIMEOUT, CONNECT_MARGIN = 5, 5
+#: seconds a closing client or local cluster is given before its processes are terminated
+CLOSE_TIMEOUT = 5
 #: seconds without a finished chunk after which a study on a cluster gives up, by default
 STALL_TIMEOUT = 300.0
 #: seconds between looks at a cluster that has nothing finished
@@ -88,7 +91,8 @@ class Engine:
             self.workers = self.worker_count()
         else:
             self._cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
-                                         processes=True, dashboard_address=':0')
+                                         processes=True, dashboard_address=':0',
+                                         silence_logs=logging.ERROR)
             self.client = Client(self._cluster)
 
     def describe(self) -> str:
@@ -164,12 +168,24 @@ class Engine:
                                    f'and {len(pending)} of {len(futures)} chunks to go')
 
     def close(self) -> None:
-        """Close the client and the local cluster (idempotent)."""
+        """
+        Close the client and the local cluster (idempotent), and end the cluster's processes.
+
+        A worker busy in a compiled loop does not answer the cluster's request to
+        stop (an interrupted study), so whatever is left of it is terminated: no
+        process outlives the command.
+        """
         client, cluster, self.client, self._cluster = self.client, self._cluster, None, None
         if client is not None:
-            client.close()
+            client.close(timeout=CLOSE_TIMEOUT)
         if cluster is not None:
-            cluster.close()
+            import multiprocessing
+            try:
+                cluster.close(timeout=CLOSE_TIMEOUT)
+            finally:
+                for child in multiprocessing.active_children():
+                    child.terminate()
+                    child.join(timeout=CLOSE_TIMEOUT)
 
     def __enter__(self):
         """Use as a context manager."""
