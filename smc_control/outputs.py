@@ -29,17 +29,21 @@ def check_new(path: str, kind: str, force: Optional[bool] = False) -> str:
     """
     Refuse ``path`` as a destination of ``kind`` ('file' or 'directory'), or return it.
 
-    Its parent must be an existing, writable directory; the path itself must
-    not exist, unless ``force`` and it is already of that kind (``force`` None:
-    the caller offers no ``--force``).
+    Missing parent directories are created when it is written, as ``ros2 bag
+    record -o`` does, so the nearest existing one must be a writable directory;
+    the path itself must not exist, unless ``force`` and it is already of that
+    kind (``force`` None: the caller offers no ``--force``).
     """
     if not path:
         raise OutputError('empty output path')
     parent = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(parent):
-        raise OutputError(f'cannot write {path}: directory {parent} does not exist')
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise OutputError(f'cannot write {path}: directory {parent} is not writable')
+    existing = parent
+    while not os.path.lexists(existing):
+        existing = os.path.dirname(existing)
+    if not os.path.isdir(existing):
+        raise OutputError(f'cannot write {path}: {existing} is not a directory')
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise OutputError(f'cannot write {path}: directory {existing} is not writable')
     if os.path.lexists(path):
         is_dir = os.path.isdir(path) and not os.path.islink(path)
         if (kind == 'directory') != is_dir:
@@ -74,6 +78,7 @@ class Pending:
         parent, name = os.path.split(os.path.abspath(target))
         self.done = self.committed = False
         try:
+            os.makedirs(parent, exist_ok=True)
             if suffix:
                 self.path = target + suffix
                 if os.path.lexists(self.path):

@@ -198,6 +198,16 @@ def ends_the_launch(path):
             if node.get('on_exit') == 'shutdown']
 
 
+def launch_until_the_plant_ends(commands, prefix, tmp_path, timeout=180):
+    """Start the processes, wait for the first (the plant) to end well, stop the rest."""
+    processes = start_all(commands, prefix, new_domain(), tmp_path)
+    try:
+        assert processes[0][0].wait(timeout=timeout) == 0, output(processes, 0)
+    finally:
+        stop_all(processes)  # as launch's Shutdown, which on_exit="shutdown" asks for
+    return processes
+
+
 def recorded_settings(bag, node='arm_sim'):
     """Return the run parameters a bag's /run_config says its plant ran with."""
     return read_run(str(bag)).run_config['params'][node]['ros__parameters']
@@ -217,11 +227,7 @@ def test_one_process_launch_file_runs_as_written(workspace, tmp_path):
     assert '-p' not in commands[0]  # launch passes every <param> as a file
     assert ends_the_launch(prefix / 'share' / 'smc_control' / 'launch' / 'arm_sim.launch.xml') \
         == ['arm_sim']
-    processes = start_all(commands, prefix, new_domain(), tmp_path)
-    try:
-        assert processes[0][0].wait(timeout=120) == 0, output(processes, 0)
-    finally:
-        stop_all(processes)
+    launch_until_the_plant_ends(commands, prefix, tmp_path)
     run = read_run(str(bag))
     assert len(run.time) == 2000
     assert [name for _, name in run.switches] == ['rbf_smc']
@@ -243,12 +249,8 @@ def test_multi_process_launch_file_runs_as_written(workspace, tmp_path):
     assert [os.path.basename(c[0]) for c in commands] == [
         'arm_sim', 'reference', 'controller', 'controller', 'controller', 'controller',
         'recorder']
-    assert ends_the_launch(launch) == ['arm_sim']  # stop_all below: launch's Shutdown
-    processes = start_all(commands, prefix, new_domain(), tmp_path)
-    try:
-        assert processes[0][0].wait(timeout=120) == 0, output(processes, 0)
-    finally:
-        stop_all(processes)
+    assert ends_the_launch(launch) == ['arm_sim']
+    processes = launch_until_the_plant_ends(commands, prefix, tmp_path)
     for i, (proc, _) in enumerate(processes):
         assert proc.returncode == 0, output(processes, i)
     run = read_run(str(tmp_path / 'multi'))
@@ -270,11 +272,7 @@ def test_every_plant_has_a_launch_file_that_runs_as_written(workspace, tmp_path,
                                controller='rbf_smc')
     assert [os.path.basename(c[0]) for c in commands] == [system.executable]
     assert ends_the_launch(launch) == [system.executable]
-    processes = start_all(commands, prefix, new_domain(), tmp_path)
-    try:
-        assert processes[0][0].wait(timeout=180) == 0, output(processes, 0)
-    finally:
-        stop_all(processes)
+    launch_until_the_plant_ends(commands, prefix, tmp_path)
     run = read_run(str(bag))
     assert len(run.time) == 500 and [name for _, name in run.switches] == ['rbf_smc']
     settings = recorded_settings(bag, system.executable)

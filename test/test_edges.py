@@ -88,14 +88,13 @@ CASES = {
                                   'unknown controller [1, 2]'),
     'huge value echoed': (['simulate', '--set', 'smc.k=' + 'x' * 100000], 'characters)'),
     'bag on /proc': (['simulate', '--bag', '/proc/smc_control_bag'], 'cannot write'),
-    'bag under a missing directory': (['simulate', '--bag', '{tmp}/no/such/bag'],
-                                      'does not exist'),
+    'bag under a file': (['simulate', '--bag', '{existing_file}/bag'], 'is not a directory'),
     'bag that exists': (['simulate', '--bag', '{existing_dir}'], 'exists already'),
     'json onto a file': (['analyze', '{bag}', '--json', '{existing_file}'], 'exists already'),
     'json onto a directory': (['analyze', '{bag}', '--json', '{existing_dir}'],
                               'a directory of that name exists'),
-    'json under a missing directory': (['analyze', '{bag}', '--json', '{tmp}/no/r.json'],
-                                       'does not exist'),
+    'json under a file': (['analyze', '{bag}', '--json', '{existing_file}/r.json'],
+                          'is not a directory'),
     'csv onto a file': (['analyze', '{bag}', '--csv', '{existing_file}'], 'exists already'),
     'plots onto a file': (['analyze', '{bag}', '--plots', '{existing_file}'],
                           'a file of that name exists'),
@@ -185,6 +184,17 @@ def test_bad_input_is_one_line_exit_2_and_nothing_overwritten(case, places):
     assert len(lines) == 1 and len(lines[0]) < 700, done.stderr[:2000]
     assert expected in done.stderr, done.stderr
     assert files_under(places['tmp']) == before  # nothing written, changed or left behind
+
+
+def test_missing_parent_directories_are_created_as_ros2_bag_record_does(tmp_path):
+    # issue 24: in a fresh clone the README's first command ended "directory ... does not exist"
+    bag = tmp_path / 'runs' / 'new' / 'bag'
+    done = cli('simulate', '--duration', '0.01', '--quiet', '--bag', str(bag))
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / 'runs' / 'new' / 'bag' / 'metadata.yaml').is_file()
+    done = cli('analyze', str(tmp_path / 'runs' / 'new' / 'bag'), '--json',
+               str(tmp_path / 'out' / 'deeper' / 'r.json'))
+    assert done.returncode == 0 and (tmp_path / 'out' / 'deeper' / 'r.json').is_file()
 
 
 def test_every_float_literal_a_user_types_is_a_number():

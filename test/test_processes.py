@@ -82,5 +82,8 @@ def test_a_stopped_command_ends_its_processes_and_leaves_nothing(command, signum
     assert run.returncode == code, err
     assert 'Traceback' not in err and err.strip().splitlines()[-1].endswith(
         'terminated' if signum == signal.SIGTERM else 'interrupted'), err
+    deadline = time.monotonic() + 10  # an orphaned worker takes a moment to be reaped
+    while [pid for pid in workers if alive(pid)] and time.monotonic() < deadline:
+        time.sleep(0.1)
     assert not [pid for pid in workers if alive(pid)]
     assert os.listdir(tmp_path) == []  # no output, no temporary directory

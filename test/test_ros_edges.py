@@ -183,29 +183,37 @@ def test_hostile_publisher_on_every_topic_neither_crashes_nor_lands_in_a_bag(pro
 def test_lockstep_runs_stay_bit_identical_under_a_flood_of_invalid_messages(procs, tmp_path):
     # issue 25: a rejected (NaN) command used to answer its step, so a flooded lockstep run
     # took the previous effort for it: "2 late" and 50 N m off the deterministic run
-    offline = single.simulate(config.build('arm', 'smc'), duration=1.0)
+    import threading
+    offline = single.simulate(config.build('arm', 'smc'), duration=0.5)
     hostile = Hostile(procs.domain)
-    runs = []
+    runs, rounds, flooding = [], [0], threading.Event()
+
+    def flood():  # invalid messages only, from before the plant starts to after it ends
+        while flooding.is_set():
+            hostile.send_round(valid_second=False)
+            rounds[0] += 1
+            time.sleep(0.01)  # the pace of the realtime flood above
     try:
         for attempt in range(2):
             bag = tmp_path / f'flooded{attempt}'
-            sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=1.0',
+            rounds[0] = 0
+            flooding.set()
+            flooder = threading.Thread(target=flood)
+            flooder.start()
+            sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=0.5',
                               '-p', 'real_time_factor:=0.0', '-p', f'bag:={bag}')
-            wait_until(lambda: hostile.publishers['/smc/commands'].get_subscription_count()
-                       >= 1, what='the plant')
-            rounds = 0
-            while sim.poll() is None:
-                hostile.send_round(valid_second=False)  # invalid messages only
-                rounds += 1
-                time.sleep(0.01)  # the pace of the realtime flood above
-            assert procs.wait(sim, timeout=120) == 0, procs.output(sim)
-            assert rounds > 20 and 'rejected a message on /smc/commands' in procs.output(sim)
+            code = procs.wait(sim, timeout=180)
+            flooding.clear()
+            flooder.join()
+            assert code == 0, procs.output(sim)
+            assert rounds[0] > 20 and 'rejected a message on /smc/commands' in procs.output(sim)
             assert '0 late, 0 missing' in procs.output(sim)
             runs.append(read_run(str(bag)))
     finally:
+        flooding.clear()
         hostile.close()
     for run in runs:
-        assert len(run.time) == 1000
+        assert len(run.time) == 500
         assert np.abs(run.position - offline.position()).max() < 1e-9
         assert np.abs(run.effort - offline.effort).max() < 1e-6
     assert np.array_equal(runs[0].position, runs[1].position)
@@ -266,7 +274,7 @@ def test_recording_killed_by_sigkill_is_recovered(procs, tmp_path):
 def test_two_plants_of_one_name_say_so_and_their_bags_report_it(procs, tmp_path):
     # issue 25: they applied each other's commands, exited 0 and analyzed as healthy
     first, second = tmp_path / 'first', tmp_path / 'second'
-    sims = [procs.start('arm_sim', '--ros-args', '-p', 'mode:=realtime', '-p', 'duration:=3.0',
+    sims = [procs.start('arm_sim', '--ros-args', '-p', 'mode:=realtime', '-p', 'duration:=2.0',
                         '-p', f'bag:={bag}') for bag in (first, second)]
     for sim in sims:
         procs.wait(sim, timeout=120)

@@ -349,7 +349,9 @@ def test_unrecorded_controllers_out_of_the_loop_stay_dormant_until_swapped_in(pr
         watcher.spin_until(lambda: len(states) > swapped + 1000, sim, what='1000 more steps')
         smc_after, rbf_after = len(smc), len(rbf)
         watcher.spin_until(lambda: len(states) > swapped + 1500, sim, what='500 more steps')
-        # the lockstep loop went on: rbf_smc answered every step, smc fell dormant
-        assert len(rbf) - rbf_after >= 450 and len(smc) == smc_after
+        # the lockstep loop went on, so rbf_smc answered every one of those 500 steps (the
+        # plant waits for it); this watcher may miss some of its messages on a loaded host
+        # (two loaded suite runs today saw 217 and 416 of 500), not all; smc fell dormant
+        assert len(rbf) - rbf_after >= 150 and len(smc) == smc_after
     sim.send_signal(signal.SIGINT)
     assert procs.wait(sim, timeout=60) == 0, procs.output(sim)

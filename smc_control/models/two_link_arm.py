@@ -13,7 +13,8 @@ measured from the horizontal, so gravity enters through cosines, and
     G = [p4 g cos q1 + p5 g cos(q1 + q2),  p5 g cos(q1 + q2)]
 
 The thesis prints H21 = p2 + 2 p3 cos q2 (3.82; H must be symmetric), C11 with
-q2 in place of dq2 (3.83) and V1 with theta1 for sin(theta2) (3.30); the forms
+q2 in place of dq2 (3.83), and for the term -mu (2 dq1 dq2 + dq2^2) sin q2 of 3.30
+theta1 in place of sin(theta2), no minus sign and theta1 without its dot; the forms
 above are the ones the Lagrange equations 3.24 and 3.25 give.  For point masses
 m1, m2 at the ends of links of lengths l1, l2 the p-vector is
 

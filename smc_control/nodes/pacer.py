@@ -1,8 +1,9 @@
 """
 Wall-clock pacing of the plant's steps: one period of dt / real_time_factor each.
 
-A realtime run that falls more than ten periods behind skips ahead instead of
-racing to catch up; a lockstep run with ``real_time_factor`` > 0 is slowed to
+A realtime run that falls more than ten periods behind restarts its pace from
+now instead of racing to catch up (simulated time then runs slower than the
+wall clock; no step is skipped); a lockstep run with ``real_time_factor`` > 0 is slowed to
 that pace once each step is answered.
 """
 
@@ -27,10 +28,14 @@ class Pacer:
     def next_step(self) -> None:
         """Move the deadline one period on (skipping ahead when far behind)."""
         self.deadline += self.period
-        if self.skip_ahead and time.monotonic() > self.deadline + 10 * self.period:
-            self.logger.warn('falling behind real time; skipping ahead',
+        now = time.monotonic()
+        if self.skip_ahead and now > self.deadline + 10 * self.period:
+            self.logger.warn(f'falling behind real time ({now - self.deadline:.3f} s late): a '
+                             f'step takes longer than {self.period * 1e3:g} ms here, so '
+                             'simulated time now runs slower than the wall clock (no step '
+                             'is skipped; the pace restarts from now)',
                              throttle_duration_sec=5.0)
-            self.deadline = time.monotonic() + self.period
+            self.deadline = now + self.period
 
     def spin_until_deadline(self, executor, stopped, served) -> None:
         """

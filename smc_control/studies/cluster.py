@@ -18,7 +18,9 @@ chunks it held: the scheduler runs them again on another worker (up to its
 
 import logging
 import math
+import os
 import re
+import signal
 import threading
 import time
 from typing import Callable, List, Optional, Sequence
@@ -72,6 +74,7 @@ class Engine:
         ``stall_timeout`` seconds; ``say`` tells what it waits for meanwhile.
         """
         self.client = self._cluster = None
+        self._worker_pids = []
         self.workers = workers
         self.stall_timeout = stall_timeout
         self.say = say
@@ -94,6 +97,8 @@ class Engine:
                                          processes=True, dashboard_address=':0',
                                          silence_logs=logging.ERROR)
             self.client = Client(self._cluster)
+            # the nannies' worker processes are not this process's children: kept to end them
+            self._worker_pids = list(self.client.run(os.getpid).values())
 
     def describe(self) -> str:
         """Say where the chunks run."""
@@ -186,6 +191,11 @@ class Engine:
                 for child in multiprocessing.active_children():
                     child.terminate()
                     child.join(timeout=CLOSE_TIMEOUT)
+                for pid in self._worker_pids:
+                    try:
+                        os.kill(pid, signal.SIGKILL)
+                    except OSError:
+                        pass  # gone already, as it should be
 
     def __enter__(self):
         """Use as a context manager."""

@@ -92,7 +92,8 @@ LIU_CHAP6_1 = Scenario(
         'plant.disturbance_omega': 1.0},
     source='J. Liu, MATLAB example chap6_1 (controller chap6_1ctrl.m): c1 = c2 = 35, '
     'xite = D + 0.1 with D = 10, ut divided by gx + 0.001; x0 = [pi/60, 0], '
-    'x1d = 0.1 sin(pi t); on the plant the disturbance 10 sin t that D bounds')
+    'x1d = 0.1 sin(pi t); on the plant the disturbance 10 sin t that D bounds (assumed: '
+    "Liu's plant file for chap6_1 was not found, only its controller)")
 SCENARIOS = (
     Scenario('arm_smc', 'arm', 'smc', '5.1.1 SMC, point-mass arm (3.55)'),
     Scenario('arm_rbf_smc', 'arm', 'rbf_smc', '5.1.2 RBF-SMC, Liu arm with friction and '
