@@ -133,3 +133,27 @@ def test_loop_executor_falls_back_to_the_stock_one_on_another_rclpy(monkeypatch)
         round_trip(stock, node, node, '/fallback', 3.0)
     finally:
         rclpy.shutdown(context=context)
+
+
+def test_the_recorder_gives_a_state_the_effort_of_the_next_only_when_it_is_the_next_step():
+    # issue 24: a recorder that lost a state attached the effort of a later step to the one
+    # before the loss; now that state is left out (and counted), not recorded wrongly
+    from types import SimpleNamespace
+    from sensor_msgs.msg import JointState
+    from smc_control.bag import contract
+    from smc_control.nodes.recorder_node import _period_ns, RecorderNode
+
+    def state(ns):
+        msg = JointState()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 10**9)
+        return msg
+    assert _period_ns('params: {"/**": {ros__parameters: {rate: 1000.0}}}') == 1_000_000
+    assert _period_ns('not: [a run config') is None
+    recorder = SimpleNamespace(period_ns=contract.step_ns(1, 1e-3), shortest_gap=None)
+    step = RecorderNode._next_step
+    assert step(recorder, state(contract.step_ns(6, 1e-3)), state(contract.step_ns(7, 1e-3)))
+    assert not step(recorder, state(contract.step_ns(6, 1e-3)), state(contract.step_ns(8, 1e-3)))
+    guessing = SimpleNamespace(period_ns=None, shortest_gap=None)  # before /run_config
+    assert step(guessing, state(0), state(2_000_000))
+    assert step(guessing, state(2_000_000), state(3_000_000))
+    assert not step(guessing, state(3_000_000), state(5_000_000))

@@ -34,6 +34,7 @@ from .endpoints import LATCHED_QOS, STEP_QOS, subscription
 from .live_bag import LiveBag
 from .process import spin_nodes
 from .ros_params import DeclaredParams
+from .. import safe_yaml
 from ..bag import cdr, contract
 from ..outputs import WriteFailed
 from ..parameters import Param
@@ -60,6 +61,9 @@ class RecorderNode(Node):
         self.rejects = wire.Rejects(self.get_logger())
         self.clock_ns = 0
         self.held = None
+        #: the run's control period [ns] once /run_config says it, the shortest gap until then
+        self.period_ns = self.shortest_gap = None
+        self.unattributed = 0
         self.subscribed, self.mistyped = set(), set()
         self._discover()
         self.create_timer(0.2, self._discover)
@@ -98,13 +102,34 @@ class RecorderNode(Node):
             self.bag.write_raw(topic, msgtype, self.clock_ns, data)
         elif msgtype == contract.JOINT_STATE_TYPE:
             if self.held is not None:  # contract.recorded_effort: the next live one has it
-                self.held.effort = msg.effort
-                self.bag.write(topic, contract.stamp_ns(self.held.header.stamp), self.held)
+                if self._next_step(self.held, msg):
+                    self.held.effort = msg.effort
+                    self.bag.write(topic, contract.stamp_ns(self.held.header.stamp), self.held)
+                else:  # the state in between was lost: the effort of the held one is unknown
+                    self.unattributed += 1
             self.held = msg
         elif msgtype == contract.TRAJECTORY_TYPE:
             self.bag.write_raw(topic, msgtype, contract.stamp_ns(msg.header.stamp), data)
         else:
+            if topic == contract.RUN_CONFIG:
+                self.period_ns = _period_ns(msg.data) or self.period_ns
             self.bag.write_raw(topic, msgtype, self.clock_ns, data)
+
+    def _next_step(self, held, msg) -> bool:
+        """
+        Say whether ``msg`` is the state of the step right after ``held``'s.
+
+        Only then does its effort (the one applied over ``held``'s step) belong
+        to ``held``.  The period is the run's (``/run_config``), else the
+        shortest gap seen between two states.
+        """
+        gap = contract.stamp_ns(msg.header.stamp) - contract.stamp_ns(held.header.stamp)
+        if gap <= 0:
+            return False
+        if self.period_ns is None:
+            self.shortest_gap = gap if self.shortest_gap is None else min(self.shortest_gap, gap)
+        period = self.period_ns or self.shortest_gap
+        return abs(gap - period) <= 1  # the stamps are k dt rounded to a nanosecond
 
     def close(self):
         """Write the last held state (with the effort it reports) and close the bag."""
@@ -112,12 +137,27 @@ class RecorderNode(Node):
         if bag is None:
             return
         held, self.held = self.held, None
+        if self.unattributed:
+            self.get_logger().warn(
+                f'{self.unattributed} states not recorded: the state after each was lost in '
+                'transit, and with it the effort applied over its step (the bag says so by '
+                'its gaps; a lockstep plant that records its own bag loses none)')
         if held is not None:
             try:
                 bag.write(contract.JOINT_STATES, contract.stamp_ns(held.header.stamp), held)
             except WriteFailed as error:  # the partial bag is gone; close says nothing more
                 self.get_logger().error(str(error))
         bag.close()
+
+
+def _period_ns(run_config_text: str):
+    """Return the control period [ns] a /run_config text gives, or None."""
+    try:
+        document = safe_yaml.load(run_config_text, contract.RUN_CONFIG)
+        rate = float(document['params']['/**']['ros__parameters']['rate'])
+    except (ValueError, TypeError, KeyError):
+        return None
+    return contract.step_ns(1, 1.0 / rate) if rate > 0 else None
 
 
 def bag_qos(profile) -> Qos:
