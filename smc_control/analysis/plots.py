@@ -68,11 +68,11 @@ def plot_run(run: RunData, directory: str) -> List[str]:
         written.append(_save(fig, directory, f'velocity_{joint}.png'))
 
     fig, axes = plt.subplots(figsize=(7, 3.2))
-    for j, joint in enumerate(run.joint_names):
-        axes.plot(run.time, run.error[:, j],
+    for j, joint in enumerate(run.joint_names):  # log: the error after the transient shows
+        axes.plot(run.time, np.abs(run.error[:, j]),
                   label=f'{joint} [{joint_unit(joint, run.descriptor)}]')
-    axes.set(xlabel='time [s]', ylabel='tracking error e = desired - actual',
-             title='Tracking error')
+    axes.set(xlabel='time [s]', ylabel='|e| = |desired - actual|', yscale='log',
+             title='Tracking error (log scale)')
     axes.legend()
     _mark_switches(axes, run)
     written.append(_save(fig, directory, 'tracking_error.png'))
@@ -98,7 +98,9 @@ def _internals(run: RunData, directory: str) -> List[str]:
             for k in sliding:
                 axes.plot(series.time, series.values[:, k], label=series.labels[k],
                           linewidth=0.8)
-            axes.set(xlabel='time [s]', ylabel='sliding variable s', yscale='symlog',
+            units = {joint_unit(joint, run.descriptor) for joint in run.joint_names}
+            unit = f'{units.pop()}/s' if len(units) == 1 else 'joint units/s'
+            axes.set(xlabel='time [s]', ylabel=f'sliding variable s [{unit}]', yscale='symlog',
                      title=f'Sliding variable of {controller}')
             axes.yaxis.set_major_formatter(PLAIN_TICKS)
             axes.legend()
