@@ -55,10 +55,14 @@ def test_a_reproduction_too_short_to_measure_is_refused(duration, message, tmp_p
     assert message in capsys.readouterr().err and not (tmp_path / 'r').exists()
 
 
+STUDY = ['robustness', '--controller', 'smc', '--samples', '20000', '--duration', '5',
+         '--workers', '2', '--json', 'r.json']
+#: command, and seconds between its first child process and the signal
 STOPPED = {
-    'reproduce': ['reproduce', '--out', 'r', '--jobs', '2', '--duration', '5'],
-    'local cluster': ['robustness', '--controller', 'smc', '--samples', '20000', '--duration',
-                      '5', '--workers', '2', '--json', 'r.json'],
+    'reproduce': (['reproduce', '--out', 'r', '--jobs', '2', '--duration', '5'], 2.0),
+    'local cluster': (STUDY, 2.0),
+    # half-started, distributed can neither use nor close a cluster: the signal waits
+    'local cluster starting': (STUDY, 0.0),
 }
 
 
@@ -66,17 +70,18 @@ STOPPED = {
 @pytest.mark.parametrize('signum, code', [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_a_stopped_command_ends_its_processes_and_leaves_nothing(command, signum, code,
                                                                  tmp_path):
-    run = subprocess.Popen([f'{BIN}/smc_control'] + STOPPED[command], cwd=tmp_path,
+    argv, delay = STOPPED[command]
+    run = subprocess.Popen([f'{BIN}/smc_control'] + argv, cwd=tmp_path,
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
-    while len(children(run.pid)) < 2 and time.monotonic() < deadline:
-        time.sleep(0.05)  # the workers exist and are at work
-    time.sleep(2.0)  # at work: well inside the first scenarios or chunks
+    while len(children(run.pid)) < (2 if delay else 1) and time.monotonic() < deadline:
+        time.sleep(0.01)  # the workers exist
+    time.sleep(delay)  # at work: well inside the first scenarios or chunks
     workers, queue = [], children(run.pid)
     while queue:  # and their children (a local cluster's nannies start the workers)
         workers.append(queue.pop())
         queue += children(workers[-1])
-    assert len(workers) >= 2, run.stderr.read() if run.poll() is not None else workers
+    assert len(workers) >= (2 if delay else 1), run.stderr.read() if run.poll() else workers
     run.send_signal(signum)
     out, err = run.communicate(timeout=60)
     assert run.returncode == code, err

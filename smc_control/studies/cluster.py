@@ -16,6 +16,7 @@ chunks it held: the scheduler runs them again on another worker (up to its
 ``distributed.scheduler.allowed-failures`` times, 3 by default).
 """
 
+import contextlib
 import logging
 import math
 import os
@@ -93,12 +94,16 @@ class Engine:
             self.client = _connect(Client, scheduler)
             self.workers = self.worker_count()
         else:
-            self._cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
-                                         processes=True, dashboard_address=':0',
-                                         silence_logs=logging.ERROR)
-            self.client = Client(self._cluster)
-            # the nannies' worker processes are not this process's children: kept to end them
-            self._worker_pids = list(self.client.run(os.getpid).values())
+            with _deferred_interrupts() as caught:
+                self._cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
+                                             processes=True, dashboard_address=':0',
+                                             silence_logs=logging.ERROR)
+                self.client = Client(self._cluster)
+                # the nannies' workers are not this process's children: kept to end them
+                self._worker_pids = list(self.client.run(os.getpid).values())
+            if caught:  # interrupted while it started: end it, then take the interruption
+                self.close()
+                signal.raise_signal(caught[0])
 
     def describe(self) -> str:
         """Say where the chunks run."""
@@ -183,19 +188,25 @@ class Engine:
         client, cluster, self.client, self._cluster = self.client, self._cluster, None, None
         if client is not None:
             client.close(timeout=CLOSE_TIMEOUT)
-        if cluster is not None:
-            import multiprocessing
+        if cluster is None:
+            return
+        import multiprocessing
+        try:
+            cluster.close(timeout=CLOSE_TIMEOUT)
+        except Exception:  # a cluster interrupted while it started: its processes end below
+            pass
+        for child in multiprocessing.active_children():
+            child.terminate()
+            child.join(timeout=CLOSE_TIMEOUT)
+        for pid in self._worker_pids:
             try:
-                cluster.close(timeout=CLOSE_TIMEOUT)
-            finally:
-                for child in multiprocessing.active_children():
-                    child.terminate()
-                    child.join(timeout=CLOSE_TIMEOUT)
-                for pid in self._worker_pids:
-                    try:
-                        os.kill(pid, signal.SIGKILL)
-                    except OSError:
-                        pass  # gone already, as it should be
+                os.kill(pid, signal.SIGKILL)
+            except OSError:
+                pass  # gone already, as it should be
+        # distributed closes every cluster not closed again at exit, and prints a traceback
+        # for one interrupted while it started: this one is closed
+        from distributed.core import Status
+        cluster.status = Status.closed
 
     def __enter__(self):
         """Use as a context manager."""
@@ -204,6 +215,29 @@ class Engine:
     def __exit__(self, *exc):
         """Close on the way out."""
         self.close()
+
+
+@contextlib.contextmanager
+def _deferred_interrupts():
+    """
+    Hold SIGINT and SIGTERM back while a local cluster starts; yield the ones that came.
+
+    Interrupted half-way, distributed can neither use nor close a cluster (its
+    own exit hook then prints a traceback); so the signal waits until the
+    cluster is whole, which the caller then closes before taking the signal.
+    """
+    caught = []
+    if threading.current_thread() is not threading.main_thread():
+        yield caught
+        return
+    wanted = (signal.SIGINT, signal.SIGTERM)
+    previous = {sig: signal.signal(sig, lambda signum, frame: caught.append(signum))
+                for sig in wanted}
+    try:
+        yield caught
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def _connect(client_type, scheduler: str):
