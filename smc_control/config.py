@@ -34,8 +34,8 @@ from .systems import get_system, System
 from .trajectories import Trajectory
 
 
-#: a controller's name, the first token of its topics /<name>/commands and /<name>/state
-#: a controller's name: one ROS name token, short enough for every topic built from it
+#: a controller's name, the first token of its topics /<name>/commands and /<name>/state:
+#: one ROS name token, short enough for every topic built from it
 CONTROLLER_NAME = r'[A-Za-z][A-Za-z0-9_]{0,63}'
 #: run parameters every node reads (from the ``/**`` section of a params file)
 SHARED_RUN_KEYS = ('rate', 'clock_rate')

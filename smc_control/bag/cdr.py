@@ -121,35 +121,36 @@ def walk(data: bytes, fields, strict: bool = False) -> Layout:
     return Layout(len(data), doubles, stamps, strings, end + 4)
 
 
-def problem(data: bytes, msgtype: str) -> Optional[str]:
+def checked(data: bytes, msgtype: str) -> Tuple[Optional[str], bytes]:
     """
-    Return why ``data`` is no ``msgtype`` the standard decoders read (or None if it is one).
+    Return (why ``data`` is no ``msgtype`` the standard decoders read, or None; its bytes).
 
     rclpy's deserializer takes bytes that rosbags, mcap_ros2 and Foxglove's
     reader refuse (a string without its NUL or past the end, invalid UTF-8);
     what a node records must be readable by all of them, so it must pass this
     too.  Every field of the type is checked, not only those read.  Bytes after
-    the message are no problem here (Fast DDS leaves 4 to 12 of them after its
-    own messages); :func:`exact` drops them before a message is recorded.
+    the message are no problem (Fast DDS leaves 4 to 12 of them after its own
+    messages), but rosbags refuses more than 3: the bytes returned for a
+    well-formed message stop where it ends, to be recorded as far as it goes.
+    One walk of the message gives both.
     """
     if len(data) < 4 or bytes(data[:2]) != b'\x00\x01':
-        return 'not little-endian CDR (encapsulation header)'
+        return 'not little-endian CDR (encapsulation header)', data
     try:
-        walk(data, LAYOUTS[msgtype], strict=True)
+        end = walk(data, LAYOUTS[msgtype], strict=True).end
     except (ValueError, struct.error) as error:  # UnicodeDecodeError is a ValueError
-        return f'malformed CDR: {error}'
-    return None
+        return f'malformed CDR: {error}', data
+    return None, (data if end + MAX_TRAILING >= len(data) else bytes(data[:end]))
+
+
+def problem(data: bytes, msgtype: str) -> Optional[str]:
+    """Return why ``data`` is no ``msgtype`` the standard decoders read, or None (checked)."""
+    return checked(data, msgtype)[0]
 
 
 def exact(data: bytes, msgtype: str) -> bytes:
-    """
-    Return a well-formed message (``problem`` is None) without the bytes after it.
-
-    rosbags refuses a message followed by more than 3 bytes, so a message
-    recorded from another publisher is recorded as far as it goes.
-    """
-    end = walk(data, LAYOUTS[msgtype]).end
-    return data if end + MAX_TRAILING >= len(data) else bytes(data[:end])
+    """Return a well-formed message without the bytes after it (:func:`checked`)."""
+    return checked(data, msgtype)[1]
 
 
 def decode(raw: Sequence[bytes], msgtype: str, fallback) -> Tuple[np.ndarray, Dict]:

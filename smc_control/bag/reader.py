@@ -84,16 +84,15 @@ def _open_reader(path: str):
         raise BagError(f'no such bag: {path}')
     if os.path.isdir(path) and not os.path.exists(os.path.join(path, 'metadata.yaml')):
         raise BagError(f'{path} is not a rosbag2 bag (no metadata.yaml)')
-    files = [os.path.join(path, name) for name in os.listdir(path)] if os.path.isdir(path) \
-        else [path]
+    files = [path] if not os.path.isdir(path) else [
+        os.path.join(path, name) for name in os.listdir(path) if name.endswith(('.yaml', '.mcap'))]
     for name in files:  # a FIFO or a device would block the reader, or never end
-        if name.endswith(('.yaml', '.mcap')) or name == path:
-            try:
-                check_regular(name)
-            except NotARegularFile as error:
-                raise BagError(f'not a bag: {error}') from None
-            except OSError:
-                continue  # a dangling link, say: the reader says what it misses
+        try:
+            check_regular(name)
+        except NotARegularFile as error:
+            raise BagError(f'not a bag: {error}') from None
+        except OSError:
+            continue  # a dangling link, say: the reader says what it misses
     try:
         reader = Reader(path)
         reader.open()

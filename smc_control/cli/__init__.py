@@ -504,7 +504,7 @@ def _sampling_parser(sub):
     parser.add_argument('--laws', nargs='+', metavar='NAME',
                         help='switching functions (default: sign, saturation, '
                         'super_twisting, implicit)')
-    parser.add_argument('--duration', type=number(), default=4.0,
+    parser.add_argument('--duration', type=number(0.1, 60.0), default=4.0,
                         help='simulated seconds per run; the last half is measured')
     parser.add_argument('--json', help='write the figures and slopes as JSON')
     parser.add_argument('--plots', help='write sampling.png into this directory')
@@ -527,8 +527,6 @@ def cmd_sampling(args) -> int:
     if unknown or len(set(laws)) != len(laws):
         raise UsageError(f'--laws takes distinct names of {", ".join(KINDS)}; got '
                          f'{" ".join(laws)}')
-    if not 0.1 <= args.duration <= 60:
-        raise UsageError(f'--duration must be in [0.1, 60] s, got {args.duration:g}')
     _check_outputs(args, json='file', plots='directory')
     runs = len(periods) * len(laws)
     summary = sampling.study(laws, periods, args.duration,

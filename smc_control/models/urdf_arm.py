@@ -186,7 +186,7 @@ def parse(text: str, name: str) -> Description:
         else:
             problem = None
     if problem is not None:
-        reason = ' '.join(said()[:1]) or str(problem)
+        reason = ' '.join(said[:1]) or str(problem)
         raise ValueError(f'{name}: Pinocchio cannot build it: {reason}') from None
     if tuple(model.names)[1:] != names or model.nq != model.nv:
         raise ValueError(f'{name}: Pinocchio orders the joints {tuple(model.names)[1:]}; '
@@ -202,9 +202,9 @@ def _native_stderr():
     """
     Capture what native code writes to file descriptor 2 inside the block.
 
-    Yields a function that returns the captured lines that say something
-    (urdfdom's "Error: ..." and the like), so that a refusal is one line
-    instead of a C++ library's lines followed by ours.
+    Yields the list that, once the block is left, holds the captured lines that
+    say something (urdfdom's "Error: ..." and the like), so that a refusal is
+    one line instead of a C++ library's lines followed by ours.
     """
     sys.stderr.flush()
     saved = os.dup(2)
@@ -212,7 +212,7 @@ def _native_stderr():
         os.dup2(sink.fileno(), 2)
         lines = []
         try:
-            yield lambda: lines
+            yield lines
         finally:
             os.dup2(saved, 2)
             os.close(saved)

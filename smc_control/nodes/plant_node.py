@@ -56,7 +56,7 @@ from .pacer import Pacer
 from .ros_params import declare_plant, DeclaredParams
 from .supervisor import EffortSupervisor, STAT_LABELS
 from .. import config as run_config
-from ..bag import cdr, contract, fixed
+from ..bag import contract, fixed
 from ..bag.writer import BagWriteError, run_config_text
 from ..loop.plant import PlantIntegrator, SimulationDiverged
 from ..systems import get_system
@@ -127,7 +127,7 @@ class PlantNode(Node):
         self.diagnostics = LoopDiagnostics(self.get_name(), run['rate'], run['mode'])
         self.builtin_names = [c for c in system.controllers if c != 'none']
         self.controller_names = []  # every controller subscribed to, built-in or not
-        #: (controller, commands or state) -> (step, bytes) of the last answer recorded
+        #: a controller's command or state topic -> (step, bytes) of the last answer recorded
         self.recorded_answers = {}
         self.barrier = StepBarrier(self, self.controller_names, self.builtin_names,
                                    recording=self.bag is not None, run=run)
@@ -199,22 +199,16 @@ class PlantNode(Node):
         if fast is not None:
             values = fast[1][0]
         else:  # another publisher's: the full deserializer, None for malformed bytes
-            msg = wire.deserialize(data, Float64MultiArray)
+            msg, data = wire.take(data, Float64MultiArray)  # data: as decoders read it
             values = None if msg is None else msg.data
-            if msg is not None:
-                data = cdr.exact(data, contract.ARRAY_TYPE)  # recorded as decoders read it
         reason = self.supervisor.offer(name, values, self.step, arrival)
         if reason:  # a rejected command answers no step: lockstep waits for a valid one
             return self.rejects(contract.commands_topic(name), reason)
         self.barrier.heard(name, 'commands')
         if self.tick_due and name == self.active:
             self._tick()  # the step's answer is in: the loop is idle until the next step
-        # only valid commands reach the bag, as the integrator, and an answer sent again
-        # to a nudge only once
-        if self.recorded_answers.get((name, 'commands')) != (self.step, bytes(data)):
-            self.recorded_answers[(name, 'commands')] = (self.step, bytes(data))
-            self._record_raw(contract.commands_topic(name), contract.ARRAY_TYPE, data,
-                             self.step)
+        # only valid commands reach the bag, as the integrator
+        self._record_answer(name, contract.commands_topic(name), data)
 
     def _on_controller_state(self, name, data):
         self.callbacks_served += 1
@@ -224,10 +218,9 @@ class PlantNode(Node):
         if fast is not None:
             problem = contract.array_problem(fast[1][0])
         else:
-            msg = wire.deserialize(data, Float64MultiArray)
+            msg, data = wire.take(data, Float64MultiArray)
             if msg is None:
                 return self.rejects(topic, 'not a Float64MultiArray')
-            data = cdr.exact(data, contract.ARRAY_TYPE)
             labels = [dim.label for dim in msg.layout.dim]
             problem = contract.array_problem(msg.data, labels=labels)
             if problem is None and layout is None:
@@ -235,8 +228,13 @@ class PlantNode(Node):
         if problem:
             return self.rejects(topic, problem)
         self.barrier.heard(name, 'state')
-        if self.recorded_answers.get((name, 'state')) != (self.step, bytes(data)):
-            self.recorded_answers[(name, 'state')] = (self.step, bytes(data))
+        self._record_answer(name, topic, data)
+
+    def _record_answer(self, name, topic, data):
+        """Record controller ``name``'s answer on ``topic``, once: a nudge may bring it again."""
+        answer = (self.step, bytes(data))
+        if self.recorded_answers.get(topic) != answer:
+            self.recorded_answers[topic] = answer
             self._record_raw(topic, contract.ARRAY_TYPE, data, self.step)
 
     def _on_reference(self, data):
@@ -246,10 +244,9 @@ class PlantNode(Node):
             t_ns, arrays = fast
             problem = contract.reference_problem(self.names, *arrays)
         else:
-            msg = wire.deserialize(data, JointTrajectory)
+            msg, data = wire.take(data, JointTrajectory)
             if msg is None or not msg.points:
                 return self.rejects(contract.REFERENCE, 'not a JointTrajectory with a point')
-            data = cdr.exact(data, contract.TRAJECTORY_TYPE)
             point = msg.points[0]
             t_ns = contract.stamp_ns(msg.header.stamp)
             problem = (contract.reference_problem(msg.joint_names, point.positions,

@@ -35,7 +35,7 @@ from .live_bag import LiveBag
 from .process import spin_nodes
 from .ros_params import DeclaredParams
 from .. import safe_yaml
-from ..bag import cdr, contract
+from ..bag import contract
 from ..outputs import WriteFailed
 from ..parameters import Param
 
@@ -90,13 +90,11 @@ class RecorderNode(Node):
     def _on(self, topic, msgtype, data):
         if self.bag is None:
             return
-        msg = wire.deserialize(data, TYPES[msgtype])
+        msg, data = wire.take(data, TYPES[msgtype])  # data: as every decoder reads it
         problem = (f'not a {msgtype}' if msg is None  # such bytes make a bag unreadable
                    else _problem(msgtype, msg))
         if problem:
             return self.rejects(topic, problem)
-        if msgtype in cdr.LAYOUTS:  # recorded as every decoder reads it
-            data = cdr.exact(data, msgtype)
         if msgtype == contract.CLOCK_TYPE:
             self.clock_ns = contract.stamp_ns(msg.clock)
             self.bag.write_raw(topic, msgtype, self.clock_ns, data)

@@ -47,18 +47,26 @@ def type_name(msg_type) -> str:
     return f'{msg_type.__module__.split(".")[0]}/msg/{msg_type.__name__}'
 
 
-def deserialize(data: bytes, msg_type):
+def take(data: bytes, msg_type):
     """
-    Return the rclpy message ``data`` holds, or None if it is no ``msg_type``.
+    Return (the rclpy message ``data`` holds or None if it is no ``msg_type``, its bytes).
 
     The contract's types must also be well-formed as the bag's later readers
-    check them (``cdr.problem``), which is stricter than rclpy: what a node
-    takes, it may record.
+    check them (``cdr.checked``), which is stricter than rclpy: what a node
+    takes, it may record, as the bytes returned (the message without what
+    follows it).
     """
     name = type_name(msg_type)
-    if name in cdr.LAYOUTS and cdr.problem(data, name):
-        return None
+    if name in cdr.LAYOUTS:
+        problem, data = cdr.checked(data, name)
+        if problem:
+            return None, data
     try:
-        return deserialize_message(data, msg_type)
+        return deserialize_message(data, msg_type), data
     except Exception:  # rclpy raises bare RuntimeErrors, among others, for malformed bytes
-        return None
+        return None, data
+
+
+def deserialize(data: bytes, msg_type):
+    """Return the rclpy message ``data`` holds, or None if it is no ``msg_type`` (:func:`take`)."""
+    return take(data, msg_type)[0]

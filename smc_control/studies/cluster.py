@@ -156,15 +156,13 @@ class Engine:
                 finished = set()
             now = time.monotonic()
             if finished:
-                if waiting_said:
-                    self.say(f'{self.worker_count()} worker(s) joined; going on')
-                    waiting_said = False
                 pending -= finished
                 done += sum(weight[future.key] for future in finished)
                 last = now
                 if progress:
                     progress(done / total)
-                continue
+                if not waiting_said:
+                    continue  # going well: no need to ask the scheduler for its workers
             workers = self.worker_count()
             if workers == 0 and not waiting_said:
                 self.say(f'waiting for workers: the cluster has none; giving up after '
