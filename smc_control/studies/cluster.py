@@ -94,10 +94,12 @@ class Engine:
             self.client = _connect(Client, scheduler)
             self.workers = self.worker_count()
         else:
+            # the workers' own log lines are silenced: a chunk that fails reaches the client
+            # as its exception, and a stopped study's workers log their scheduler's end
             with _deferred_interrupts() as caught:
                 self._cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
                                              processes=True, dashboard_address=':0',
-                                             silence_logs=logging.ERROR)
+                                             silence_logs=logging.CRITICAL)
                 self.client = Client(self._cluster)
                 # the nannies' workers are not this process's children: kept to end them
                 self._worker_pids = list(self.client.run(os.getpid).values())
