@@ -30,6 +30,10 @@ cartpole_sim:
     watchdog_periods: 20
     plant_only: false
     thread_priority: 0
+    switch_at: -1.0
+    switch_strictness: strict
+    switch_to: ''
+    wait_for_recorder: false
 smc:
   ros__parameters:
     poles: [-2.0, -3.0, -4.0]

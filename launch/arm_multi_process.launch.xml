@@ -1,7 +1,8 @@
 <!--
   The multi-process layout: the plant alone (plant_only), the reference node and
   each arm controller in a process of its own, and, with record:=true, the
-  recorder. Swap controllers with: ros2 param set /arm_sim controller rbf_smc
+  recorder (in lockstep the plant then waits for it, so that it keeps every
+  message). Swap controllers with: ros2 param set /arm_sim controller rbf_smc
   ros2 launch smc_control arm_multi_process.launch.xml duration:=5.0 record:=true bag:=runs/multi
 -->
 <launch>
@@ -21,6 +22,7 @@
     <param name="mode" value="$(var mode)"/>
     <param name="real_time_factor" value="$(var real_time_factor)"/>
     <param name="duration" value="$(var duration)"/>
+    <param name="wait_for_recorder" value="$(var record)"/>
   </node>
   <node pkg="smc_control" exec="reference" name="reference" output="screen">
     <param from="$(var params_file)"/>

@@ -90,6 +90,36 @@ def run_params(system: System) -> tuple:
     )
 
 
+#: the two ways a swap treats a controller it cannot activate (ros2_control's names)
+STRICT, BEST_EFFORT = 'strict', 'best_effort'
+
+
+def ros_run_params() -> tuple:
+    """
+    Declare the plant node's parameters that only a ROS run uses: swaps and the recorder.
+
+    A params file may hold them (a swap stated at start is part of a run);
+    the offline loop runs one controller and only validates them.
+    """
+    return (
+        Param('switch_at', -1.0, 'simulated time [s] of a swap: the first step at or after '
+              'it. Set with controller in one request, the time that change takes effect; at '
+              'start, with switch_to. Negative (or a time already reached) means the next '
+              'step; a time already past when it is set is refused', low=-1.0),
+        Param('switch_strictness', STRICT, 'a swap whose new controller is missing or cannot '
+              'be activated: strict refuses it (the old one stays active), best_effort '
+              'deactivates the old one and runs on with zero effort',
+              choices=(STRICT, BEST_EFFORT)),
+        Param('switch_to', '', 'at start: the controller to swap in at switch_at (empty: '
+              'none), for a run whose swap is part of its parameters',
+              pattern=f'(|{CONTROLLER_NAME})', read_only=True),
+        Param('wait_for_recorder', False, 'lockstep: a recorder node (named recorder) is part '
+              "of the run: start once it subscribes to the loop's topics, and never run "
+              'further ahead of what it has received than its queues hold, so that it keeps '
+              'every message', read_only=True),
+    )
+
+
 def clock_interval(run: dict) -> int:
     """
     Return the control steps between two /clock publications in lockstep mode.
@@ -114,6 +144,8 @@ class RunConfig:
     #: parameters of the simulated plant when they differ from the nominal ``plant`` the
     #: controllers are built with (robustness studies); None means the same
     true_plant: Optional[dict] = None
+    #: the ROS run's own parameters (``ros_run_params``): not part of an offline run
+    ros_run: dict = field(default_factory=dict)
 
     @property
     def dt(self) -> float:
@@ -162,7 +194,8 @@ def default_document(system: System) -> dict:
     ``/**``; the plant node's run parameters and each controller's gains under
     their node names.  The files in ``config/`` hold this document.
     """
-    run = {p.name: p.default for p in run_params(system) if p.name not in SHARED_RUN_KEYS}
+    run = {p.name: p.default for p in run_params(system) + ros_run_params()
+           if p.name not in SHARED_RUN_KEYS}
     shared = {p.name: p.default for p in run_params(system) if p.name in SHARED_RUN_KEYS}
     shared.update(plant={p.name: p.default for p in system.model_params},
                   reference={p.name: p.default for p in system.reference_params})
@@ -266,7 +299,7 @@ def parse_overrides(pairs: Iterable[str]) -> dict:
 
 def declared_keys(system: System) -> list:
     """Return (flattened key, Param) for every key a run of ``system`` accepts."""
-    keys = [(p.name, p) for p in run_params(system)]
+    keys = [(p.name, p) for p in run_params(system) + ros_run_params()]
     keys += [(f'plant.{p.name}', p) for p in system.model_params]
     keys += [(f'reference.{p.name}', p) for p in system.reference_params]
     for name, cls in system.controllers.items():
@@ -325,6 +358,9 @@ def build(system_name: str, controller: Optional[str] = None,
     try:
         plant = resolve(system.model_params, sections['plant'], 'plant')
         system = system.specialize(plant)  # a URDF's joints decide the other sections' sizes
+        ros_names = {p.name for p in ros_run_params()}
+        ros_run = resolve(ros_run_params(), {k: sections['run'].pop(k) for k in ros_names
+                                             if k in sections['run']}, 'run')
         run = resolve(run_params(system), sections['run'], 'run')
         reference = resolve(system.reference_params, sections['reference'], 'reference')
         controllers = {}
@@ -337,4 +373,4 @@ def build(system_name: str, controller: Optional[str] = None,
         raise ConfigError(f'{error}; see `smc_control simulate --system {system.name} '
                           '--list-keys`') from None
     run['controller'] = controller
-    return RunConfig(system, controller, run, plant, reference, controllers)
+    return RunConfig(system, controller, run, plant, reference, controllers, ros_run=ros_run)

@@ -3,7 +3,8 @@ The main job (``make demo``): the thesis's claim on its own arm, shown over ROS 
 
 On Liu's p-vector arm with friction and disturbance (thesis 3.81 to 3.85, the
 arm of 5.1.2), SMC with sign switching drives the arm first; halfway the
-plant's parameter service swaps in RBF-SMC, whose network starts from the
+plant swaps in RBF-SMC (a swap stated in the run's parameters, ``switch_at``
+and ``switch_to``: it lands on that step), whose network starts from the
 weights an earlier run learned.  The steps, all under a new ``runs/demo-*``
 directory:
 
@@ -15,8 +16,8 @@ directory:
    over DDS, localhost only, in ``ROS_DOMAIN_ID`` or a domain of its own) for
    10 s in lockstep, its ``rbf_smc`` loading those weights
    (``rbf_smc.weights_file``) and saving what it learned at shutdown
-   (``rbf_smc_weights_after.npz``), recorded to ``bag``; the swap is requested
-   once simulated time passes 5 s;
+   (``rbf_smc_weights_after.npz``), recorded to ``bag``; the plant activates
+   ``rbf_smc`` and deactivates ``smc`` at the step of 5 s;
 4. the verdict (``analysis.swap``): chattering and RMSE per joint before and
    after the swap, and the figures of the bag in ``figures/``.
 """
@@ -42,7 +43,8 @@ def demo_document(duration: float, bag: str, weights: str, learned: str = '') ->
         '/**': {'ros__parameters': {'plant': dict(ARM.scenarios['rbf_smc']['plant'])}},
         ARM.node_name: {'ros__parameters': {
             'controller': 'smc', 'duration': duration, 'mode': 'lockstep',
-            'real_time_factor': 0.0, 'bag': bag}},
+            'real_time_factor': 0.0, 'bag': bag,
+            'switch_to': 'rbf_smc', 'switch_at': duration / 2}},
         'smc': {'ros__parameters': {'switching': 'sign'}},
         'rbf_smc': {'ros__parameters': dict(RBF_GAINS, weights_file=weights,
                                             save_weights=learned)},
@@ -67,40 +69,31 @@ def learn_weights(document: dict, weights: str) -> None:
         f'learning rbf_smc weights ({WARMUP:g} s offline)', total=WARMUP, unit='sim s'))
 
 
-def _wait_for_half_time(domain: int, plant, half: float) -> float:
-    """Follow /clock until ``half`` seconds; switch; return the sim time of the request."""
+def _follow(domain: int, plant, duration: float) -> None:
+    """Show the run's progress in simulated time, from /clock, until ``plant`` ends."""
     import rclpy
+    from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from rosgraph_msgs.msg import Clock
     from .bag import contract
-    from .nodes.switch import set_controller
     from .progress import Progress
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain)
-    node = Node('demo_switcher', context=context)
+    node = Node('demo_progress', context=context)
     now = [0.0]
     node.create_subscription(Clock, '/clock', lambda m: now.__setitem__(
         0, contract.seconds(contract.stamp_ns(m.clock))), 10)
     try:
-        from rclpy.executors import SingleThreadedExecutor
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
-        progress = Progress('simulated time', total=2 * half, unit='sim s')
-        while now[0] < half and plant.poll() is None:
-            executor.spin_once(timeout_sec=0.1)
-            progress(now[0] / (2 * half))
-        requested = now[0]
-        ok, reason = set_controller(node, '/arm_sim', 'rbf_smc', executor=executor)
-        print(f'switch to rbf_smc requested at t = {requested:.3f} s: '
-              f'{"done" if ok else reason}', file=sys.stderr)
+        progress = Progress('simulated time', total=duration, unit='sim s')
         while plant.poll() is None:
             executor.spin_once(timeout_sec=0.1)
-            progress(min(now[0] / (2 * half), 0.999))
+            progress(min(now[0] / duration, 0.999))
         progress(1.0)
     finally:
         node.destroy_node()
         rclpy.shutdown(context=context)
-    return requested
 
 
 def main(duration: float = 10.0, runs: str = 'runs') -> int:
@@ -127,7 +120,7 @@ def main(duration: float = 10.0, runs: str = 'runs') -> int:
     print(' '.join(command), file=sys.stderr)
     plant = subprocess.Popen(command, env=env)
     try:
-        _wait_for_half_time(domain, plant, duration / 2)
+        _follow(domain, plant, duration)
         code = plant.wait()
     finally:
         if plant.poll() is None:

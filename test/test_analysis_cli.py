@@ -42,8 +42,11 @@ def test_analyze_prints_tables_and_writes_json_csv_plots(bags, tmp_path):
     for word in ('segment rbf_smc', 'rmse', 'delay_time', 'chattering', 'approximation of f'):
         assert word in done.stdout
     report = json.loads((tmp_path / 'r.json').read_text())
-    assert report['schema'] == 2 and report['system'] == 'arm'
+    assert report['schema'] == 3 and report['system'] == 'arm'
     segment = report['segments'][0]
+    assert segment['holes'] == {'steps': 3000, 'complete': True, 'missing': {
+        '/joint_states': 0, '/reference': 0, '/rbf_smc/commands': 0}}
+    assert 'lacks steps' not in done.stdout
     assert set(segment['joints']) == {'joint1', 'joint2'}
     # f against f_hat, recomputed here from the bag's states and the true plant
     from smc_control.controllers.arm_rbf_smc import ideal_output
@@ -105,6 +108,38 @@ def test_segments_split_at_switches(tmp_path, bags):
     assert done.returncode == 0, done.stderr
     assert 'segment smc: t = 0.000 .. 1.499 s' in done.stdout
     assert 'segment rbf_smc: t = 1.500 .. 2.999 s' in done.stdout
+
+
+def test_steps_missing_from_a_bag_are_counted_per_topic_and_said(tmp_path, bags):
+    # a recording that lost states and commands in transit (a realtime recorder under load)
+    import yaml
+    from smc_control.analysis import report
+    run = read_run(str(bags['smc']))
+    path = tmp_path / 'holes'
+    lost_states, lost_commands = set(range(100, 140)), set(range(500, 655))
+    with BagWriter(str(path)) as bag:
+        bag.write(contract.RUN_CONFIG, 0, contract.string(yaml.safe_dump(run.run_config)))
+        commands = run.commands['smc']
+        for k, t in enumerate(run.time):
+            t_ns = int(round(t * 1e9))
+            if k not in lost_states:
+                bag.write(contract.JOINT_STATES, t_ns, contract.joint_state(
+                    t_ns, run.joint_names, run.position[k], run.velocity[k], run.effort[k]))
+            bag.write(contract.REFERENCE, t_ns, contract.trajectory(
+                t_ns, run.joint_names, run.ref_position[k], run.ref_velocity[k],
+                run.ref_acceleration[k]))
+            if k not in lost_commands:
+                bag.write('/smc/commands', t_ns, contract.float_array(commands.values[k]))
+    analyzed = report.analyze(read_run(str(path)))
+    holes = analyzed['segments'][0]['holes']
+    assert holes == {'steps': 3000, 'complete': False, 'missing': {
+        '/joint_states': 40, '/reference': 0, '/smc/commands': 155}}
+    text = report.format_text(analyzed)
+    assert 'WARNING: the bag lacks steps of this segment (3000 steps): /joint_states 40, ' \
+        '/smc/commands 155; its metrics were computed over the holes' in text
+    rows = report.flat_rows(analyzed)
+    assert {'segment': 0, 'controller': 'smc', 'item': '/smc/commands', 'group': 'holes',
+            'metric': 'missing_steps', 'value': 155} in rows
 
 
 def test_compare_markdown_csv_json(bags, tmp_path):

@@ -10,6 +10,7 @@ import sys
 import tempfile
 import xml.etree.ElementTree as ElementTree
 
+import numpy as np
 import pytest
 from ros_helpers import new_domain, ROOT, ros_env
 from smc_control.bag.reader import read_run
@@ -254,8 +255,14 @@ def test_multi_process_launch_file_runs_as_written(workspace, tmp_path):
     for i, (proc, _) in enumerate(processes):
         assert proc.returncode == 0, output(processes, i)
     run = read_run(str(tmp_path / 'multi'))
-    assert set(run.commands) == {'smc', 'rbf_smc', 'computed_torque', 'backstepping'}
-    assert len(run.time) > 1000 and [name for _, name in run.switches] == ['computed_torque']
+    assert set(run.commands) == {'computed_torque'}  # the others stay inactive, silent
+    assert [name for _, name in run.switches] == ['computed_torque']
+    # the plant waited for the recorder and never ran ahead of it: nothing was lost
+    assert len(run.time) == 2000 and np.all(np.diff(run.time) == pytest.approx(1e-3))
+    assert len(run.commands['computed_torque'].time) == 2000
+    assert np.isfinite(run.ref_position).all()
+    recorder = (tmp_path / f'{len(processes) - 1}.log').read_text()
+    assert '/joint_states: 2000 kept, 0 lost in transit' in recorder, recorder
     settings = recorded_settings(tmp_path / 'multi')
     assert (settings['duration'], settings['plant_only']) == (2.0, True)
 

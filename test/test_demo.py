@@ -38,8 +38,8 @@ def test_demo_writes_its_run_next_to_its_bag(demo):
         assert (directory / name).is_file(), name
     verdict = (directory / 'verdict.txt').read_text().splitlines()
     assert len(verdict) == 3 and verdict[0].startswith('smc -> rbf_smc at t = ')
-    # requested once simulated time passes 5 s; lockstep runs on while the request is served
-    assert 5.0 <= float(verdict[0].split('t = ')[1].split(' s')[0]) < 5.5
+    # the swap stated in the parameters lands on its step
+    assert verdict[0].startswith('smc -> rbf_smc at t = 5.000 s')
     assert '\n'.join(verdict) in stdout
 
 

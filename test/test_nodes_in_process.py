@@ -85,6 +85,13 @@ def test_controller_node_reads_other_layouts_and_joint_orders():
     rclpy.init(context=context, domain_id=new_domain())
     node = ControllerNode('arm', 'smc', context=context)
     try:
+        # configured at start, inactive: it holds what it receives, undecoded
+        assert node._state_machine.current_state[1] == 'inactive'
+        node._on_state(b'\x00\x01\x00\x00')
+        assert not node.states and len(node._held_states) == 1
+        node.trigger_activate()
+        assert node._state_machine.current_state[1] == 'active'
+        assert not node._held_states and not node.states  # held states are never answered
         state = JointState(name=['joint2', 'joint1'], position=[0.2, 0.1],
                            velocity=[0.4, 0.3], effort=[0.0, 0.0])
         state.header.stamp.nanosec = 1_000_000
@@ -103,6 +110,22 @@ def test_controller_node_reads_other_layouts_and_joint_orders():
                                                     velocity=[0.0, 0.0])))
         node._on_state(b'\x00\x01\x00\x00\x05\x00\x00\x00')
         assert list(node.states) == [1_000_000]
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+
+
+def test_a_controller_for_a_plant_that_does_not_manage_it_starts_active():
+    from rclpy.parameter import Parameter
+    from smc_control.nodes.controller_node import ControllerNode
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=new_domain())
+    node = ControllerNode('arm', 'rbf_smc', context=context,
+                          parameter_overrides=[Parameter('autostart', value=True)])
+    try:
+        assert node._state_machine.current_state[1] == 'active' and node.controller.in_loop
+        node.trigger_deactivate()
+        assert not node.controller.in_loop
     finally:
         node.destroy_node()
         rclpy.shutdown(context=context)

@@ -271,7 +271,7 @@ def test_recording_killed_by_sigkill_is_recovered(procs, tmp_path):
     # flushed every wall second: the killed run lost at most about that much
     assert len(run.time) > 1000
     assert np.all(np.diff(run.time) > 0) and np.all(np.isfinite(run.position))
-    assert set(run.commands) == {'smc', 'rbf_smc', 'computed_torque', 'backstepping'}
+    assert set(run.commands) == {'smc'}  # the active controller; the others are inactive
 
 
 def test_two_plants_of_one_name_say_so_and_their_bags_report_it(procs, tmp_path):

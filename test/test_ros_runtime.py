@@ -45,13 +45,15 @@ def test_lockstep_ros_run_equals_offline_simulation(procs, tmp_path):
     assert np.abs(ros.position - offline.position()).max() < 1e-9
     assert np.abs(ros.velocity - offline.velocity()).max() < 1e-9
     assert np.abs(ros.effort - offline.effort).max() < 1e-6
-    # lockstep: every message of every running controller and the reference is in the bag
+    # lockstep: every message of the active controller and the reference is in the bag; the
+    # controllers out of the loop are inactive managed nodes and answer nothing
     topic_counts = counts(bag)
     for topic in ('/joint_states', '/reference', '/arm_sim/loop_stats'):
         assert topic_counts[topic] == 3000
     assert topic_counts['/clock'] == 300  # a tick every 10 steps (clock_rate 100 Hz)
-    for name in ('smc', 'rbf_smc', 'computed_torque', 'backstepping'):
-        assert topic_counts[f'/{name}/commands'] == topic_counts[f'/{name}/state'] == 3000
+    assert topic_counts['/smc/commands'] == topic_counts['/smc/state'] == 3000
+    for name in ('rbf_smc', 'computed_torque', 'backstepping'):
+        assert topic_counts.get(f'/{name}/commands', 0) == 0
     assert 'fresh commands, 0 late, 0 missing, 0 rejected' in procs.output(sim)
 
 
@@ -86,6 +88,10 @@ def test_runtime_swap_is_applied_recorded_and_validated(procs, tmp_path):
                                  env=procs_env(procs), timeout=60)
         assert refused.returncode == 1
         assert 'no publisher on /bogus/commands' in refused.stderr
+        watcher.spin_until(lambda: states, sim, what='a state')
+        past = subprocess.run(switch + ['rbf_smc', '--at', '0'], capture_output=True,
+                              text=True, env=procs_env(procs), timeout=60)
+        assert past.returncode == 1 and 'switch_at 0 s has passed' in past.stderr, past.stderr
         done = subprocess.run(switch + ['rbf_smc'], capture_output=True, text=True,
                               env=procs_env(procs), timeout=60)
         assert done.returncode == 0, done.stderr
@@ -100,17 +106,67 @@ def test_runtime_swap_is_applied_recorded_and_validated(procs, tmp_path):
     switch_time = run.switches[1][0]
     assert 0.0 < switch_time < run.time[-1] - 0.1
     # after the switch the applied effort is rbf_smc's command, before it smc's
-    after = run.time >= switch_time + 0.01
+    after = run.time >= switch_time
     rbf = run.commands['rbf_smc'].sample_at(run.time[after])
-    assert np.allclose(run.effort[after], rbf)
-    before = run.time < switch_time - 0.01
+    assert np.array_equal(run.effort[after], rbf)
+    before = run.time < switch_time
     smc = run.commands['smc'].sample_at(run.time[before])
-    assert np.allclose(run.effort[before], smc)
-    # rbf_smc ran on the live state all along but adapted only once in the loop
+    assert np.array_equal(run.effort[before], smc)
+    # each answered only while active: smc up to the swap, rbf_smc from it on
+    assert run.commands['smc'].time.max() < switch_time <= run.commands['rbf_smc'].time.min()
     state = run.states['rbf_smc']
-    w_norm = state.column('w_norm')
-    assert np.all(w_norm[state.time < switch_time - 0.01] == 0.0)
-    assert w_norm[-1] > 0.0
+    assert state.time.min() == switch_time and state.column('w_norm')[-1] > 0.0
+
+
+def swapped_run(procs, bag, swaps):
+    """
+    Run 2 s of lockstep with ``swaps`` (name, t, strictness) requested before it starts.
+
+    The plant waits for smc and the reference, which start only once the
+    requests are accepted: a request never races the loop, so the runs can be
+    compared.
+    """
+    from smc_control.nodes.switch import set_controller
+    sim = procs.start('arm_sim', '--ros-args', '-p', 'plant_only:=true', '-p', 'duration:=2.0',
+                      '-p', 'real_time_factor:=0.0', '-p', f'bag:={bag}')
+    procs.start('controller', '--ros-args', '-p', 'system:=arm', '-p', 'type:=rbf_smc')
+    with Watcher(procs.domain) as watcher:
+        for name, at, strictness in swaps:
+            deadline = time.monotonic() + 60.0
+            while True:  # until the plant, too, has discovered rbf_smc
+                ok, reason = set_controller(watcher.node, '/arm_sim', name, timeout=60.0,
+                                            executor=watcher.executor, at=at,
+                                            strictness=strictness)
+                if ok or 'no publisher' not in reason or time.monotonic() > deadline:
+                    break
+                watcher.executor.spin_once(timeout_sec=0.1)
+            assert ok, reason
+    procs.start('controller', '--ros-args', '-p', 'system:=arm', '-p', 'type:=smc')
+    procs.start('reference', '--ros-args', '-p', 'system:=arm')
+    assert procs.wait(sim, timeout=300) == 0, procs.output(sim)
+    procs.stop_all()  # the next run starts its own controllers
+    return read_run(str(bag))
+
+
+def test_a_swap_lands_on_its_stated_step_and_a_repeated_run_is_identical(procs, tmp_path):
+    swaps = [('rbf_smc', 0.75, 'strict'), ('bogus', 1.5, 'best_effort')]
+    runs = [swapped_run(procs, tmp_path / f'run{i}', swaps) for i in range(2)]
+    for run in runs:
+        # the first step at or after each requested time, not a step later
+        assert run.switches == [(0.0, 'smc'), (0.75, 'rbf_smc'), (1.5, 'none')]
+        assert run.commands['smc'].time.max() == pytest.approx(0.749)
+        assert run.commands['rbf_smc'].time.min() == 0.75
+        assert run.commands['rbf_smc'].time.max() == pytest.approx(1.499)
+        # best effort: bogus never came, rbf_smc was deactivated, the plant ran passive
+        assert np.all(run.effort[run.time >= 1.5] == 0.0)
+        middle = (run.time >= 0.75) & (run.time < 1.5)
+        assert np.array_equal(run.effort[middle],
+                              run.commands['rbf_smc'].sample_at(run.time[middle]))
+    first, second = runs
+    for field in ('position', 'velocity', 'effort'):
+        assert np.array_equal(getattr(first, field), getattr(second, field)), field
+    for name in ('smc', 'rbf_smc'):
+        assert np.array_equal(first.states[name].values, second.states[name].values), name
 
 
 def procs_env(procs):
@@ -288,7 +344,7 @@ def test_standalone_recorder_writes_the_contract(procs, tmp_path):
     assert np.array_equal(reference.time[index], run.time)
     assert np.array_equal(run.effort[:-1], reference.effort[index][:-1])
     assert np.array_equal(run.position, reference.position[index])
-    assert set(run.commands) == {'smc', 'rbf_smc', 'computed_torque', 'backstepping'}
+    assert set(run.commands) == {'smc'}  # the others are inactive: they answer nothing
     # both bags keep the QoS their topics were offered with, as rosbag2 Jazzy does
     for bag in (own, recorded):
         topics = check_format(bag)
@@ -327,8 +383,44 @@ def test_thread_priority_puts_every_thread_under_sched_fifo(procs, executable):
     assert os.sched_getscheduler(plain.pid) == os.SCHED_OTHER
 
 
-def test_unrecorded_controllers_out_of_the_loop_stay_dormant_until_swapped_in(procs):
-    """Not recorded, only the controller in the loop answers; a swap wakes the next one."""
+def test_a_swap_stated_at_start_lands_on_its_step_and_a_bad_one_is_refused(procs, tmp_path):
+    bag = tmp_path / 'stated'
+    sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=1.0',
+                      '-p', 'real_time_factor:=0.0', '-p', 'switch_to:=computed_torque',
+                      '-p', 'switch_at:=0.5', '-p', f'bag:={bag}')
+    bad = procs.start('arm_sim', '--ros-args', '-p', 'switch_to:=9lives',
+                      '-r', '__node:=not_this_plant')
+    assert procs.wait(bad, timeout=60) == 2
+    assert 'switch_to' in procs.output(bad) and 'Traceback' not in procs.output(bad)
+    assert procs.wait(sim, timeout=300) == 0, procs.output(sim)
+    run = read_run(str(bag))
+    assert run.switches == [(0.0, 'smc'), (0.5, 'computed_torque')]
+    assert run.commands['computed_torque'].time.min() == 0.5
+
+
+def lifecycle_state(watcher, name):
+    """Return the lifecycle state label of controller ``name``, asked over its service."""
+    from lifecycle_msgs.srv import GetState
+    client = watcher.node.create_client(GetState, f'/{name}/get_state')
+    assert client.wait_for_service(timeout_sec=60.0)
+    future = client.call_async(GetState.Request())
+    watcher.spin_until(future.done, what=f'the state of {name}')
+    return future.result().current_state.label
+
+
+def change_state(watcher, name, transition):
+    """Send ``name`` the lifecycle_msgs ``transition``; return whether it succeeded."""
+    from lifecycle_msgs.srv import ChangeState
+    client = watcher.node.create_client(ChangeState, f'/{name}/change_state')
+    assert client.wait_for_service(timeout_sec=60.0)
+    future = client.call_async(ChangeState.Request(transition=transition))
+    watcher.spin_until(future.done, what=f'the answer of {name}')
+    return future.result().success
+
+
+def test_controllers_are_managed_nodes_the_swap_activates_and_deactivates(procs):
+    """Only the active controller answers; a swap activates the next and deactivates the old."""
+    from lifecycle_msgs.msg import Transition
     # paced at 250 steps/s: faster, this watcher (a Python executor serving three topics)
     # fell behind the publishers' 100-deep queues on a loaded machine and lost messages
     sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=0.0',
@@ -339,11 +431,20 @@ def test_unrecorded_controllers_out_of_the_loop_stay_dormant_until_swapped_in(pr
         rbf = watcher.watch(Float64MultiArray, '/rbf_smc/commands')
         active = watcher.watch(String, '/arm_sim/active_controller', LATCHED_QOS)
         watcher.spin_until(lambda: len(smc) > 500, sim, what='500 smc commands')
-        assert rbf == []  # dormant: it holds the states instead of answering them
+        assert rbf == []  # inactive: it holds the states instead of answering them
+        assert [lifecycle_state(watcher, name) for name in ('smc', 'rbf_smc', 'backstepping')] \
+            == ['active', 'inactive', 'inactive']
+        # requests any node may send: a transition id this state has none for, an unknown
+        # label; each is refused and the controller runs on (rclpy's service would raise)
+        assert not change_state(watcher, 'smc', Transition(id=Transition.TRANSITION_CONFIGURE))
+        assert not change_state(watcher, 'smc', Transition(id=250))
+        assert not change_state(watcher, 'rbf_smc', Transition(label='fly'))
         done = subprocess.run([f'{BIN}/switch_controller', '--node', '/arm_sim', 'rbf_smc'],
                               capture_output=True, text=True, env=procs_env(procs), timeout=60)
         assert done.returncode == 0, done.stderr
         watcher.spin_until(lambda: active and active[-1].data == 'rbf_smc', sim, what='swap')
+        assert [lifecycle_state(watcher, name) for name in ('smc', 'rbf_smc')] \
+            == ['inactive', 'active']
         swapped = len(states)
         # what smc sent before the swap may still be queued here: let it drain first
         watcher.spin_until(lambda: len(states) > swapped + 1000, sim, what='1000 more steps')
@@ -351,7 +452,7 @@ def test_unrecorded_controllers_out_of_the_loop_stay_dormant_until_swapped_in(pr
         watcher.spin_until(lambda: len(states) > swapped + 1500, sim, what='500 more steps')
         # the lockstep loop went on, so rbf_smc answered every one of those 500 steps (the
         # plant waits for it); this watcher may miss some of its messages on a loaded host
-        # (two loaded suite runs today saw 217 and 416 of 500), not all; smc fell dormant
+        # (two loaded suite runs saw 217 and 416 of 500), not all; smc is inactive
         assert len(rbf) - rbf_after >= 150 and len(smc) == smc_after
     sim.send_signal(signal.SIGINT)
     assert procs.wait(sim, timeout=60) == 0, procs.output(sim)

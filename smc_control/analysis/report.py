@@ -24,12 +24,18 @@ JSON layout (stable; ``schema`` is bumped on any change)::
                    "approximation": {name: {"rmse": x, "reference_rms": x}} | null,
                    "loop": {"latency_ms": {"p50", "p90", "p99", "max"}, "fresh_fraction",
                             "late", "missing", "rejected",
-                            "extra": int|null, "namesakes": int|null} | null}]}
+                            "extra": int|null, "namesakes": int|null} | null,
+                   "holes": {"steps": int, "missing": {topic: int}, "complete": bool}
+                            | null}]}
 
 Schema 2 added ``extra`` (valid commands beyond one a step from the active
 controller: another plant of the same name or a second publisher) and
 ``namesakes`` (the most nodes of the plant's name seen on the domain); both
-are null for bags recorded before them.
+are null for bags recorded before them.  Schema 3 added ``holes``: the steps
+of the segment (from its first to its last state, at the run's rate) and,
+per topic with one message a step, how many of them the bag lacks; where
+any is missing the text report says that the segment's metrics were
+computed over holes.  It is null when the bag does not give the rate.
 """
 
 import csv
@@ -45,7 +51,7 @@ from .units import effort_unit, input_names, joint_unit, metric_header
 from ..bag.reader import RunData
 from ..outputs import json_safe
 
-SCHEMA = 2
+SCHEMA = 3
 DEFINITIONS = {
     'rmse': 'sqrt(1/T integral e^2 dt), e = desired - actual',
     'iae / ise / itae': 'integral of |e|, e^2, (t - t0)|e| over the segment',
@@ -160,6 +166,42 @@ def _loop(run: RunData, a: float, b: float) -> Optional[dict]:
             'namesakes': int(np.max(stats.column('namesakes')[mask])) if newer else None}
 
 
+def _rate(run: RunData) -> Optional[float]:
+    """Return the run's control rate [Hz] from its /run_config, or None."""
+    try:
+        rate = float(run.run_config['params']['/**']['ros__parameters']['rate'])
+    except (TypeError, KeyError, ValueError):
+        return None
+    return rate if math.isfinite(rate) and rate > 0 else None
+
+
+def _holes(run: RunData, controller: str, mask) -> Optional[dict]:
+    """Return the segment's steps and, per per-step topic, how many the bag lacks."""
+    rate = _rate(run)
+    if rate is None:
+        return None
+    time = run.time[mask]
+    steps = int(round((time[-1] - time[0]) * rate)) + 1
+    # a recorder logs commands at the latest /clock tick: up to a tick before their step
+    try:
+        tick = 1.0 / float(run.run_config['params']['/**']['ros__parameters']['clock_rate'])
+    except (TypeError, KeyError, ValueError, ZeroDivisionError):
+        tick = 0.0
+    window = (time[0] - max(0.5 / rate, tick), time[-1] + 0.5 / rate)
+
+    def lacking(series_time) -> int:
+        inside = np.count_nonzero((series_time >= window[0]) & (series_time < window[1]))
+        return max(0, steps - int(inside))
+    missing = {'/joint_states': max(0, steps - time.size),
+               '/reference': int(np.count_nonzero(np.isnan(run.ref_position[mask]).any(axis=1)))}
+    if controller in run.commands:
+        missing[f'/{controller}/commands'] = lacking(run.commands[controller].time)
+    if run.loop_stats is not None:
+        plant = run.descriptor.node_name if run.descriptor is not None else '<plant>'
+        missing[f'/{plant}/loop_stats'] = lacking(run.loop_stats.time)
+    return {'steps': steps, 'missing': missing, 'complete': not any(missing.values())}
+
+
 def analyze(run: RunData, cutoff_hz: float = 50.0) -> dict:
     """Return the JSON-able report of ``run``."""
     segments = []
@@ -183,7 +225,7 @@ def analyze(run: RunData, cutoff_hz: float = 50.0) -> dict:
         segments.append({'controller': controller, 't_start': float(time[0]),
                          't_end': float(time[-1]), 'joints': joints, 'effort': effort,
                          'approximation': _approximation(run, controller, mask),
-                         'loop': _loop(run, a, b)})
+                         'loop': _loop(run, a, b), 'holes': _holes(run, controller, mask)})
     units = {'joints': {joint: joint_unit(joint, run.descriptor) for joint in run.joint_names},
              'effort': effort_unit(run.descriptor)}
     return json_safe({'schema': SCHEMA, 'bag': run.path, 'system': run.system,
@@ -256,6 +298,12 @@ def format_text(report: dict) -> str:
                              f'domain and {loop["extra"]} commands answered a step already '
                              'answered: commands of another plant were applied; this run is '
                              'not the one it claims')
+        holes = seg.get('holes')
+        if holes and not holes['complete']:
+            lacking = ', '.join(f'{topic} {count}' for topic, count in holes['missing'].items()
+                                if count)
+            lines.append(f'WARNING: the bag lacks steps of this segment ({holes["steps"]} '
+                         f'steps): {lacking}; its metrics were computed over the holes')
     return '\n'.join(lines)
 
 
@@ -286,6 +334,9 @@ def flat_rows(report: dict) -> List[dict]:
             for metric in ('fresh_fraction', 'late', 'missing', 'rejected'):
                 rows.append(dict(base, item='commands', group='loop', metric=metric,
                                  value=seg['loop'][metric]))
+        for topic, count in ((seg['holes'] or {}).get('missing') or {}).items():
+            rows.append(dict(base, item=topic, group='holes', metric='missing_steps',
+                             value=count))
     return rows
 
 

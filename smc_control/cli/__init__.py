@@ -117,6 +117,10 @@ def cmd_simulate(args) -> int:
     if args.rate is not None:
         overrides['rate'] = args.rate
     config = run_config.build(args.system, args.controller, args.params, overrides)
+    if config.ros_run['switch_to']:
+        print(f'note: switch_to {config.ros_run["switch_to"]} is a swap of a ROS run '
+              f'(arm_sim and the like); this offline run keeps {config.controller}',
+              file=sys.stderr)
     bag = None
     if args.bag:  # the bag libraries only for a run that records; a bad destination fails
         from ..bag.writer import BagWriter, write_result  # before the run

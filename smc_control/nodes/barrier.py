@@ -2,24 +2,32 @@
 The lockstep barrier: who must answer each step, and waiting until they have.
 
 A step is answered by the active controller's command; when the run is
-recorded, also by every other live controller (its command, and its
-internals if it publishes any) and by the reference, so that the bag is
-complete.  Live means: a publisher is on its topic (checked on the graph at
-most every ``GRAPH_CHECK_PERIOD``) and it has not gone silent.  A peer other
-than the active controller that stays silent for ``PEER_TIMEOUT`` is no longer
-waited for; the active controller silent for ``peer_timeout`` ends the run.
+recorded, also by its internals (if it publishes any) and by the reference,
+so that the bag is complete.  Controllers out of the loop are inactive
+(``nodes.managed``) and answer nothing.  The reference silent for
+``PEER_TIMEOUT`` is no longer waited for; the active controller silent for
+``peer_timeout`` ends the run.  With a recorder in the run
+(``wait_for_recorder``), the plant starts once the recorder subscribes to
+the loop's topics and never runs more than ``RECORDER_WINDOW`` steps ahead
+of the newest state the recorder says it has (``RECORDER_PROGRESS``), so
+that no queue on the way overflows and the recorder keeps every message.
 """
 
 import time
 
 from ..bag import contract
 
-#: a live controller that has not answered for this long (wall s) is no longer waited for
+#: wall seconds after which a silent reference is no longer waited for
 PEER_TIMEOUT = 2.0
-#: wall seconds between graph queries for live peers (a query costs more than a step)
+#: wall seconds between graph queries for the peers' topics (a query costs more than a step)
 GRAPH_CHECK_PERIOD = 0.25
 #: wall seconds between repeats of a step's state for a peer that missed it
 NUDGE_PERIOD = 0.5
+#: the recorder's node name, and the topic where it says which state it has received last
+RECORDER = 'recorder'
+RECORDER_PROGRESS = f'/{RECORDER}/progress'
+#: steps a lockstep plant may run ahead of its recorder: below the topics' depth of 100
+RECORDER_WINDOW = 50
 
 
 class PeerTimeout(RuntimeError):
@@ -29,25 +37,24 @@ class PeerTimeout(RuntimeError):
 class StepBarrier:
     """The answers to the current step, from controllers and the reference node."""
 
-    def __init__(self, node, controllers, stateful, recording: bool, run: dict):
+    def __init__(self, node, stateful, recording: bool, run: dict):
         """
         Track answers for ``node``.
 
-        ``controllers`` is the node's list of subscribed controllers (it grows);
-        ``stateful`` the ones known to publish internals; ``run`` the run
-        parameters (``peer_timeout`` is read from it when needed).
+        ``stateful`` names the controllers known to publish internals; ``run``
+        the run parameters (``peer_timeout`` is read from it when needed).
         """
         self.node = node
-        self.controllers = controllers
         self.stateful = set(stateful)
         self.recording = recording
         self.run = run
         self.replies = {}
-        self.silent_since = {}
         #: the last step whose reference point was recorded
         self.reference_seen = -1
         self._graph_checked = -1.0
-        self._live, self._reference_live = set(), False
+        self._reference_live = False
+        #: the newest step the recorder says it has received
+        self.recorded = -1
 
     def new_step(self) -> None:
         """Forget the answers to the previous step (its state was just published)."""
@@ -56,36 +63,30 @@ class StepBarrier:
     def heard(self, name: str, what: str) -> None:
         """Note that controller ``name`` sent its ``'commands'`` or its ``'state'``."""
         self.replies.setdefault(name, set()).add(what)
-        if what == 'commands':
-            self.silent_since.pop(name, None)
 
     def answered(self, name: str) -> bool:
         """Whether ``name`` answered this step: command, and internals it sends if recording."""
+        if name == 'none':  # the passive plant: nobody answers
+            return True
         needed = {'commands', 'state'} if self.recording and name in self.stateful \
             else {'commands'}
         return needed <= self.replies.get(name, set())
 
-    def peers(self, active: str) -> set:
-        """Return the controllers to wait for: the active one and, recording, the live ones."""
-        if not self.recording:  # without a recording only the active controller's answer matters
-            return {active} - {'none'}
+    def _check_graph(self, active: str) -> None:
+        """When recording, learn whether the active controller and the reference publish."""
         now = time.monotonic()
-        if now - self._graph_checked > GRAPH_CHECK_PERIOD:
-            count = self.node.count_publishers
-            self._live = {name for name in self.controllers
-                          if count(contract.commands_topic(name)) > 0}
-            self.stateful.update(name for name in self._live if name not in self.stateful
-                                 and count(contract.state_topic(name)) > 0)
-            self._reference_live = count(contract.REFERENCE) > 0
-            self._graph_checked = now
-        peers = {name for name in self._live if name not in self.silent_since}
-        peers.add(active)
-        return peers - {'none'}
+        if not self.recording or now - self._graph_checked <= GRAPH_CHECK_PERIOD:
+            return
+        count = self.node.count_publishers
+        if active not in self.stateful | {'none'} and count(contract.state_topic(active)) > 0:
+            self.stateful.add(active)
+        self._reference_live = count(contract.REFERENCE) > 0
+        self._graph_checked = now
 
-    def _done(self, peers, wait_reference, step) -> bool:
+    def _done(self, active, wait_reference, step) -> bool:
         if wait_reference and self.reference_seen < step:
             return False
-        return all(self.answered(name) for name in peers)
+        return self.answered(active)
 
     def wait(self, executor, step: int, active: str, nudge, stopped) -> None:
         """
@@ -93,12 +94,12 @@ class StepBarrier:
 
         ``nudge()`` publishes the step's state again; ``stopped()`` ends the wait early.
         """
-        peers = self.peers(active)
+        self._check_graph(active)
         wait_reference = self.recording and self._reference_live
         logger = self.node.get_logger()
         start = nudged = time.monotonic()
         warned = False
-        while not stopped() and not self._done(peers, wait_reference, step):
+        while not stopped() and not self._done(active, wait_reference, step):
             executor.spin_once(timeout_sec=0.05)
             now = time.monotonic()
             waited = now - start
@@ -109,11 +110,6 @@ class StepBarrier:
                 nudge()
                 nudged = now
             if waited > PEER_TIMEOUT:
-                for name in list(peers):
-                    if name != active and not self.answered(name):
-                        self.silent_since[name] = step
-                        peers.discard(name)
-                        logger.warn(f'{name} stopped answering; no longer waited for')
                 if wait_reference and self.reference_seen < step:
                     wait_reference = False
                     logger.warn('no reference for this step; not waiting for it')
@@ -128,31 +124,50 @@ class StepBarrier:
                 raise PeerTimeout(f'{active} has not answered step {step} for '
                                   f'{waited:.1f} s (peer_timeout){silent}')
 
-    def wait_for_discovery(self, executor, active: str, builtin, active_publisher,
-                           stopped) -> None:
+    def keep_pace_with_recorder(self, executor, step: int, stopped) -> None:
+        """Serve callbacks until the recorder is within RECORDER_WINDOW steps of ``step``."""
+        start = time.monotonic()
+        while not stopped() and self.recorded < step - RECORDER_WINDOW:
+            executor.spin_once(timeout_sec=0.05)
+            waited = time.monotonic() - start
+            if waited > self.run['peer_timeout']:
+                raise PeerTimeout(f'the recorder has said nothing past step {self.recorded} '
+                                  f'for {waited:.1f} s (peer_timeout)')
+
+    def recorder_missing(self, topics) -> list:
+        """Return which of ``topics`` the recorder does not subscribe to yet (and its progress)."""
+        node = self.node
+        missing = [topic for topic in topics if not any(
+            info.node_name == RECORDER for info in node.get_subscriptions_info_by_topic(topic))]
+        if node.count_publishers(RECORDER_PROGRESS) == 0:
+            missing.append(RECORDER_PROGRESS)
+        return missing
+
+    def wait_for_discovery(self, executor, active: str, activatable, stopped,
+                           recorder_topics=None) -> None:
         """
         Wait until the active controller and the reference are discovered.
 
-        Also until every controller of ``builtin`` has matched the latched
-        active-controller topic, so that each knows from the first step
-        whether it is in the loop.
+        ``activatable()`` says whether the active controller's lifecycle
+        service is discovered (true for a plain node, which has none);
+        ``recorder_topics``, when given, must each have the recorder as a subscriber.
         """
         node = self.node
         start = time.monotonic()
         while not stopped():
-            # the package's controllers follow the active-controller topic; others need not
-            controllers = sum(node.count_publishers(contract.commands_topic(name)) > 0
-                              for name in builtin)
             missing = [what for what, ready in (
                 (f'a publisher of {contract.commands_topic(active)}',
                  node.count_publishers(contract.commands_topic(active)) > 0),
+                (f'the lifecycle service of {active}', activatable()),
                 (f'a publisher of {contract.REFERENCE}',
                  node.count_publishers(contract.REFERENCE) > 0),
                 (f'a subscriber of {contract.JOINT_STATES}',
                  node.count_subscribers(contract.JOINT_STATES) > 0),
                 (f'a subscriber of {contract.CLOCK}', node.count_subscribers(contract.CLOCK) > 0),
-                ('every controller on the active-controller topic',
-                 active_publisher.get_subscription_count() >= controllers)) if not ready]
+                ) if not ready]
+            if recorder_topics is not None:
+                missing += [f'the recorder on {topic}'
+                            for topic in self.recorder_missing(recorder_topics)]
             if not missing:
                 return
             waited = time.monotonic() - start

@@ -6,26 +6,28 @@ controller once per state and publishes ``/<name>/commands`` (the effort, in
 joint order: the ros2_control forward_command_controller convention) and
 ``/<name>/state`` (the internals, labelled in layout.dim).  Gains are
 parameters, validated on every change; structural ones are read-only.
-A controller out of the loop whose internals nobody records is dormant: it
-holds the last messages undecoded and answers nothing, which keeps a
-one-process ``arm_sim`` at its rate; swapped in (or recorded) it answers from
-the newest state at once.
+
+A managed node (``rclpy.lifecycle``): configured at start, it is inactive until
+the plant activates it (``nodes.managed``; ``-p autostart:=true`` for a plant
+that does not manage its controllers).  Inactive, it holds the last messages
+undecoded and answers nothing, and its law does not adapt (``base.in_loop``);
+activated, it answers every state published after that.  A transition
+request the node cannot take is answered ``success: false``.
 Run alone with ``controller --ros-args -p system:=arm -p type:=rbf_smc``
 (the node is named after its type unless remapped).
 """
 
 import collections
 import sys
-import time
 
 import numpy as np
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, String
+from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 from . import wire
-from .endpoints import LATCHED_QOS, publisher, subscription
+from .endpoints import publisher, subscription
 from .process import probe_params, spin_nodes
 from .ros_params import declare_plant, DeclaredParams, honour_sim_time
 from .. import config as run_config
@@ -36,17 +38,16 @@ from ..systems import get_system, SYSTEMS
 from ..trajectories import ReferencePoint, Trajectory
 
 
-#: seconds a controller waits for the plant to announce the active controller
-ANNOUNCE_WAIT = 1.0
 #: states and references kept while waiting for their partner (older ones are dropped)
 MAX_PENDING = 1000
-#: wall seconds between checks of whether the controller's internals are recorded
-RECORDED_CHECK_PERIOD = 0.25
-#: raw messages a dormant controller holds per topic (the reference runs ahead of the state)
+#: raw messages an inactive controller holds per topic (the reference runs ahead of the state)
 HELD = 64
+AUTOSTART = Param('autostart', False, 'activate at start, for a plant that does not manage '
+                  'its controllers (the plants of this package activate the one in the loop)',
+                  read_only=True)
 
 
-class ControllerNode(Node):
+class ControllerNode(LifecycleNode):
     """Wrap one controller as a node."""
 
     def __init__(self, system_name: str, controller: str, node_name: str = None,
@@ -58,8 +59,8 @@ class ControllerNode(Node):
         self.declared = DeclaredParams(self)
         shared = [p for p in run_config.run_params(system) if p.name in run_config.SHARED_RUN_KEYS]
         rate = self.declared.declare(shared)['rate']
-        self.thread_priority = self.declared.declare(
-            [run_config.THREAD_PRIORITY])['thread_priority']
+        process = self.declared.declare([run_config.THREAD_PRIORITY, AUTOSTART])
+        self.thread_priority = process['thread_priority']
         system, plant = declare_plant(self.declared, system)
         cls = system.controller_class(controller)
         self.system = system
@@ -67,12 +68,7 @@ class ControllerNode(Node):
         gains = self.declared.declare(cls.PARAMS, on_change=self._on_gain)
         self.controller = system.build_controller(controller, plant, 1.0 / rate, gains,
                                                   Trajectory(reference))
-        # Whether this controller is in the loop decides whether it adapts, so it computes
-        # nothing until the plant's latched active_controller says; a plant that never
-        # announces one (not ours) is assumed to use this controller after ANNOUNCE_WAIT.
-        self.controller.in_loop = False
-        self.announced = False
-        self.first_state_at = None
+        self.controller.in_loop = False  # inactive: it answers nothing and does not adapt
         self.names = list(system.joint_names)
         self.states = {}
         self.references = {}
@@ -80,7 +76,6 @@ class ControllerNode(Node):
         #: the last answer: (stamp, command bytes, internals bytes or None), sent again when
         #: the plant sends that state again
         self.answer = None
-        self._recorded_checked, self._recorded_now = -1.0, True
         self._held_states = collections.deque(maxlen=HELD)
         self._held_references = collections.deque(maxlen=HELD)
         self.state_wire = fixed.joint_states(self.names)
@@ -92,10 +87,44 @@ class ControllerNode(Node):
         name = self.get_name()
         self.commands_pub = publisher(self, Float64MultiArray, contract.commands_topic(name))
         self.state_pub = publisher(self, Float64MultiArray, contract.state_topic(name))
-        subscription(self, String, contract.active_controller_topic(system.node_name),
-                     self._on_active, LATCHED_QOS, raw=True)  # first: served first
         subscription(self, JointState, contract.JOINT_STATES, self._on_state, raw=True)
         subscription(self, JointTrajectory, contract.REFERENCE, self._on_reference, raw=True)
+        self._guard_transitions()
+        self.trigger_configure()
+        if process['autostart']:
+            self.trigger_activate()
+
+    def _guard_transitions(self):
+        """
+        Answer a transition request this state has no transition for with ``success: false``.
+
+        rclpy's lifecycle service raises for a transition id that is invalid
+        in the current state, which would end the node's spin: any node on the
+        domain can send one.
+        """
+        service = self._service_change_state
+        stock = service.callback
+
+        def guarded(request, response):
+            try:
+                return stock(request, response)
+            except Exception as error:  # rclpy's RCLError and whatever else a request causes
+                self.rejects('change_state', f'transition {request.transition.id} '
+                             f'{request.transition.label!r} refused: {error}')
+                response.success = False
+                return response
+        service.callback = guarded
+
+    def on_activate(self, state) -> TransitionCallbackReturn:
+        """Join the loop: answer, and adapt, from the next state on."""
+        self.controller.in_loop = True
+        self._wake()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state) -> TransitionCallbackReturn:
+        """Leave the loop: hold messages, answer nothing, stop adapting."""
+        self.controller.in_loop = False
+        return TransitionCallbackReturn.SUCCESS
 
     def destroy_node(self):
         """End the controller's run (it may save learned weights), then destroy the node."""
@@ -104,24 +133,6 @@ class ControllerNode(Node):
         except (OSError, ValueError, OutputError, WriteFailed) as error:
             self.get_logger().error(f'{self.get_name()}: {error}')
         super().destroy_node()
-
-    def _recorded(self) -> bool:
-        """Whether someone records this controller (subscribes to its internals)."""
-        now = time.monotonic()
-        if now - self._recorded_checked > RECORDED_CHECK_PERIOD:  # a graph query per message
-            self._recorded_checked = now                         # costs a step's worth
-            self._recorded_now = self.state_pub.get_subscription_count() > 0
-        return self._recorded_now
-
-    def _on_active(self, data):
-        msg = wire.deserialize(data, String)
-        if msg is None:
-            return self.rejects(contract.active_controller_topic(self.system.node_name),
-                                'not a String')
-        self.controller.in_loop = msg.data == self.get_name()
-        self.announced = True
-        if not self._dormant():  # swapped in: take what was held and answer at once
-            self._compute()
 
     def _on_gain(self, name, value):
         self.controller.set_param(name, value)
@@ -145,37 +156,27 @@ class ControllerNode(Node):
         self._receive(data, self._held_references, self._take_reference)
 
     def _receive(self, data, held, take):
-        """Hold ``data`` while dormant; else take it and answer what is complete."""
-        if self._dormant():
+        """Hold ``data`` while inactive; else take it and answer what is complete."""
+        if not self.controller.in_loop:
             held.append(data)
             return
         take(data)
         self._compute()
 
-    def _dormant(self) -> bool:
-        """
-        Say whether this controller is out of the loop and unrecorded: nobody uses it now.
-
-        Then it holds the last raw messages instead of decoding and answering
-        each (its laws pause out of the loop anyway, ``base.in_loop``).  When it
-        is not, it first takes what it held (:meth:`_wake`).
-        """
-        dormant = self.announced and not self.controller.in_loop and not self._recorded()
-        if not dormant and (self._held_states or self._held_references):
-            self._wake()
-        return dormant
-
     def _wake(self):
-        """Take the held messages; answer from the newest complete pair on."""
+        """
+        Take the held references; answer only the states that arrive from now on.
+
+        The plant activates a controller before it publishes the state of the
+        swap's step, so a state held while inactive is answered already or
+        never needed (and a plant started again counts from zero).
+        """
         for data in self._held_references:
             self._take_reference(data)
-        for data in self._held_states:
-            self._take_state(data)
         self._held_states.clear()
         self._held_references.clear()
-        ready = sorted(self.states.keys() & self.references.keys())
-        if ready:  # what is older than the newest pair would only be answered late
-            self.last_done = max(self.last_done, ready[-1] - 1)
+        self.states.clear()
+        self.last_done = -1
 
     def _take_state(self, data):
         """Decode and check a JointState; keep it for its reference."""
@@ -223,13 +224,6 @@ class ControllerNode(Node):
         self._keep(self.references, t_ns, point)
 
     def _compute(self):
-        if not self.announced:
-            now = time.monotonic()
-            self.first_state_at = self.first_state_at or (now if self.states else None)
-            if self.first_state_at is None or now - self.first_state_at < ANNOUNCE_WAIT:
-                return
-            self.get_logger().info('no active controller announced; assuming this one')
-            self.announced, self.controller.in_loop = True, True
         ready = [t for t in sorted(self.states.keys() & self.references.keys())
                  if t > self.last_done]
         if not ready and self.answer and self.answer[0] in self.states:

@@ -8,16 +8,20 @@ from their parameters) and
 ``/clock`` (in lockstep at ``clock_rate``, see ``config.clock_interval``; in
 realtime every step, after the step's command), and applies the
 std_msgs/Float64MultiArray commands on ``/<controller>/commands`` of the
-controller named by its ``controller`` parameter, which ``ros2 param set``
-changes at the next step (the switch is latched on
-``/<node>/active_controller``).  Any node can be that controller, not only the
-package's own: a name is accepted when its command topic has a publisher (the
+controller named by its ``controller`` parameter.  ``ros2 param set`` (or
+``switch_controller``) changes it at the next step, or at the first step at or
+after the simulated time ``switch_at`` set with it; the swap is latched on
+``/<node>/active_controller``.  The package's controllers are managed
+(lifecycle) nodes, which the swap activates and deactivates
+(``nodes.managed``; ``switch_strictness`` says what happens when that fails).
+Any node can be that controller, not only the package's own: a name is
+accepted when its command topic has a publisher (the
 forward_command_controller convention; its ``/<name>/state`` internals are
 recorded if it publishes them), and refused with that reason otherwise.
 
 Time.  In ``lockstep`` mode each step waits until the active controller has
-answered the published state (and, when recording, every other live
-controller and the reference node, so that the bag is complete); results
+answered the published state (and, when recording, with its internals, and
+the reference node has sent the step's point, so that the bag is complete); results
 then equal ``smc_control simulate``.  In ``realtime`` mode steps are paced to the wall
 clock times ``real_time_factor`` and apply the latest valid command
 (``smc_control.nodes.supervisor`` counts fresh, late and missing commands, and
@@ -37,21 +41,25 @@ a peer that stays silent for ``peer_timeout`` wall seconds ends the run with
 exit code 1 and a message naming it; the bag is closed.
 """
 
+from dataclasses import dataclass
+import math
 import time
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from trajectory_msgs.msg import JointTrajectory
 
 from . import wire
-from .barrier import PeerTimeout, StepBarrier
+from .barrier import PeerTimeout, RECORDER_PROGRESS, StepBarrier
 from .diagnostics import LoopDiagnostics
 from .endpoints import LATCHED_QOS, publisher, subscription
 from .live_bag import LiveBag
+from .managed import ControllerManager
 from .pacer import Pacer
 from .ros_params import declare_plant, DeclaredParams
 from .supervisor import EffortSupervisor, STAT_LABELS
@@ -63,6 +71,15 @@ from ..systems import get_system
 
 #: wall seconds between checks of the command topic's publishers
 GRAPH_CHECK_PERIOD = 1.0
+
+
+@dataclass
+class PendingSwitch:
+    """A change of controller accepted, to take effect at the start of ``step``."""
+
+    name: str
+    step: int
+    strict: bool
 
 
 def stamp_of(t_ns: int) -> Time:
@@ -83,12 +100,15 @@ class PlantNode(Node):
         self.system = system
         run = self.declared.declare(run_config.run_params(system), on_change=self._on_change,
                                     changeable=self.RUNTIME)
+        switch = self.declared.declare(run_config.ros_run_params(), on_change=self._on_change,
+                                       changeable=('switch_at', 'switch_strictness'))
+        self.wait_for_recorder = switch['wait_for_recorder'] and run['mode'] == 'lockstep'
         reference = self.declared.declare(system.reference_params, prefix='reference.')
         model = system.build_model(plant)  # rejects a non-physical plant before anything runs
         self.config = run_config.RunConfig(system, run['controller'], run, plant, reference)
         self.active = run['controller']
         self.lockstep = run['mode'] == 'lockstep'  # read-only: fixed for the run
-        self.pending_switch = None
+        self.pending = []  # accepted swaps, in the order of their steps
         self.integrator = PlantIntegrator(model, self.config.dt,
                                           run['substeps'], run['initial_state'],
                                           run['effort_limit'], run['state_limit'])
@@ -127,15 +147,22 @@ class PlantNode(Node):
         self.diagnostics = LoopDiagnostics(self.get_name(), run['rate'], run['mode'])
         self.builtin_names = [c for c in system.controllers if c != 'none']
         self.controller_names = []  # every controller subscribed to, built-in or not
+        self.manager = ControllerManager(self, self.builtin_names)
+        self._restoring = False
         #: a controller's command or state topic -> (step, bytes) of the last answer recorded
         self.recorded_answers = {}
-        self.barrier = StepBarrier(self, self.controller_names, self.builtin_names,
-                                   recording=self.bag is not None, run=run)
-        for name in self.builtin_names + [self.active]:
+        self.barrier = StepBarrier(self, self.builtin_names, recording=self.bag is not None,
+                                   run=run)
+        if switch['switch_to']:
+            self.pending.append(PendingSwitch(switch['switch_to'], self._switch_step(
+                switch['switch_at']), switch['switch_strictness'] == run_config.STRICT))
+        for name in self.builtin_names + [self.active, switch['switch_to']]:
             self._subscribe(name)
         if self.bag is not None:  # only a recording needs the reference
             subscription(self, JointTrajectory, contract.REFERENCE, self._on_reference,
                          raw=True)
+        if self.wait_for_recorder:
+            subscription(self, Clock, RECORDER_PROGRESS, self._on_recorder_progress, raw=True)
         self._publish_latched(self.config_pub, contract.RUN_CONFIG,
                               String(data=run_config_text(self.config)))
         try:  # a p-vector need not be realizable as links; the run does not need a drawing
@@ -153,7 +180,7 @@ class PlantNode(Node):
 
     def _subscribe(self, name):
         """Subscribe to controller ``name``'s commands (and internals, when recording)."""
-        if name == 'none' or name in self.controller_names:
+        if name in ('none', '') or name in self.controller_names:
             return
         self.controller_names.append(name)
         subscription(self, Float64MultiArray, contract.commands_topic(name),
@@ -168,18 +195,110 @@ class PlantNode(Node):
 
     def _on_change(self, name, value):
         if name == 'controller':
-            topic = contract.commands_topic(value)
-            if value != 'none' and self.count_publishers(topic) == 0:
-                raise ValueError(f'no publisher on {topic}: start the controller {value!r} '
-                                 'first (it publishes std_msgs/Float64MultiArray efforts there)')
+            if self._restoring:  # a refused swap put the old name back: nothing to do
+                return
+            strict = self.declared.value('switch_strictness') == run_config.STRICT
+            step = self._switch_step(self.declared.value('switch_at'))
+            problem = self._missing(value)
+            if problem and strict:
+                raise ValueError(f'{problem} (switch_strictness strict)')
             self._subscribe(value)
-            self.pending_switch = value
+            # a later request overrides the swaps it would come at or before
+            self.pending = [p for p in self.pending if p.step < step]
+            self.pending.append(PendingSwitch(value, step, strict))
+        elif name == 'switch_at':
+            self._switch_step(value)
         elif name == 'watchdog_periods':
             self.supervisor.watchdog_periods = value
         elif name in ('duration', 'effort_limit', 'state_limit'):
             self.config.run[name] = value
             self.integrator.effort_limit = self.config.run['effort_limit']
             self.integrator.state_limit = self.config.run['state_limit']
+
+    def _switch_step(self, at: float) -> int:
+        """Return the step a swap requested for simulated time ``at`` takes effect at."""
+        now = self.step + 1  # the current step's state is out: the next one is the first free
+        if at < 0:
+            return now
+        step = math.ceil(round(at / self.config.dt, 6))  # the first step at or after ``at``
+        if step < now:
+            raise ValueError(f'switch_at {at:g} s has passed: the plant is at step {self.step} '
+                             f'(t = {self._t_ns(max(self.step, 0)) * 1e-9:.4f} s)')
+        return step
+
+    def _missing(self, name: str):
+        """Return why controller ``name`` cannot be swapped in now, or None."""
+        topic = contract.commands_topic(name)
+        if name != 'none' and self.count_publishers(topic) == 0:
+            return (f'no publisher on {topic}: start the controller {name!r} first (it '
+                    'publishes std_msgs/Float64MultiArray efforts there)')
+        return None
+
+    def _apply_switch(self, executor):
+        """
+        Make the pending controller the active one, before this step's state is published.
+
+        A managed new controller is activated and the old one deactivated within
+        this step; what cannot be done follows the request's strictness.
+        """
+        pending = self.pending.pop(0)
+        old, new = self.active, pending.name
+        if not self.pending:
+            self._reset_switch_at()
+        if new == old:
+            return
+        timeout = self.config.run['peer_timeout']
+        problem = self._missing(new)
+        if problem is None and new != 'none' and self.manager.managed(new):
+            ok, problem = self.manager.change(executor, new, 'activate', timeout)
+        if problem and pending.strict:
+            self.get_logger().error(f'swap to {new} at step {self.step} not done: {problem}; '
+                                    f'{old} stays active')
+            self._restore_controller(old)
+            return
+        if old in self.manager.active:
+            ok, why = self.manager.change(executor, old, 'deactivate', timeout)
+            if not ok:
+                self.get_logger().warn(f'swapping out {old}: {why}')
+        if problem:  # best effort: the old one is out, the new one could not come in
+            self.get_logger().warn(f'swap to {new} at step {self.step}: {problem}; running '
+                                   'with zero effort (switch_strictness best_effort)')
+            new = 'none'
+            self._restore_controller(new)
+        self.active = new
+        self._announce_controller()
+
+    def _reset_switch_at(self):
+        """Set ``switch_at`` back to -1 once a swap used it: the next swap is at the next step."""
+        if self.declared.value('switch_at') >= 0:
+            self.set_parameters([Parameter('switch_at', value=-1.0)])
+
+    def _restore_controller(self, name):
+        """Show in the ``controller`` parameter the controller that is really active."""
+        self._restoring = True
+        try:
+            self.set_parameters([Parameter('controller', value=name)])
+        finally:
+            self._restoring = False
+
+    def _activate_first(self, executor, wait: bool):
+        """
+        Activate the run's first controller when it is managed; say if it cannot be.
+
+        ``wait``: wait for its lifecycle service (lockstep has discovered it
+        already; realtime tries again each graph check until it is there).
+        """
+        name = self.active
+        if name == 'none' or name in self.manager.active or not self.manager.managed(name):
+            return
+        if not wait and not self.manager.ready(name):
+            return
+        ok, problem = self.manager.change(executor, name, 'activate',
+                                          self.config.run['peer_timeout'] if wait else 1.0)
+        if not ok and wait:
+            raise PeerTimeout(f'the active controller cannot be activated: {problem}')
+        if not ok:
+            self.get_logger().warn(f'{problem}; trying again', throttle_duration_sec=10.0)
 
     def _announce_controller(self):
         self._publish_latched(self.active_pub,
@@ -261,6 +380,15 @@ class PlantNode(Node):
             self._record_raw(contract.REFERENCE, contract.TRAJECTORY_TYPE, data, step)
             self.barrier.reference_seen = step
 
+    def _on_recorder_progress(self, data):
+        self.callbacks_served += 1
+        msg, _ = wire.take(data, Clock)
+        if msg is None:
+            return self.rejects(RECORDER_PROGRESS, 'not a rosgraph_msgs/Clock')
+        # the recorder cannot be past the published state: a peer that says so is not heeded
+        step = contract.step_of(contract.stamp_ns(msg.clock), self.config.dt)
+        self.barrier.recorded = max(self.barrier.recorded, min(step, self.step))
+
     # recording ----------------------------------------------------------------------------
     def _t_ns(self, step):
         return contract.step_ns(step, self.config.dt)
@@ -296,12 +424,18 @@ class PlantNode(Node):
         return joint_effort
 
     # stepping -----------------------------------------------------------------------------
-    def _check_publishers(self):
-        """Once per GRAPH_CHECK_PERIOD, count the publishers of the active command topic."""
+    def _check_publishers(self, executor):
+        """
+        Once per GRAPH_CHECK_PERIOD, count the publishers of the active command topic.
+
+        In realtime, also activate the first controller once it is discovered.
+        """
         now = time.monotonic()
         if self.active == 'none' or now - self._publishers_checked < GRAPH_CHECK_PERIOD:
             return
         self._publishers_checked = now
+        if not self.lockstep:
+            self._activate_first(executor, wait=False)
         self._check_namesakes()
         count = self.count_publishers(contract.commands_topic(self.active))
         if self.supervisor.observe_publishers(count):
@@ -363,16 +497,30 @@ class PlantNode(Node):
         return self.stop_requested
 
     def wait_for_peers(self, executor):
-        """In lockstep, wait until the loop's peers are discovered (``StepBarrier``)."""
+        """
+        In lockstep, wait until the loop's peers are discovered (``StepBarrier``).
+
+        Then activate the first controller: in lockstep before the first step,
+        in realtime as soon as its lifecycle service is discovered.
+        """
         if self.lockstep and self.active != 'none':
-            self.barrier.wait_for_discovery(executor, self.active, self.builtin_names,
-                                            self.active_pub, self._stopped)
+            name = self.active
+            topics = [contract.JOINT_STATES, contract.REFERENCE, contract.CLOCK,
+                      contract.commands_topic(name)]
+            self.barrier.wait_for_discovery(
+                executor, name,
+                lambda: not self.manager.managed(name) or self.manager.ready(name),
+                self._stopped, topics if self.wait_for_recorder else None)
+        if not self._stopped():
+            self._activate_first(executor, wait=self.lockstep)
 
     def _serve_step(self, executor, state_data):
         """Serve callbacks until the step may end: answered in lockstep, its deadline if paced."""
         if self.lockstep:
             self.barrier.wait(executor, self.step, self.active,
                               lambda: self._nudge(state_data), self._stopped)
+            if self.wait_for_recorder:
+                self.barrier.keep_pace_with_recorder(executor, self.step, self._stopped)
         if not self.lockstep or self.pacer.period:
             self.pacer.spin_until_deadline(executor, self._stopped,
                                            lambda: self.callbacks_served)
@@ -402,12 +550,10 @@ class PlantNode(Node):
             while not self.stop_requested:
                 if self.integrator.step_index >= self._total_steps():
                     break
-                if self.pending_switch and self.pending_switch != self.active:
-                    self.active = self.pending_switch
+                while self.pending and self.integrator.step_index >= self.pending[0].step:
                     self.step = self.integrator.step_index
-                    self._announce_controller()
-                self.pending_switch = None
-                self._check_publishers()
+                    self._apply_switch(executor)
+                self._check_publishers(executor)
                 self.step = self.integrator.step_index
                 state_data = self._publish_state()
                 self.pacer.next_step()

@@ -16,6 +16,12 @@ is recorded; a topic is recorded only with the type the contract gives it.
 What fails is counted, warned about and left out of the bag.  The bag is
 written as ``DIR.partial`` and renamed when closed (``smc_control recover``
 rebuilds one from a recorder that was killed).
+
+It publishes the stamp of each state it receives on ``/recorder/progress``
+(rosgraph_msgs/Clock), so that a lockstep plant started with
+``wait_for_recorder`` never runs ahead of it.  States and reference points
+lost in transit (gaps in their stamps, in realtime) are counted and reported
+at the end, beside those kept.
 """
 
 import sys
@@ -30,7 +36,8 @@ from std_msgs.msg import Float64MultiArray, String
 from trajectory_msgs.msg import JointTrajectory
 
 from . import wire
-from .endpoints import LATCHED_QOS, STEP_QOS, subscription
+from .barrier import RECORDER, RECORDER_PROGRESS
+from .endpoints import LATCHED_QOS, publisher, STEP_QOS, subscription
 from .live_bag import LiveBag
 from .process import spin_nodes
 from .ros_params import DeclaredParams
@@ -52,7 +59,7 @@ class RecorderNode(Node):
 
     def __init__(self, **node_kwargs):
         """Open the bag and start looking for topics."""
-        super().__init__('recorder', **node_kwargs)
+        super().__init__(RECORDER, **node_kwargs)
         values = DeclaredParams(self).declare((
             Param('bag', '', 'new bag directory to record to', read_only=True),))
         if not values['bag']:
@@ -64,6 +71,9 @@ class RecorderNode(Node):
         #: the run's control period [ns] once /run_config says it, the shortest gap until then
         self.period_ns = self.shortest_gap = None
         self.unattributed = 0
+        #: per stamped topic: states or points kept, lost in transit, and the last stamp
+        self.kept, self.lost, self.last_stamp = {}, {}, {}
+        self.progress_pub = publisher(self, Clock, RECORDER_PROGRESS)
         self.subscribed, self.mistyped = set(), set()
         self._discover()
         self.create_timer(0.2, self._discover)
@@ -99,6 +109,8 @@ class RecorderNode(Node):
             self.clock_ns = contract.stamp_ns(msg.clock)
             self.bag.write_raw(topic, msgtype, self.clock_ns, data)
         elif msgtype == contract.JOINT_STATE_TYPE:
+            self.progress_pub.publish(Clock(clock=msg.header.stamp))
+            self._count(topic, contract.stamp_ns(msg.header.stamp))
             if self.held is not None:  # contract.recorded_effort: the next live one has it
                 if self._next_step(self.held, msg):
                     self.held.effort = msg.effort
@@ -107,11 +119,25 @@ class RecorderNode(Node):
                     self.unattributed += 1
             self.held = msg
         elif msgtype == contract.TRAJECTORY_TYPE:
+            self._count(topic, contract.stamp_ns(msg.header.stamp))
             self.bag.write_raw(topic, msgtype, contract.stamp_ns(msg.header.stamp), data)
         else:
             if topic == contract.RUN_CONFIG:
                 self.period_ns = _period_ns(msg.data) or self.period_ns
             self.bag.write_raw(topic, msgtype, self.clock_ns, data)
+
+    def _count(self, topic, t_ns):
+        """Count a stamped message kept, and the steps lost since the last one of its topic."""
+        self.kept[topic] = self.kept.get(topic, 0) + 1
+        last, self.last_stamp[topic] = self.last_stamp.get(topic), t_ns
+        period = self.period_ns or self.shortest_gap
+        if last is not None and period and t_ns > last:
+            self.lost[topic] = self.lost.get(topic, 0) + max(0, round((t_ns - last) / period) - 1)
+
+    def counts(self) -> str:
+        """Return the kept and lost counts of the stamped topics, as one sentence."""
+        return '; '.join(f'{topic}: {self.kept[topic]} kept, {self.lost.get(topic, 0)} lost '
+                         'in transit' for topic in sorted(self.kept)) or 'nothing stamped'
 
     def _next_step(self, held, msg) -> bool:
         """
@@ -135,6 +161,7 @@ class RecorderNode(Node):
         if bag is None:
             return
         held, self.held = self.held, None
+        self.get_logger().info(f'recorded {self.counts()}')
         if self.unattributed:
             self.get_logger().warn(
                 f'{self.unattributed} states not recorded: the state after each was lost in '

@@ -151,7 +151,19 @@ class DeclaredParams:
         self.node = node
         self.table: Dict[str, Param] = {}
         self.handlers: Dict[str, Callable[[str, object], None]] = {}
+        self._incoming: Dict[str, object] = {}
         node.add_on_set_parameters_callback(self._on_set)
+
+    def value(self, name: str):
+        """
+        Return the value of ``name``, as the request being applied sets it if it does.
+
+        A handler reads here the parameters that go with its own: those set in
+        the same request (``set_parameters_atomically``), in any order.
+        """
+        if name in self._incoming:
+            return self._incoming[name]
+        return _python(self.node.get_parameter(name).value)
 
     def declare(self, params: Iterable[Param], prefix: str = '',
                 defaults: Optional[dict] = None,
@@ -197,13 +209,17 @@ class DeclaredParams:
                 validated.append((parameter.name, param.validate(_python(parameter.value))))
             except Exception as error:  # a refusal, never a crash of the node
                 return _refused(error)
-        for name, value in validated:
-            handler = self.handlers.get(name)
-            if handler:
-                try:
-                    handler(name, value)
-                except Exception as error:  # a refusal, never a crash of the node
-                    return _refused(error)
+        self._incoming = dict(validated)
+        try:
+            for name, value in validated:
+                handler = self.handlers.get(name)
+                if handler:
+                    try:
+                        handler(name, value)
+                    except Exception as error:  # a refusal, never a crash of the node
+                        return _refused(error)
+        finally:
+            self._incoming = {}
         return SetParametersResult(successful=True)
 
 
