@@ -2,8 +2,8 @@
 Benchmark (not a test): what a separate recorder keeps of a lockstep run on a loaded host.
 
 Each round starts the multi-process layout as ``arm_multi_process.launch.xml
-record:=true`` does (``arm_sim -p plant_only:=true``, the reference, the
-``smc`` controller and the ``recorder``, each a process of its own) for
+record:=true`` does (``arm_sim -p plant_only:=true``, the reference, the four
+arm controllers and the ``recorder``, each a process of its own) for
 ``DURATION`` simulated seconds, as fast as the graph allows, while
 ``LOAD`` busy processes share the machine; once with the plant waiting for
 the recorder (``wait_for_recorder``) and once without, alternating.  It
@@ -38,9 +38,10 @@ def one_round(wait: bool, bag: str, domain: int):
                                  '--log-level', 'error'], env=env)
     plant = start('arm_sim', '-p', 'plant_only:=true', '-p', f'duration:={DURATION}',
                   '-p', 'real_time_factor:=0.0', '-p', f'wait_for_recorder:={str(wait).lower()}')
-    others = [start('reference', '-p', 'system:=arm'),
-              start('controller', '-p', 'system:=arm', '-p', 'type:=smc'),
-              start('recorder', '-p', f'bag:={bag}')]
+    others = [start('reference', '-p', 'system:=arm'), start('recorder', '-p', f'bag:={bag}')]
+    others += [start('controller', '-p', 'system:=arm', '-p', f'type:={name}', '-r',
+                     f'__node:={name}')
+               for name in ('smc', 'rbf_smc', 'computed_torque', 'backstepping')]
     try:
         plant.wait(timeout=300)
     finally:

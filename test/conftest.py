@@ -7,9 +7,10 @@ from ros_helpers import new_domain, Processes
 #: the files whose tests take longest (the demo, the reproduction, runs in realtime): run
 #: first, so that the workers of ``make test`` (pytest-xdist) do not wait on one of them at
 #: the end
-LONGEST_FIRST = ('test_demo.py', 'test_reproduce.py', 'test_ros_edges.py', 'test_robot_sim.py',
-                 'test_custom_controller.py', 'test_ros_runtime.py', 'test_colcon_install.py',
-                 'test_cluster.py', 'test_analysis_cli.py', 'test_diagnostics.py')
+LONGEST_FIRST = ('test_readme.py', 'test_ros_runtime.py', 'test_ros_edges.py',
+                 'test_custom_controller.py', 'test_demo.py', 'test_reproduce.py',
+                 'test_robot_sim.py', 'test_colcon_install.py', 'test_cluster.py',
+                 'test_analysis_cli.py', 'test_diagnostics.py')
 
 
 def pytest_collection_modifyitems(items):

@@ -95,10 +95,11 @@ def test_runtime_swap_is_applied_recorded_and_validated(procs, tmp_path):
         done = subprocess.run(switch + ['rbf_smc'], capture_output=True, text=True,
                               env=procs_env(procs), timeout=60)
         assert done.returncode == 0, done.stderr
-        # run on for 500 more steps under rbf_smc, then stop
+        # run on under rbf_smc, then stop: this watcher's states may lag the swap by up to
+        # its queue (1000 steps), so 1.5 s of stamps past the newest one it has is past the swap
         watcher.spin_until(lambda: active and active[-1].data == 'rbf_smc', sim, what='switch')
-        switched_at = len(states)
-        watcher.spin_until(lambda: len(states) > switched_at + 500, sim, what='500 states')
+        seen = stamp_of(states[-1])
+        watcher.spin_until(lambda: stamp_of(states[-1]) > seen + 1.5, sim, what='1.5 s more')
     sim.send_signal(signal.SIGINT)
     assert procs.wait(sim, timeout=60) == 0, procs.output(sim)
     run = read_run(str(bag))
@@ -167,6 +168,11 @@ def test_a_swap_lands_on_its_stated_step_and_a_repeated_run_is_identical(procs, 
         assert np.array_equal(getattr(first, field), getattr(second, field)), field
     for name in ('smc', 'rbf_smc'):
         assert np.array_equal(first.states[name].values, second.states[name].values), name
+
+
+def stamp_of(msg) -> float:
+    """Return a message's header stamp in seconds."""
+    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
 
 
 def procs_env(procs):

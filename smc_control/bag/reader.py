@@ -288,7 +288,7 @@ def _assemble(path, raw, t_from, t_to, require_reference) -> RunData:
                 states[name] = series
             else:
                 loop_stats = series
-    switches.sort()
+    switches.sort(key=lambda switch: switch[0])  # stable: swaps of one step in their order
     return RunData(path, system, canonical, time, position, velocity, effort, *ref,
                    commands=commands, states=states, switches=switches,
                    run_config=run_config, loop_stats=loop_stats, descriptor=descriptor)
