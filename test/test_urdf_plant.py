@@ -120,6 +120,52 @@ def test_ur5e_kinematics_and_masses_are_the_published_ones():
         np.testing.assert_allclose(centre, (frame @ np.r_[com, 1.0])[:3], atol=1e-12)
 
 
+def test_ur5e_inertias_and_ratings_are_universal_robots_ones():
+    description = urdf_arm.load('ur5e')
+    model = description.pinocchio_model()
+    for i, (values, roll) in enumerate(generate.UR5E_TENSORS, start=1):
+        rotation = pinocchio.rpy.rpyToMatrix(roll, 0.0, 0.0)
+        published = generate.tensor(values)
+        np.testing.assert_allclose(model.inertias[i].inertia,
+                                   rotation @ published @ rotation.T, atol=1e-15)
+    # spot checks of ur_description's ur5e/physical_parameters.yaml, typed from the file:
+    # the upper arm's and the forearm's moments about their own y axes (issue 26)
+    assert model.inertias[2].inertia[1, 1] == pytest.approx(0.33388086, abs=1e-12)
+    assert model.inertias[3].inertia[1, 1] == pytest.approx(0.07879254, abs=1e-12)
+    # the joint ratings of its joint_limits.yaml, as this parser and Pinocchio read them
+    assert description.effort_limits == (150.0, 150.0, 150.0, 28.0, 28.0, 28.0)
+    assert model.effortLimit.tolist() == list(description.effort_limits)
+    assert model.velocityLimit.tolist() == pytest.approx([math.pi] * 6)
+
+
+def test_a_urdf_plant_holds_each_joint_to_its_rating_and_analyze_says_for_how_long(tmp_path):
+    from smc_control.analysis import report
+    from smc_control.bag.reader import read_run
+    from smc_control.bag.writer import write_result
+    config = build('urdf', 'smc', overrides={'plant.urdf': 'ur5e', 'smc.k': [400.0] * 6,
+                                             'smc.switching': 'sign'})
+    result = simulate(config, duration=0.5)
+    rated = np.array(generate.UR5E_EFFORT)
+    assert np.all(np.abs(result.effort) <= rated)
+    at = np.abs(result.effort) == rated
+    assert at[:, 3:].any()  # the wrists' 28 N m is reached, the run's 500 N m is not
+    write_result(result, str(tmp_path / 'rated'))
+    analyzed = report.analyze(read_run(str(tmp_path / 'rated')))
+    effort = analyzed['segments'][0]['effort']
+    for i, name in enumerate(effort):
+        assert effort[name]['effort_limit'] == rated[i]
+        assert effort[name]['time_at_limit'] == pytest.approx(at[:, i].sum() * 1e-3, abs=1e-9)
+    assert 'at the effort limit: ' in report.format_text(analyzed)
+
+
+@pytest.mark.parametrize('controller', ['smc', 'rbf_smc'])
+def test_the_ur5e_scenario_tracks_within_its_ratings(controller):
+    result = simulate(build('urdf', controller, params_files=[UR5E_PARAMS]), duration=4.0)
+    after_start = result.time >= 0.05  # the arm starts at rest, its reference does not
+    peaks = np.abs(result.effort[after_start]).max(axis=0)
+    assert np.all(peaks < np.array(generate.UR5E_EFFORT)), peaks
+
+
 CLOSED_LOOP = [('smc', {}), ('smc', {'switching': 'saturation'}), ('rbf_smc', {}),
                ('computed_torque', {}), ('backstepping', {'switching': 'tanh'})]
 

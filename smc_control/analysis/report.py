@@ -36,6 +36,8 @@ of the segment (from its first to its last state, at the run's rate) and,
 per topic with one message a step, how many of them the bag lacks; where
 any is missing the text report says that the segment's metrics were
 computed over holes.  It is null when the bag does not give the rate.
+Each input's effort metrics also hold ``effort_limit`` (the run's, or the
+input's rating from its description where lower) and ``time_at_limit`` [s].
 """
 
 import csv
@@ -107,6 +109,37 @@ def true_functions(run: RunData, controller: str, mask) -> Optional[dict]:
     if run.system == 'pendulum' and 'g_hat' in state.labels:
         return {'f': model.drift(x), 'g': model.input_gain(x)}
     return None
+
+
+def effort_limits(run: RunData) -> Optional[np.ndarray]:
+    """
+    Return the limit each input was saturated at: the run's effort_limit, or a rating below it.
+
+    A URDF arm's joints are held to their <limit effort> (``loop.plant``).
+    None when the bag has no /run_config.
+    """
+    from ..config import build
+    if run.run_config is None or run.system is None:
+        return None
+    try:
+        cfg = build(run.system, documents=[run.run_config.get('params', {})])
+    except ValueError:
+        return None
+    limit = float(cfg.run['effort_limit'])
+    rated = getattr(cfg.system.build_model(cfg.simulated_plant()), 'effort_limits', None)
+    return np.minimum(rated, limit) if rated is not None else np.full(run.effort.shape[1], limit)
+
+
+def _time_at_limit(effort: dict, run: RunData, mask, limits) -> None:
+    """Add to each input's metrics its limit and the time it spent there (ZOH steps x dt)."""
+    if limits is None:
+        return
+    time = run.time[mask]
+    dt = float(np.median(np.diff(time))) if time.size > 1 else 0.0
+    for i, name in enumerate(effort):
+        at = np.abs(run.effort[mask, i]) >= limits[i] * (1.0 - 1e-12)
+        effort[name]['effort_limit'] = float(limits[i])
+        effort[name]['time_at_limit'] = float(np.count_nonzero(at) * dt)
 
 
 def _approximation(run: RunData, controller: str, mask) -> Optional[dict]:
@@ -205,6 +238,7 @@ def _holes(run: RunData, controller: str, mask) -> Optional[dict]:
 def analyze(run: RunData, cutoff_hz: float = 50.0) -> dict:
     """Return the JSON-able report of ``run``."""
     segments = []
+    limits = effort_limits(run)
     for controller, a, b in segments_of(run):
         mask = (run.time >= a) & (run.time < b)
         time = run.time[mask]
@@ -222,6 +256,7 @@ def analyze(run: RunData, cutoff_hz: float = 50.0) -> dict:
                                                      target)}}
         effort = {f'u{i}': metrics.control_metrics(run.effort[mask, i], time, cutoff_hz)
                   for i in range(len(input_names(run)))}
+        _time_at_limit(effort, run, mask, limits)
         segments.append({'controller': controller, 't_start': float(time[0]),
                          't_end': float(time[-1]), 'joints': joints, 'effort': effort,
                          'approximation': _approximation(run, controller, mask),
@@ -280,6 +315,11 @@ def format_text(report: dict) -> str:
         rows = [[f'{name} (u = {unit})'] + [format_value(values[c]) for c in EFFORT_COLUMNS]
                 for name, values in seg['effort'].items()]
         lines += [''] + _table(['effort'] + [metric_header(c) for c in EFFORT_COLUMNS], rows)
+        held = [f'{name} {format_value(values["time_at_limit"])} s at '
+                f'{format_value(values["effort_limit"])} {unit}'
+                for name, values in seg['effort'].items() if values.get('time_at_limit')]
+        if held:
+            lines.append('at the effort limit: ' + ', '.join(held))
         if seg['approximation']:
             lines.append('')
             for name, values in seg['approximation'].items():

@@ -43,6 +43,8 @@ class Joint:
     axis: Vector = (0.0, 0.0, 1.0)
     damping: float = 0.0
     visual: Optional[Visual] = None
+    #: rated effort [N m or N] and speed [rad/s or m/s]; the analytic systems' are not rated
+    limit: Tuple[float, float] = (1000.0, 100.0)
 
 
 def _numbers(values) -> str:
@@ -69,10 +71,10 @@ def chain(robot: str, base: str, joints: Sequence[Joint],
              f'<robot name="{robot}">', f'  <link name="{base}"/>']
     parent = base
     for joint in joints:
-        limit = ('<limit lower="-10.0" upper="10.0" effort="1000.0" velocity="100.0"/>'
-                 if joint.kind == 'prismatic' else
-                 f'<limit lower="{-2 * math.pi!r}" upper="{2 * math.pi!r}" effort="1000.0" '
-                 'velocity="100.0"/>')
+        effort, velocity = (repr(float(v)) for v in joint.limit)
+        lower, upper = (-10.0, 10.0) if joint.kind == 'prismatic' else (-2 * math.pi, 2 * math.pi)
+        limit = (f'<limit lower="{lower!r}" upper="{upper!r}" effort="{effort}" '
+                 f'velocity="{velocity}"/>')
         ixx, ixy, ixz, iyy, iyz, izz = (float(v) for v in joint.inertia)
         lines += [
             f'  <joint name="{joint.name}" type="{joint.kind}">',
@@ -197,10 +199,22 @@ UR5E_JOINTS = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wris
                'wrist_2_joint', 'wrist_3_joint')
 UR5E_LINKS = ('shoulder_link', 'upper_arm_link', 'forearm_link', 'wrist_1_link',
               'wrist_2_link', 'wrist_3_link')
-#: solid cylinders (radius, length, axis in the DH frame) standing in for the rotational
-#: inertia, which the published table does not give
-UR5E_CYLINDERS = ((0.06, 0.15, 2), (0.06, 0.425, 0), (0.06, 0.3922, 0), (0.06, 0.12, 2),
-                  (0.06, 0.12, 2), (0.0375, 0.0345, 2))
+#: the links' rotational inertia about their centres of mass [kg m^2] (ixx, ixy, ixz, iyy, iyz,
+#: izz) and the roll of the frame it is given in, from Universal Robots' ur_description
+#: (Universal_Robots_ROS2_Description, config/ur5e/physical_parameters.yaml,
+#: inertia_parameters.tensor and .rotation); its link frames are ours moved along z
+UR5E_TENSORS = (
+    ((0.00700210, 0.00000073, -0.00001053, 0.00648091, 0.00049994, 0.00657286), math.pi / 2),
+    ((0.01505885, -0.00005400, 0.00000563, 0.33388086, -0.00000181, 0.33247207), 0.0),
+    ((0.00399632, -0.00001365, 0.00137272, 0.07879254, -0.00000660, 0.07848510), 0.0),
+    ((0.00165491, -0.00000282, -0.00000438, 0.00135962, 0.00010157, 0.00126279), math.pi / 2),
+    ((0.00135617, -0.00000274, 0.00000444, 0.00127827, -0.00005048, 0.00096614), -math.pi / 2),
+    ((0.00018694, 0.00000006, -0.00000017, 0.00018908, -0.00000092, 0.00025756), 0.0),
+)
+#: the joints' rated torque [N m] and speed [rad/s], from the same package's
+#: config/ur5e/joint_limits.yaml (max_effort; max_velocity 180 deg/s)
+UR5E_EFFORT = (150.0, 150.0, 150.0, 28.0, 28.0, 28.0)
+UR5E_VELOCITY = math.pi
 
 
 def _rx(angle: float) -> np.ndarray:
@@ -208,42 +222,45 @@ def _rx(angle: float) -> np.ndarray:
     return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
-def cylinder_inertia(mass: float, radius: float, length: float, axis: int) -> np.ndarray:
-    """Return the inertia of a solid cylinder about its centre, its axis along ``axis``."""
-    transverse = mass * (3.0 * radius ** 2 + length ** 2) / 12.0
-    diagonal = np.full(3, transverse)
-    diagonal[axis] = mass * radius ** 2 / 2.0
-    return np.diag(diagonal)
+def tensor(values) -> np.ndarray:
+    """Return the 3x3 inertia tensor of (ixx, ixy, ixz, iyy, iyz, izz)."""
+    ixx, ixy, ixz, iyy, iyz, izz = values
+    return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]], dtype=float)
 
 
-def dh_chain(robot: str, table, joint_names, link_names, cylinders, comment: str) -> str:
+def dh_chain(robot: str, table, joint_names, link_names, inertias, limits,
+             comment: str) -> str:
     """
     Return the URDF of a revolute chain given by standard DH rows (d, a, alpha, mass, com).
 
     Joint i turns about z of DH frame i-1; its link's URDF frame is that frame
     turned by q_i, so the row's fixed part Tz(d) Tx(a) Rx(alpha) becomes the
     origin of joint i+1 (of the ``tool0`` frame after the last joint), and the
-    centre of mass and inertia, given in DH frame i, are carried through it.
+    centre of mass, given in DH frame i, is carried through it.  ``inertias``
+    are (tensor, roll): each tensor given in the link frame turned by roll
+    about x; ``limits`` are (effort, velocity) per joint.
     """
     joints, previous = [], (ZERO, ZERO)
-    for (d, a, alpha, mass, com), name, link, (radius, length, axis) in zip(
-            table, joint_names, link_names, cylinders):
-        rotation = _rx(alpha)
-        centre = np.array([a, 0.0, d]) + rotation @ np.array(com)
-        inertia = rotation @ cylinder_inertia(mass, radius, length, axis) @ rotation.T
+    for (d, a, alpha, mass, com), name, link, (values, roll), limit in zip(
+            table, joint_names, link_names, inertias, limits):
+        centre = np.array([a, 0.0, d]) + _rx(alpha) @ np.array(com)
+        inertia = _rx(roll) @ tensor(values) @ _rx(roll).T
         inertia = np.where(np.abs(inertia) < 1e-15, 0.0, inertia)
         joints.append(Joint(name, 'revolute', link, mass, tuple(centre),
                             (inertia[0, 0], inertia[0, 1], inertia[0, 2], inertia[1, 1],
-                             inertia[1, 2], inertia[2, 2]), previous[0], previous[1]))
+                             inertia[1, 2], inertia[2, 2]), previous[0], previous[1],
+                            limit=limit))
         previous = ((a, 0.0, d), (alpha, 0.0, 0.0))
     return chain(robot, 'base_link', joints, tool=('tool0',) + previous, comment=comment)
 
 
 def ur5e() -> str:
-    """Return the UR5e's URDF, from :data:`UR5E`."""
-    return dh_chain('ur5e', UR5E, UR5E_JOINTS, UR5E_LINKS, UR5E_CYLINDERS,
-                    "UR5e from Universal Robots' published DH parameters, link masses and "
-                    'centres of mass; rotational inertia of solid cylinders (dynamics only)')
+    """Return the UR5e's URDF, from :data:`UR5E`, its inertias and its ratings."""
+    return dh_chain('ur5e', UR5E, UR5E_JOINTS, UR5E_LINKS, UR5E_TENSORS,
+                    [(effort, UR5E_VELOCITY) for effort in UR5E_EFFORT],
+                    "UR5e from Universal Robots' published DH parameters, link masses, centres "
+                    "of mass, inertias and joint ratings (ur_description's physical_parameters "
+                    'and joint_limits of the ur5e); dynamics only, no visual geometry')
 
 
 def shipped_texts() -> dict:

@@ -62,8 +62,8 @@ def float_derivative(model) -> Callable:
     return lambda t, x, u: model.derivative(t, np.array(x), np.array(u)).tolist()
 
 
-def saturate(effort: np.ndarray, limit: float) -> np.ndarray:
-    """Clip every effort to +-limit (cheaper than np.clip on small arrays)."""
+def saturate(effort: np.ndarray, limit) -> np.ndarray:
+    """Clip every effort to +-limit, a number or one per input (cheaper than np.clip)."""
     return np.minimum(np.maximum(effort, -limit), limit)
 
 
@@ -82,6 +82,8 @@ class PlantIntegrator:
         self.model = model
         self.dt = dt
         self.substeps = substeps
+        #: the model's own per-input limits (a URDF's rated efforts), when it has any
+        self._rated = getattr(model, 'effort_limits', None)
         self.effort_limit = effort_limit
         self.state_limit = state_limit
         self.step_index = 0
@@ -96,15 +98,28 @@ class PlantIntegrator:
         """Return the simulation time of the current state [s] (index times period)."""
         return self.step_index * self.dt
 
+    @property
+    def effort_limit(self) -> float:
+        """Return the run's symmetric effort limit (each input is also held to its rating)."""
+        return self._effort_limit
+
+    @effort_limit.setter
+    def effort_limit(self, value: float) -> None:
+        self._effort_limit = value
+        rated = self._rated is not None and np.any(self._rated < value)
+        #: the limit of each input: the run's, or the model's rating where that is lower
+        self.limits = np.minimum(self._rated, value) if rated else value
+        self._lowest = float(np.min(self.limits))
+
     def saturate(self, effort: np.ndarray) -> np.ndarray:
-        """Clip the effort to +-effort_limit."""
-        return saturate(effort, self.effort_limit)
+        """Clip each effort to its limit (``limits``)."""
+        return saturate(effort, self.limits)
 
     def apply(self, effort: np.ndarray) -> np.ndarray:
         """Saturate ``effort``, hold it over one period and return it as applied."""
         if self.retired is None:
             efforts = effort.tolist()  # checks on a few floats cost less than numpy reductions
-            if max(map(abs, efforts)) > self.effort_limit:
+            if max(map(abs, efforts)) > self._lowest:
                 effort = self.saturate(effort)
         else:
             effort = self.saturate(effort)

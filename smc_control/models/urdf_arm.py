@@ -69,6 +69,9 @@ class Description:
     joint_kinds: Tuple[str, ...]
     damping: Tuple[float, ...]
     friction: Tuple[float, ...]
+    #: each joint's <limit effort> (inf where the file gives none, or 0 as urdfdom reads a
+    #: missing one)
+    effort_limits: Tuple[float, ...] = ()
 
     @property
     def n_joints(self) -> int:
@@ -168,16 +171,20 @@ def parse(text: str, name: str) -> Description:
                 friction = _number(dynamics, 'friction', where, 0.0)
             if damping < 0.0 or friction < 0.0:
                 raise ValueError(f'{where}: damping and friction must be >= 0')
-            joints.append((joint_name, kind, damping, friction))
+            limit = joint.find('limit')
+            effort = math.inf if limit is None else _number(limit, 'effort', where, math.inf)
+            if effort < 0.0:
+                raise ValueError(f'{where}: its effort limit must be >= 0')
+            joints.append((joint_name, kind, damping, friction, effort or math.inf))
     if not joints:
         raise ValueError(f'{name}: no revolute or prismatic joint to control')
     if any(len(links) > 1 for links in children.values()):
         raise ValueError(f'{name}: a link has more than one child; only serial chains are '
                          'supported')
-    names, kinds, damping, friction = zip(*joints)
+    names, kinds, damping, friction, efforts = zip(*joints)
     if len(set(names)) != len(names):
         raise ValueError(f'{name}: a joint name is used twice')
-    description = Description(name, text, names, kinds, damping, friction)
+    description = Description(name, text, names, kinds, damping, friction, efforts)
     with _native_stderr() as said:  # urdfdom prints its reasons to stderr itself
         try:
             model = description.pinocchio_model()
@@ -271,6 +278,8 @@ class UrdfArm:
         self.joint_names = description.joint_names
         self.n_joints = description.n_joints
         self.damping = np.array(description.damping)
+        #: each joint's rated effort from its <limit effort>: the plant saturates there
+        self.effort_limits = np.array(description.effort_limits or (np.inf,) * self.n_joints)
         self.coulomb = (np.array(description.friction) if coulomb else 0.0) \
             + np.asarray(friction_coeff, dtype=float)[..., None]
         self.disturbance_amplitude = np.asarray(disturbance_amplitude, dtype=float)
