@@ -19,7 +19,8 @@ directory:
    (``rbf_smc_weights_after.npz``), recorded to ``bag``; the plant activates
    ``rbf_smc`` and deactivates ``smc`` at the step of 5 s;
 4. the verdict (``analysis.swap``): chattering and RMSE per joint before and
-   after the swap, and the figures of the bag in ``figures/``.
+   after the swap, the figures of the bag in ``figures/`` and the arm moving in
+   ``animation.gif`` (``analysis.animate``).
 """
 
 import os
@@ -31,6 +32,8 @@ import yaml
 
 #: simulated seconds of the offline run that trains the RBF-SMC weights
 WARMUP = 60.0
+#: frames per (simulated) second of the run's animation.gif
+ANIMATION_FPS = 10.0
 #: the demo's RBF-SMC gains: a stiffer loop and faster learning than the defaults, so that
 #: the network's residual error moves the arm less (README, "The main job")
 RBF_GAINS = {'kv': [200.0, 200.0], 'lambda': [40.0, 40.0], 'gamma': 300.0}
@@ -132,11 +135,15 @@ def main(duration: float = 10.0, runs: str = 'runs') -> int:
     run = read_run(bag)
     verdict = swap_verdict(run)
     figures = plot_run(run, os.path.join(directory, 'figures'))
+    from .analysis.animate import animate
+    from .progress import Progress
+    animate(run, os.path.join(directory, 'animation.gif'), fps=ANIMATION_FPS,
+            progress=Progress('animating the run'))
     lines = verdict_lines(verdict, run.joint_names)
     write_text(os.path.join(directory, 'verdict.txt'), '\n'.join(lines) + '\n')
     print('\n'.join(lines))
     print(f'\nrun: {directory} (bag, params.yaml, rbf_smc_weights.npz, the weights rbf_smc '
-          f'saved at shutdown, verdict.txt, {len(figures)} figures in figures/; '
+          f'saved at shutdown, verdict.txt, animation.gif, {len(figures)} figures in figures/; '
           f'smc_control analyze {bag} for the full report)')
     return 0
 

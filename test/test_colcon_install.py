@@ -187,10 +187,12 @@ def stop_all(processes):
 
 
 def output(processes, i):
+    """Return what process ``i`` printed (its log may be closed: it is read by name)."""
     log = processes[i][1]
-    log.flush()
-    log.seek(0)
-    return log.read()
+    if not log.closed:
+        log.flush()
+    with open(log.name) as stream:
+        return stream.read()
 
 
 def ends_the_launch(path):
@@ -261,7 +263,7 @@ def test_multi_process_launch_file_runs_as_written(workspace, tmp_path):
     assert len(run.time) == 2000 and np.all(np.diff(run.time) == pytest.approx(1e-3))
     assert len(run.commands['computed_torque'].time) == 2000
     assert np.isfinite(run.ref_position).all()
-    recorder = (tmp_path / f'{len(processes) - 1}.log').read_text()
+    recorder = output(processes, len(processes) - 1)
     assert '/joint_states: 2000 kept, 0 lost in transit' in recorder, recorder
     settings = recorded_settings(tmp_path / 'multi')
     assert (settings['duration'], settings['plant_only']) == (2.0, True)

@@ -32,10 +32,13 @@ def demo(tmp_path_factory):
 def test_demo_writes_its_run_next_to_its_bag(demo):
     directory, stdout = demo
     for name in ('params.yaml', 'rbf_smc_weights.npz', 'rbf_smc_weights_after.npz',
-                 'verdict.txt', 'bag/metadata.yaml',
+                 'verdict.txt', 'bag/metadata.yaml', 'animation.gif',
                  'figures/position_joint1.png', 'figures/position_joint2.png',
                  'figures/effort_u0.png', 'figures/effort_u1.png'):
         assert (directory / name).is_file(), name
+    from PIL import Image
+    with Image.open(directory / 'animation.gif') as gif:  # 10 s at 10 frames a second
+        assert gif.n_frames == 100
     verdict = (directory / 'verdict.txt').read_text().splitlines()
     assert len(verdict) == 3 and verdict[0].startswith('smc -> rbf_smc at t = ')
     # the swap stated in the parameters lands on its step

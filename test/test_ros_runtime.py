@@ -15,6 +15,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from ros_helpers import BIN, record_until, ros_env, wait_until, Watcher
 from rosbags.rosbag2 import Reader
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from smc_control import config
 from smc_control.bag.reader import read_run
@@ -82,24 +83,26 @@ def test_runtime_swap_is_applied_recorded_and_validated(procs, tmp_path):
                       '-p', 'real_time_factor:=0.0', '-p', f'bag:={bag}')
     switch = [f'{BIN}/switch_controller', '--node', '/arm_sim']
     with Watcher(procs.domain) as watcher:
-        states = watcher.watch(JointState, '/joint_states')
+        # /clock, not /joint_states: at 1 kHz and more this Python watcher fell behind the
+        # states by over a second on a loaded host, and its times with it
+        clock = watcher.watch(Clock, '/clock')
         active = watcher.watch(String, '/arm_sim/active_controller', LATCHED_QOS)
         refused = subprocess.run(switch + ['bogus'], capture_output=True, text=True,
                                  env=procs_env(procs), timeout=60)
         assert refused.returncode == 1
         assert 'no publisher on /bogus/commands' in refused.stderr
-        watcher.spin_until(lambda: states, sim, what='a state')
+        watcher.spin_until(lambda: clock, sim, what='a tick')
         past = subprocess.run(switch + ['rbf_smc', '--at', '0'], capture_output=True,
                               text=True, env=procs_env(procs), timeout=60)
         assert past.returncode == 1 and 'switch_at 0 s has passed' in past.stderr, past.stderr
         done = subprocess.run(switch + ['rbf_smc'], capture_output=True, text=True,
                               env=procs_env(procs), timeout=60)
         assert done.returncode == 0, done.stderr
-        # run on under rbf_smc, then stop: this watcher's states may lag the swap by up to
-        # its queue (1000 steps), so 1.5 s of stamps past the newest one it has is past the swap
+        # run on under rbf_smc for 1.5 simulated seconds, then stop
         watcher.spin_until(lambda: active and active[-1].data == 'rbf_smc', sim, what='switch')
-        seen = stamp_of(states[-1])
-        watcher.spin_until(lambda: stamp_of(states[-1]) > seen + 1.5, sim, what='1.5 s more')
+        seen = seconds_of(clock[-1].clock)
+        watcher.spin_until(lambda: seconds_of(clock[-1].clock) > seen + 1.5, sim,
+                           what='1.5 s more')
     sim.send_signal(signal.SIGINT)
     assert procs.wait(sim, timeout=60) == 0, procs.output(sim)
     run = read_run(str(bag))
@@ -170,9 +173,9 @@ def test_a_swap_lands_on_its_stated_step_and_a_repeated_run_is_identical(procs, 
         assert np.array_equal(first.states[name].values, second.states[name].values), name
 
 
-def stamp_of(msg) -> float:
-    """Return a message's header stamp in seconds."""
-    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+def seconds_of(stamp) -> float:
+    """Return a builtin_interfaces/Time in seconds."""
+    return stamp.sec + 1e-9 * stamp.nanosec
 
 
 def procs_env(procs):

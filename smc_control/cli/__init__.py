@@ -9,6 +9,7 @@ message on stderr and no traceback.
 import argparse
 import functools
 import math
+import os
 import signal
 import sys
 import threading
@@ -284,6 +285,35 @@ def cmd_analyze(args) -> int:
     if args.plots:
         from ..analysis.plots import plot_run
         _write_plots(plot_run, args.plots, args.force, run)
+    return 0
+
+
+def _animate_parser(sub):
+    parser = sub.add_parser('animate', help='the plant of a recorded run moving (GIF or MP4)')
+    parser.add_argument('bag')
+    parser.add_argument('--out', default=None,
+                        help='FILE.gif, or FILE.mp4 where ffmpeg is installed (default: '
+                        'BAG.gif beside the bag)')
+    parser.add_argument('--speed', type=number(1e-3, 1e3), default=1.0,
+                        help='simulated seconds per second of animation (default 1)')
+    parser.add_argument('--fps', type=number(1.0, 120.0), default=25.0,
+                        help='frames per second (default 25)')
+    parser.add_argument('--from', dest='t_from', type=number(), help='start of the window [s]')
+    parser.add_argument('--to', dest='t_to', type=number(), help='end of the window [s]')
+    _add_force(parser)
+    parser.set_defaults(func=cmd_animate)
+
+
+def cmd_animate(args) -> int:
+    """Run ``animate``."""
+    from ..analysis.animate import animate
+    from ..bag.reader import read_run
+    out = args.out or args.bag.rstrip(os.sep) + '.gif'
+    _check_outputs(argparse.Namespace(out=out, force=args.force), out='file')
+    run = read_run(args.bag, args.t_from, args.t_to)
+    frames = animate(run, out, args.fps, args.speed, args.force,
+                     Progress(f'animating {len(run.time)} steps', total=None))
+    print(f'{frames} frames in {out}', file=sys.stderr)
     return 0
 
 
@@ -582,7 +612,8 @@ def cmd_params(args) -> int:
     return 0
 
 
-_EXTRA_COMMANDS = [_analyze_parser, _compare_parser, _reproduce_parser, _tune_parser,
+_EXTRA_COMMANDS = [_analyze_parser, _animate_parser, _compare_parser, _reproduce_parser,
+                   _tune_parser,
                    _robustness_parser, _sampling_parser, _recover_parser, _params_parser]
 
 

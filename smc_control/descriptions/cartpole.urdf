@@ -12,6 +12,7 @@
   <link name="cart_link">
     <inertial><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><mass value="1.0"/>
       <inertia ixx="0.0" ixy="0.0" ixz="0.0" iyy="0.0" iyz="0.0" izz="0.0"/></inertial>
+    <visual><origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><box size="0.3 0.15 0.1"/></geometry></visual>
   </link>
   <joint name="pole" type="revolute">
     <parent link="cart_link"/><child link="pole_link"/>

@@ -24,8 +24,28 @@ Vector = Tuple[float, float, float]
 Inertia = Tuple[float, float, float, float, float, float]
 ZERO = (0.0, 0.0, 0.0)
 PLANAR_AXIS = (0.0, -1.0, 0.0)
-#: cylinder (length, radius) drawn along x (arms) or z (poles); dynamics ignore it
-Visual = Tuple[float, float, str]
+
+
+@dataclass(frozen=True)
+class Shape:
+    """
+    A primitive of a link's visual geometry, in the link frame; dynamics ignore it.
+
+    ``size``: a cylinder's (length, radius), along its own z; a box's (x, y, z)
+    sides; a sphere's (radius,).
+    """
+
+    kind: str
+    size: Tuple[float, ...]
+    xyz: Vector = ZERO
+    rpy: Vector = ZERO
+
+
+def rod(start: Vector, end: Vector, radius: float) -> Shape:
+    """Return a cylinder from ``start`` to ``end``, two points of the link's x-z plane."""
+    dx, dz = end[0] - start[0], end[2] - start[2]
+    middle = tuple((a + b) / 2.0 for a, b in zip(start, end))
+    return Shape('cylinder', (math.hypot(dx, dz), radius), middle, (0.0, math.atan2(dx, dz), 0.0))
 
 
 @dataclass(frozen=True)
@@ -42,7 +62,7 @@ class Joint:
     rpy: Vector = ZERO
     axis: Vector = (0.0, 0.0, 1.0)
     damping: float = 0.0
-    visual: Optional[Visual] = None
+    visuals: Tuple[Shape, ...] = ()
     #: rated effort [N m or N] and speed [rad/s or m/s]; the analytic systems' are not rated
     limit: Tuple[float, float] = (1000.0, 100.0)
 
@@ -51,17 +71,15 @@ def _numbers(values) -> str:
     return ' '.join(repr(float(v)) for v in values)
 
 
-def _visual(visual: Optional[Visual]) -> str:
-    if visual is None:
-        return ''
-    length, radius, along = visual
-    if along == 'x':
-        origin = f'{_numbers((length / 2, 0, 0))}" rpy="0.0 {repr(math.pi / 2)} 0.0'
+def _visual(shape: Shape) -> str:
+    if shape.kind == 'cylinder':
+        geometry = f'<cylinder length="{shape.size[0]!r}" radius="{shape.size[1]!r}"/>'
+    elif shape.kind == 'box':
+        geometry = f'<box size="{_numbers(shape.size)}"/>'
     else:
-        origin = f'{_numbers((0, 0, length / 2))}" rpy="0.0 0.0 0.0'
-    return (f'    <visual><origin xyz="{origin}"/>'
-            f'<geometry><cylinder length="{length!r}" radius="{radius!r}"/></geometry>'
-            '</visual>\n')
+        geometry = f'<sphere radius="{shape.size[0]!r}"/>'
+    return (f'    <visual><origin xyz="{_numbers(shape.xyz)}" rpy="{_numbers(shape.rpy)}"/>'
+            f'<geometry>{geometry}</geometry></visual>')
 
 
 def chain(robot: str, base: str, joints: Sequence[Joint],
@@ -89,7 +107,7 @@ def chain(robot: str, base: str, joints: Sequence[Joint],
             f'<mass value="{float(joint.mass)!r}"/>',
             f'      <inertia ixx="{ixx!r}" ixy="{ixy!r}" ixz="{ixz!r}" iyy="{iyy!r}" '
             f'iyz="{iyz!r}" izz="{izz!r}"/></inertial>',
-            _visual(joint.visual).rstrip('\n') or None,
+            *(_visual(shape) for shape in joint.visuals),
             '  </link>']
         parent = joint.child
     if tool:
@@ -148,22 +166,28 @@ def arm(plant: dict, robot: str = 'two_link_arm') -> str:
         comment = (f'p-vector arm of thesis 3.85, p={[p1, p2, p3, p4, p5]!r}: l1={l1!r}, '
                    f'm1={m1!r}, lc1={lc1!r}, I1={inertia1!r}, m2={m2!r}, lc2={lc2!r}, '
                    f'I2={inertia2!r}')
+    # each link a rod; a point mass also a ball where it sits
+    balls = [(Shape('sphere', (0.05,), (lc, 0.0, 0.0)),) if plant['model'] == 'point_mass'
+             else () for lc in (lc1, lc2)]
     joints = (Joint('joint1', 'revolute', 'link1', m1, (lc1, 0.0, 0.0),
-                    _planar_inertia(inertia1), axis=PLANAR_AXIS, visual=(l1, 0.02, 'x')),
+                    _planar_inertia(inertia1), axis=PLANAR_AXIS,
+                    visuals=(rod(ZERO, (l1, 0.0, 0.0), 0.02),) + balls[0]),
               Joint('joint2', 'revolute', 'link2', m2, (lc2, 0.0, 0.0),
                     _planar_inertia(inertia2), xyz=(l1, 0.0, 0.0), axis=PLANAR_AXIS,
-                    visual=(reach2, 0.02, 'x')))
+                    visuals=(rod(ZERO, (reach2, 0.0, 0.0), 0.02),) + balls[1]))
     return chain(robot, 'base_link', joints, comment=comment)
 
 
 def cartpole(plant: dict) -> str:
     """Return the URDF of the cart-pole of ``plant`` (``models.cartpole.PARAMS``)."""
     mass, inertia = float(plant['m']), float(plant['I'])
+    length = 2.0 * float(plant['l'])
     joints = (Joint('cart', 'prismatic', 'cart_link', float(plant['M']),
-                    axis=(1.0, 0.0, 0.0), damping=float(plant['b'])),
+                    axis=(1.0, 0.0, 0.0), damping=float(plant['b']),
+                    visuals=(Shape('box', (0.3, 0.15, 0.1)),)),
               Joint('pole', 'revolute', 'pole_link', mass, (0.0, 0.0, float(plant['l'])),
                     (inertia, 0.0, 0.0, inertia, 0.0, 0.0), axis=PLANAR_AXIS,
-                    visual=(2.0 * float(plant['l']), 0.01, 'z')))
+                    visuals=(rod(ZERO, (0.0, 0.0, length), 0.01),)))
     return chain('cartpole', 'base_link', joints,
                  comment=f'cart-pole of thesis 4.10-4.11: M={plant["M"]!r}, m={mass!r}, '
                          f'l={plant["l"]!r}, I={inertia!r}, b={plant["b"]!r}')
@@ -179,7 +203,7 @@ def pendulum(plant: dict) -> str:
     mass, half = float(plant['m']), float(plant['l'])
     joints = (Joint('pole', 'revolute', 'pole_link', mass, (0.0, 0.0, half),
                     _planar_inertia(mass * half * half / 3.0), axis=PLANAR_AXIS,
-                    visual=(2.0 * half, 0.01, 'z')),)
+                    visuals=(rod(ZERO, (0.0, 0.0, 2.0 * half), 0.01),)),)
     return chain('pendulum', 'base_link', joints,
                  comment='reduced inverted pendulum of thesis 4.1-4.2 (display only: the '
                          'cart it eliminates is fixed here)')
@@ -228,7 +252,7 @@ def tensor(values) -> np.ndarray:
     return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]], dtype=float)
 
 
-def dh_chain(robot: str, table, joint_names, link_names, inertias, limits,
+def dh_chain(robot: str, table, joint_names, link_names, inertias, limits, radii,
              comment: str) -> str:
     """
     Return the URDF of a revolute chain given by standard DH rows (d, a, alpha, mass, com).
@@ -238,18 +262,21 @@ def dh_chain(robot: str, table, joint_names, link_names, inertias, limits,
     origin of joint i+1 (of the ``tool0`` frame after the last joint), and the
     centre of mass, given in DH frame i, is carried through it.  ``inertias``
     are (tensor, roll): each tensor given in the link frame turned by roll
-    about x; ``limits`` are (effort, velocity) per joint.
+    about x; ``limits`` are (effort, velocity) per joint; ``radii`` those of the
+    rods that draw each link, from its joint to the next.
     """
     joints, previous = [], (ZERO, ZERO)
-    for (d, a, alpha, mass, com), name, link, (values, roll), limit in zip(
-            table, joint_names, link_names, inertias, limits):
+    for (d, a, alpha, mass, com), name, link, (values, roll), (limit, radius) in zip(
+            table, joint_names, link_names, inertias, zip(limits, radii)):
         centre = np.array([a, 0.0, d]) + _rx(alpha) @ np.array(com)
         inertia = _rx(roll) @ tensor(values) @ _rx(roll).T
         inertia = np.where(np.abs(inertia) < 1e-15, 0.0, inertia)
+        # drawn as a rod from this joint to the next (or to the flange)
+        visuals = (rod(ZERO, (a, 0.0, d), radius),) if a or d else ()
         joints.append(Joint(name, 'revolute', link, mass, tuple(centre),
                             (inertia[0, 0], inertia[0, 1], inertia[0, 2], inertia[1, 1],
                              inertia[1, 2], inertia[2, 2]), previous[0], previous[1],
-                            limit=limit))
+                            limit=limit, visuals=visuals))
         previous = ((a, 0.0, d), (alpha, 0.0, 0.0))
     return chain(robot, 'base_link', joints, tool=('tool0',) + previous, comment=comment)
 
@@ -258,9 +285,10 @@ def ur5e() -> str:
     """Return the UR5e's URDF, from :data:`UR5E`, its inertias and its ratings."""
     return dh_chain('ur5e', UR5E, UR5E_JOINTS, UR5E_LINKS, UR5E_TENSORS,
                     [(effort, UR5E_VELOCITY) for effort in UR5E_EFFORT],
+                    (0.06, 0.05, 0.04, 0.035, 0.035, 0.03),
                     "UR5e from Universal Robots' published DH parameters, link masses, centres "
                     "of mass, inertias and joint ratings (ur_description's physical_parameters "
-                    'and joint_limits of the ur5e); dynamics only, no visual geometry')
+                    'and joint_limits of the ur5e); drawn as rods between its joints')
 
 
 def shipped_texts() -> dict:

@@ -13,6 +13,7 @@
     <inertial><origin xyz="1.0 0.0 0.0" rpy="0.0 0.0 0.0"/><mass value="1.0"/>
       <inertia ixx="0.0" ixy="0.0" ixz="0.0" iyy="0.0" iyz="0.0" izz="0.0"/></inertial>
     <visual><origin xyz="0.5 0.0 0.0" rpy="0.0 1.5707963267948966 0.0"/><geometry><cylinder length="1.0" radius="0.02"/></geometry></visual>
+    <visual><origin xyz="1.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><sphere radius="0.05"/></geometry></visual>
   </link>
   <joint name="joint2" type="revolute">
     <parent link="link1"/><child link="link2"/>
@@ -25,5 +26,6 @@
     <inertial><origin xyz="1.0 0.0 0.0" rpy="0.0 0.0 0.0"/><mass value="1.0"/>
       <inertia ixx="0.0" ixy="0.0" ixz="0.0" iyy="0.0" iyz="0.0" izz="0.0"/></inertial>
     <visual><origin xyz="0.5 0.0 0.0" rpy="0.0 1.5707963267948966 0.0"/><geometry><cylinder length="1.0" radius="0.02"/></geometry></visual>
+    <visual><origin xyz="1.0 0.0 0.0" rpy="0.0 0.0 0.0"/><geometry><sphere radius="0.05"/></geometry></visual>
   </link>
 </robot>
