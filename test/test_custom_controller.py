@@ -67,7 +67,9 @@ def check_pd_took_over(bag):
     assert [name for _, name in run.switches] == ['smc', 'pd']
     t_swap = run.switches[1][0]
     after = run.time >= t_swap + 0.01
-    assert np.allclose(run.effort[after], run.commands['pd'].sample_at(run.time[after]))
+    limit = run.run_config['params']['arm_sim']['ros__parameters']['effort_limit']
+    applied = np.clip(run.commands['pd'].sample_at(run.time[after]), -limit, limit)
+    assert np.allclose(run.effort[after], applied)
     settled = run.time >= t_swap + 0.5
     rmse = np.sqrt(np.mean(run.error[settled] ** 2, axis=0))
     assert rmse.max() < 0.05  # the reference swings by 1 rad: PD tracks it
@@ -96,8 +98,10 @@ def test_a_users_pd_node_is_swapped_in_under_lockstep_and_its_silence_ends_the_r
 
 def test_a_users_pd_node_is_swapped_in_under_realtime(procs, tmp_path):
     bag = tmp_path / 'pd_realtime'
+    # paced at half real time: each step has 2 ms of wall time, so that a loaded host (the
+    # suite's other worker) does not make most commands late and the PD loop ring
     sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=0.0', '-p', 'mode:=realtime',
-                      '-p', f'bag:={bag}')
+                      '-p', 'real_time_factor:=0.5', '-p', f'bag:={bag}')
     with Watcher(procs.domain) as watcher:
         swap_in_pd(procs, watcher, sim, 1500)
     sim.send_signal(signal.SIGINT)

@@ -27,6 +27,25 @@ def movable_joints(urdf: str) -> list:
     return [j.get('name') for j in robot.findall('joint') if j.get('type') != 'fixed']
 
 
+def homogeneous(xyz, quaternion) -> np.ndarray:
+    """Return the 4x4 transform of a translation and a unit quaternion (x, y, z, w)."""
+    x, y, z, w = quaternion
+    rotation = np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    out = np.eye(4)
+    out[:3, :3], out[:3, 3] = rotation, xyz
+    return out
+
+
+def dh(theta, d, a, alpha) -> np.ndarray:
+    """Return the standard DH transform Rz(theta) Tz(d) Tx(a) Rx(alpha)."""
+    ct, st, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
+    return np.array([[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st],
+                     [0.0, sa, ca, d], [0.0, 0.0, 0.0, 1.0]])
+
+
 def read_bag(bag) -> dict:
     """Decode the bag with the mcap library (not the package's reader)."""
     (name,) = [n for n in os.listdir(bag) if n.endswith('.mcap')]
@@ -68,6 +87,21 @@ def test_ur5e_is_tracked_in_realtime_at_1khz(procs, tmp_path, controller):
     assert np.all(np.isfinite(effort)) and np.abs(effort[:, 1]).max() > 10.0  # it holds the arm
     (status, *_), *_ = [m.status for _, m in topics['/diagnostics']]
     assert status.name == 'robot_sim: control loop'
+    # TF of every link each step, and the flange on /tf_static: the tool where the DH table
+    # puts it, composed from the bag's transforms as a TF listener does
+    assert len(topics['/tf']) == 3000 and len(topics['/robot_description']) == 1
+    (_, static), = topics['/tf_static']
+    assert [(t.header.frame_id, t.child_frame_id) for t in static.transforms] == \
+        [('wrist_3_link', 'tool0')]
+    for row in (0, 2999):
+        chain = np.eye(4)
+        for transform in list(topics['/tf'][row][1].transforms) + list(static.transforms):
+            t, r = transform.transform.translation, transform.transform.rotation
+            chain = chain @ homogeneous([t.x, t.y, t.z], [r.x, r.y, r.z, r.w])
+        expected = np.eye(4)
+        for angle, (d, a, alpha, _, _) in zip(position[row], generate.UR5E):
+            expected = expected @ dh(angle, d, a, alpha)
+        np.testing.assert_allclose(chain, expected, atol=1e-12)
 
 
 def test_every_plant_publishes_its_urdf_latched(procs):

@@ -56,6 +56,56 @@ def test_lockstep_ros_run_equals_offline_simulation(procs, tmp_path):
     for name in ('rbf_smc', 'computed_torque', 'backstepping'):
         assert topic_counts.get(f'/{name}/commands', 0) == 0
     assert 'fresh commands, 0 late, 0 missing, 0 rejected' in procs.output(sim)
+    # the bag is self-contained: the description, and every link's transform each step
+    assert topic_counts['/tf'] == 3000 and topic_counts['/robot_description'] == 1
+    messages = check_transforms(bag, ros)
+    # and by the thesis arm's own geometry: link 1 turns by q1 about -y at the base, link 2
+    # by q2 at its end (l1 = 1 m along link 1's x)
+    for row in (100, 2999):
+        (base, elbow) = messages['/tf'][row].transforms
+        q1, q2 = ros.position[row]
+        for transform, angle in ((base, q1), (elbow, q2)):
+            r = transform.transform.rotation
+            np.testing.assert_allclose([r.x, r.y, r.z, r.w],
+                                       [0.0, -math.sin(angle / 2), 0.0, math.cos(angle / 2)],
+                                       atol=1e-12)
+        t = elbow.transform.translation
+        assert (elbow.header.frame_id, elbow.child_frame_id) == ('link1', 'link2')
+        assert [t.x, t.y, t.z] == [1.0, 0.0, 0.0]
+
+
+def check_transforms(bag, run):
+    """Check a bag's /tf, read by mcap_ros2, against Pinocchio's kinematics of its description."""
+    import pinocchio
+    from smc_control.models.link_frames import LinkFrames
+    mcap_file = next(bag.glob('*.mcap'))
+    with open(mcap_file, 'rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        messages = {c.topic: [] for c in reader.get_summary().channels.values()}
+        for _, channel, _, decoded in reader.iter_decoded_messages(
+                topics=['/tf', '/tf_static', '/robot_description']):
+            messages[channel.topic].append(decoded)
+    description = messages['/robot_description'][0].data
+    frames = LinkFrames(description, run.joint_names)
+    model = pinocchio.buildModelFromXML(description)
+    data = model.createData()
+    static = {t.child_frame_id: t for m in messages.get('/tf_static', []) for t in m.transforms}
+    for row in (0, len(run.time) // 2, len(run.time) - 1):
+        message = messages['/tf'][row]
+        stamp = message.transforms[0].header.stamp
+        assert stamp.sec + 1e-9 * stamp.nanosec == pytest.approx(run.time[row], abs=1e-12)
+        # compose the chain from the base, as a TF listener does
+        placement = {frames.pairs[0][0]: pinocchio.SE3.Identity()}
+        for transform in list(message.transforms) + list(static.values()):
+            t, r = transform.transform.translation, transform.transform.rotation
+            step = pinocchio.XYZQUATToSE3(np.array([t.x, t.y, t.z, r.x, r.y, r.z, r.w]))
+            placement[transform.child_frame_id] = placement[transform.header.frame_id] * step
+        q = run.position[row][[list(run.joint_names).index(n) for n in list(model.names)[1:]]]
+        pinocchio.framesForwardKinematics(model, data, q)
+        for link, got in placement.items():
+            expected = data.oMf[model.getFrameId(link)]
+            np.testing.assert_allclose(got.homogeneous, expected.homogeneous, atol=1e-12)
+    return messages
 
 
 def test_plant_and_controller_in_separate_processes_track(procs, tmp_path):

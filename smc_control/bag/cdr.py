@@ -22,7 +22,8 @@ from . import contract
 #: padding bytes the decoders accept after a message (rosbags: up to 3)
 MAX_TRAILING = 3
 # Field kinds of the walker: 'time', 'string', 'strings', 'doubles', 'uint32',
-# and ('structs', [fields]) for a sequence of structures.
+# ('float64', n) for n float64 fields in a row (a Vector3 and a Quaternion: 7), and
+# ('structs', [fields]) for a sequence of structures.
 HEADER = [('stamp', 'time'), ('frame_id', 'string')]
 LAYOUTS = {
     'sensor_msgs/msg/JointState': HEADER + [
@@ -37,6 +38,9 @@ LAYOUTS = {
         ('dim', ('structs', [('label', 'string'), ('size', 'uint32'), ('stride', 'uint32')])),
         ('data_offset', 'uint32'), ('data', 'doubles')],
     'rosgraph_msgs/msg/Clock': [('clock', 'time')],
+    'tf2_msgs/msg/TFMessage': [
+        ('transforms', ('structs', HEADER + [('child_frame_id', 'string'),
+                                             ('transform', ('float64', 7))]))],
 }
 
 
@@ -101,6 +105,10 @@ def walk(data: bytes, fields, strict: bool = False) -> Layout:
                     text, offset = read_string(offset)
                     items.append(text)
                 strings[path] = items
+            elif isinstance(kind, tuple) and kind[0] == 'float64':
+                offset = _align(offset, 8)
+                doubles[path] = (offset, kind[1])
+                offset += 8 * kind[1]
             elif kind == 'doubles':
                 offset = _align(offset, 4)
                 count = uint32(offset)

@@ -22,6 +22,8 @@ RUN_CONFIG = '/run_config'
 DIAGNOSTICS = '/diagnostics'
 #: the plant's URDF, latched (robot_state_publisher's input); not recorded
 ROBOT_DESCRIPTION = '/robot_description'
+TF = '/tf'
+TF_STATIC = '/tf_static'
 
 JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
 TRAJECTORY_TYPE = 'trajectory_msgs/msg/JointTrajectory'
@@ -29,6 +31,7 @@ ARRAY_TYPE = 'std_msgs/msg/Float64MultiArray'
 CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
 STRING_TYPE = 'std_msgs/msg/String'
 DIAGNOSTICS_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
+TF_TYPE = 'tf2_msgs/msg/TFMessage'
 
 _T = TYPESTORE.types
 
@@ -131,6 +134,26 @@ def float_array(values, labels: Sequence[str] = ()):
     return _T[ARRAY_TYPE](layout=layout, data=np.ascontiguousarray(values, dtype=float))
 
 
+def transforms(t_ns: int, frames):
+    """
+    Return a tf2_msgs/TFMessage of ``frames``: (parent, child, xyz, quaternion xyzw) each.
+
+    Every transform carries the stamp ``t_ns``, as robot_state_publisher's do.
+    """
+    items = []
+    for parent, child, xyz, (qx, qy, qz, qw) in frames:
+        header = _T['std_msgs/msg/Header'](stamp=stamp(t_ns), frame_id=parent)
+        transform = _T['geometry_msgs/msg/Transform'](
+            translation=_T['geometry_msgs/msg/Vector3'](x=float(xyz[0]), y=float(xyz[1]),
+                                                        z=float(xyz[2])),
+            rotation=_T['geometry_msgs/msg/Quaternion'](x=float(qx), y=float(qy), z=float(qz),
+                                                        w=float(qw)))
+        items.append(_T['geometry_msgs/msg/TransformStamped'](header=header,
+                                                              child_frame_id=child,
+                                                              transform=transform))
+    return _T[TF_TYPE](transforms=items)
+
+
 def clock(t_ns: int):
     """Build a Clock."""
     return _T[CLOCK_TYPE](clock=stamp(t_ns))
@@ -227,12 +250,14 @@ def same_joints_problem(names: Sequence[str], expected: Sequence[str]) -> Option
 TOPIC_TYPES = {'joint_states': JOINT_STATE_TYPE, 'reference': TRAJECTORY_TYPE,
                'clock': CLOCK_TYPE, 'run_config': STRING_TYPE,
                'active_controller': STRING_TYPE, 'commands': ARRAY_TYPE, 'state': ARRAY_TYPE,
-               'loop_stats': ARRAY_TYPE, 'diagnostics': DIAGNOSTICS_TYPE}
+               'loop_stats': ARRAY_TYPE, 'diagnostics': DIAGNOSTICS_TYPE,
+               'robot_description': STRING_TYPE, 'tf': TF_TYPE, 'tf_static': TF_TYPE}
 
 
 def latched(topic: str) -> bool:
     """Say whether a topic keeps its last message for late subscribers: transient local."""
-    return topic == RUN_CONFIG or topic.endswith('/active_controller')
+    return topic in (RUN_CONFIG, ROBOT_DESCRIPTION, TF_STATIC) \
+        or topic.endswith('/active_controller')
 
 
 #: durations the graph reports for a publisher that sets none (RMW_DURATION_INFINITE)

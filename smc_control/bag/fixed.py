@@ -20,6 +20,7 @@ from typing import Optional, Sequence, Tuple
 from . import cdr, contract
 
 _STAMP = struct.Struct('<iI')
+_BLOCK = struct.Struct('<7d')  # a transform: translation x, y, z; rotation x, y, z, w
 _HEADER = 4  # CDR encapsulation header before the payload the walker's offsets count from
 
 
@@ -92,3 +93,32 @@ def float_array(n: int, labels: Sequence[str] = ()) -> FixedMessage:
 def clock() -> FixedMessage:
     """Return the /clock layout (a stamp and nothing else)."""
     return FixedMessage(contract.clock(0), (), stamp='clock')
+
+
+class TransformsMessage:
+    """
+    The tf2_msgs/TFMessage of one set of frames: a stamp and 7 numbers per transform.
+
+    The frame names are fixed by the robot, so, as :class:`FixedMessage`, the
+    message is a template's bytes with new numbers: each transform's stamp and
+    its translation and rotation (x, y, z; quaternion x, y, z, w).
+    """
+
+    def __init__(self, pairs: Sequence[Tuple[str, str]]):
+        """Lay out the message of ``pairs``: (parent frame, child frame) of each transform."""
+        frames = [(parent, child, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))
+                  for parent, child in pairs]
+        self.template = bytes(contract.serialize(contract.transforms(0, frames)))
+        layout = cdr.walk(self.template, cdr.LAYOUTS[contract.TF_TYPE])
+        self.stamps = [_HEADER + layout.stamps[f'transforms.{i}.stamp'] for i in range(len(pairs))]
+        self.blocks = [_HEADER + layout.doubles[f'transforms.{i}.transform'][0]
+                       for i in range(len(pairs))]
+
+    def encode(self, t_ns: int, values: Sequence[Sequence[float]]) -> bytes:
+        """Return the CDR bytes at ``t_ns`` with ``values``: 7 numbers per transform."""
+        buffer = bytearray(self.template)
+        stamp = contract.split_ns(t_ns)
+        for stamp_at, block_at, numbers in zip(self.stamps, self.blocks, values):
+            _STAMP.pack_into(buffer, stamp_at, *stamp)
+            _BLOCK.pack_into(buffer, block_at, *numbers)
+        return bytes(buffer)

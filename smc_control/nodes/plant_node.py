@@ -165,13 +165,58 @@ class PlantNode(Node):
             subscription(self, Clock, RECORDER_PROGRESS, self._on_recorder_progress, raw=True)
         self._publish_latched(self.config_pub, contract.RUN_CONFIG,
                               String(data=run_config_text(self.config)))
+        self.frames = self.tf_wire = self.tf_pub = None
         try:  # a p-vector need not be realizable as links; the run does not need a drawing
             if system.urdf is None:
                 raise ValueError(f'the {system.name} system has no URDF')
-            self.description_pub.publish(String(data=system.urdf(plant)))
+            description = system.urdf(plant)
         except ValueError as error:
-            self.get_logger().warning(f'no {contract.ROBOT_DESCRIPTION}: {error}')
+            self.get_logger().warning(f'no {contract.ROBOT_DESCRIPTION} nor {contract.TF}: '
+                                      f'{error}')
+        else:
+            self._publish_latched(self.description_pub, contract.ROBOT_DESCRIPTION,
+                                  String(data=description))
+            self._start_tf(description)
         self._announce_controller()
+
+    def _start_tf(self, description: str):
+        """
+        Give every link's transform each step: recorded on /tf (and /tf_static) when recording.
+
+        Published live too where tf2_msgs is installed (a full ROS install);
+        one line says which.
+        """
+        try:
+            from tf2_msgs.msg import TFMessage
+        except ImportError:
+            TFMessage = None
+        if self.bag is None and TFMessage is None:
+            self.get_logger().info(f'{contract.TF}: not given (no bag to record it in, and '
+                                   'tf2_msgs, which a full ROS install has, is not installed)')
+            return
+        from ..models.link_frames import LinkFrames
+        self.frames = LinkFrames(description, self.names)
+        self.tf_wire = fixed.TransformsMessage(self.frames.pairs)
+        if TFMessage is not None:
+            self.tf_pub = publisher(self, TFMessage, contract.TF)
+        if self.frames.static_pairs:  # fixed joints: a tool frame, say
+            static = fixed.TransformsMessage(self.frames.static_pairs).encode(
+                0, self.frames.static())
+            if TFMessage is not None:
+                publisher(self, TFMessage, contract.TF_STATIC, LATCHED_QOS).publish(static)
+            self._record_raw(contract.TF_STATIC, contract.TF_TYPE, static, 0)
+        where = 'published live and recorded' if TFMessage is not None and self.bag else \
+            'published live' if TFMessage is not None else \
+            'recorded in the bag (not published live: tf2_msgs is not installed)'
+        self.get_logger().info(f'{contract.TF} and {contract.TF_STATIC}: {where}')
+
+    def _give_tf(self, t_ns: int) -> None:
+        """Record (and publish) the transforms of the current state's links."""
+        data = self.tf_wire.encode(t_ns, self.frames.transforms(
+            self.integrator.state[:self.n_joints]))
+        self._record_raw(contract.TF, contract.TF_TYPE, data, self.step)
+        if self.tf_pub is not None:
+            self.tf_pub.publish(data)
 
     @property
     def stats_topic(self) -> str:
@@ -406,7 +451,7 @@ class PlantNode(Node):
 
     def _record_step(self, applied, stats) -> list:
         """
-        Record the current step (its /clock tick, state and stats); return its effort.
+        Record the current step (/clock tick, state, link transforms, stats); return its effort.
 
         A step is recorded when complete, so an interrupted one leaves no half;
         its JointState carries the effort applied over it (``contract.recorded_effort``).
@@ -417,6 +462,8 @@ class PlantNode(Node):
                 self._record(contract.CLOCK, self._clock_message(self.step), self.step)
             self._record_raw(contract.JOINT_STATES, contract.JOINT_STATE_TYPE,
                              self._state_bytes(joint_effort), self.step)
+        if self.frames is not None:
+            self._give_tf(self._t_ns(self.step))
         if self.bag is not None or self.stats_pub.get_subscription_count() > 0:
             data = self.stats_wire.encode(None, stats)
             self.stats_pub.publish(data)

@@ -2,7 +2,8 @@
 Recorder node: writes every contract topic of any run to a new rosbag2 MCAP bag.
 
 ``recorder --ros-args -p bag:=DIR`` subscribes to the contract topics as they
-appear (``/joint_states``, ``/reference``, ``/clock``, ``/run_config``, and
+appear (``/joint_states``, ``/reference``, ``/clock``, ``/run_config``,
+``/robot_description``, and
 every ``*/commands``, ``*/state``, ``*/active_controller``, ``*/loop_stats``),
 stores their serialized bytes with log time = simulation time (the header
 stamp where there is one, else the latest /clock), and closes the bag on
@@ -50,8 +51,10 @@ TYPES = {contract.JOINT_STATE_TYPE: JointState, contract.TRAJECTORY_TYPE: JointT
          contract.ARRAY_TYPE: Float64MultiArray, contract.CLOCK_TYPE: Clock,
          contract.STRING_TYPE: String, contract.DIAGNOSTICS_TYPE: DiagnosticArray}
 SUFFIXES = ('/commands', '/state', '/active_controller', '/loop_stats')
+#: /tf is left to rosbag2 on a full ROS install: tf2_msgs, which a subscription needs, is not
+#: installed here (the plant's own bag has it)
 FIXED = (contract.JOINT_STATES, contract.REFERENCE, contract.CLOCK, contract.RUN_CONFIG,
-         contract.DIAGNOSTICS)
+         contract.DIAGNOSTICS, contract.ROBOT_DESCRIPTION)
 
 
 class RecorderNode(Node):
