@@ -1,7 +1,8 @@
 # make install: .venv with the package and every pinned dependency (idempotent)
 # make test:    install, then the whole test suite
 # make demo:    install, then the main job
-# make config:  regenerate config/<system>.yaml and the shipped URDFs from the descriptors
+# make config:  regenerate config/<system>.yaml, the shipped URDFs and the Foxglove layouts
+#               from the descriptors
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
@@ -31,6 +32,7 @@ config: install
 	for s in $$($(BIN)/python -c 'from smc_control.systems import SYSTEMS; print(*SYSTEMS)'); do \
 		$(BIN)/smc_control params --system $$s --out config/$$s.yaml --force || exit 1; done
 	$(BIN)/python -c 'from smc_control.descriptions import DIRECTORY, generate; generate.write_shipped(DIRECTORY)'
+	$(BIN)/python -c 'from smc_control.descriptions import foxglove; foxglove.write_shipped("foxglove")'
 
 bench: install
 	for b in bench/*.py; do $(BIN)/python $$b || exit 1; done
