@@ -13,13 +13,14 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
 install: $(STAMP)
 
-$(STAMP): requirements.txt setup.py setup.cfg package.xml smc_control/systems.py \
+$(STAMP): requirements.txt setup.py setup.cfg package.xml smc_control/systems.py test/js/package-lock.json \
 		$(wildcard smc_control/loop/compiled/*.py smc_control/models/*.py smc_control/controllers/*.py)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -r requirements.txt
 	$(BIN)/python -m pip install --quiet --no-deps --editable .
 	$(BIN)/python -m smc_control.loop.compiled
+	cd test/js && npm ci --no-audit --no-fund --loglevel=error  # Foxglove's readers, for the tests
 	touch $(STAMP)
 
 test: install

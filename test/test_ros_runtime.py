@@ -59,6 +59,20 @@ def test_lockstep_ros_run_equals_offline_simulation(procs, tmp_path):
     # the bag is self-contained: the description, and every link's transform each step
     assert topic_counts['/tf'] == 3000 and topic_counts['/robot_description'] == 1
     messages = check_transforms(bag, ros)
+    # Foxglove's own readers (npm: @mcap/core, @foxglove/rosmsg2-serialization) read the same
+    foxglove = foxglove_messages(bag, '/robot_description', '/tf')
+    assert foxglove['/robot_description'][0]['data'] == messages['/robot_description'][0].data
+    assert len(foxglove['/tf']) == 3000
+    for row in (0, 1500, 2999):
+        for theirs, ours in zip(foxglove['/tf'][row]['transforms'],
+                                messages['/tf'][row].transforms):
+            assert theirs['child_frame_id'] == ours.child_frame_id
+            t, r = theirs['transform']['translation'], theirs['transform']['rotation']
+            assert [t['x'], t['y'], t['z'], r['x'], r['y'], r['z'], r['w']] == [
+                ours.transform.translation.x, ours.transform.translation.y,
+                ours.transform.translation.z, ours.transform.rotation.x,
+                ours.transform.rotation.y, ours.transform.rotation.z,
+                ours.transform.rotation.w]
     # and by the thesis arm's own geometry: link 1 turns by q1 about -y at the base, link 2
     # by q2 at its end (l1 = 1 m along link 1's x)
     for row in (100, 2999):
@@ -72,6 +86,19 @@ def test_lockstep_ros_run_equals_offline_simulation(procs, tmp_path):
         t = elbow.transform.translation
         assert (elbow.header.frame_id, elbow.child_frame_id) == ('link1', 'link2')
         assert [t.x, t.y, t.z] == [1.0, 0.0, 0.0]
+
+
+def foxglove_messages(bag, *topics) -> dict:
+    """Decode ``topics`` of a bag with Foxglove's readers (``test/js``, from npm)."""
+    import json
+    script = os.path.join(os.path.dirname(__file__), 'js', 'decode.mjs')
+    done = subprocess.run(['node', script, str(next(bag.glob('*.mcap'))), *topics],
+                          capture_output=True, text=True, timeout=120, check=True)
+    out = {topic: [] for topic in topics}
+    for line in done.stdout.splitlines():
+        record = json.loads(line)
+        out[record['topic']].append(record['message'])
+    return out
 
 
 def check_transforms(bag, run):
