@@ -257,7 +257,8 @@ def test_text_tables_and_figures_carry_units(tmp_path):
 
     class Arm:
         system, descriptor = 'arm', SYSTEMS['arm']
-    assert _estimate_label(Arm, {'||f_hat||': None}) == '||f||, ||f_hat|| [N m]'
+    assert _estimate_label(Arm, 'joint1') == 'joint1: f, f_hat [N m]'  # a torque (3.60)
+    assert _estimate_label(Arm, 'f') == 'f [rad/s^2]'  # the pendulum's: an acceleration (4.2)
 
 
 @pytest.mark.parametrize('plots', [False, True])

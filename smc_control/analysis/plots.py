@@ -23,10 +23,26 @@ PLAIN_TICKS = FuncFormatter(lambda value, _: f'{value:g}')
 
 
 def _mark_switches(axes, run: RunData):
-    for t, name in run.switches[1:]:
+    """Mark each swap with a dashed line and name the controller of every segment on top."""
+    starts = [t for t, _ in run.switches] or [float(run.time[0])]
+    names = [name for _, name in run.switches] or list(run.commands)[:1]
+    ends = starts[1:] + [float(run.time[-1])]
+    for t in starts[1:]:
         axes.axvline(t, color='grey', linestyle='--', linewidth=0.8)
-        axes.annotate(name, (t, 1.0), xycoords=('data', 'axes fraction'), fontsize=7,
-                      rotation=90, va='top', ha='right', color='grey')
+    if len(names) < 2:
+        return  # one controller: the title says it
+    span = float(run.time[-1] - run.time[0]) or 1.0
+    for start, end, name in zip(starts, ends, names):
+        axes.text((start + end) / 2, 0.96, name, transform=axes.get_xaxis_transform(),
+                  ha='center', va='top', fontsize=9, color='dimgrey',
+                  bbox={'facecolor': 'white', 'edgecolor': 'none', 'alpha': 0.8, 'pad': 1},
+                  clip_on=True, visible=(end - start) / span > 0.05)
+
+
+def _legend(axes):
+    """Put the legend above the plot, right of the title: not over the curves."""
+    axes.legend(loc='lower right', bbox_to_anchor=(1.0, 1.0), ncol=4, frameon=False,
+                fontsize=8, borderaxespad=0.2)
 
 
 #: figure margins (fractions of the figure): fixed, since tight_layout's measuring of every
@@ -51,9 +67,9 @@ def plot_run(run: RunData, directory: str) -> List[str]:
         fig, axes = plt.subplots(figsize=(7, 3.2))
         axes.plot(run.time, run.ref_position[:, j], label='desired', linewidth=1.5)
         axes.plot(run.time, run.position[:, j], '--', label='actual', linewidth=1.2)
-        axes.set(xlabel='time [s]', ylabel=f'{joint} position [{unit}]',
-                 title=f'Desired and actual {joint}')
-        axes.legend()
+        axes.set(xlabel='time [s]', ylabel=f'{joint} position [{unit}]')
+        axes.set_title(f'Desired and actual {joint}', loc='left')
+        _legend(axes)
         _mark_switches(axes, run)
         written.append(_save(fig, directory, f'position_{joint}.png'))
 
@@ -61,9 +77,9 @@ def plot_run(run: RunData, directory: str) -> List[str]:
         fig, axes = plt.subplots(figsize=(7, 3.2))
         axes.plot(run.time, run.ref_velocity[:, j], label='desired')
         axes.plot(run.time, run.velocity[:, j], '--', label='actual')
-        axes.set(xlabel='time [s]', ylabel=f'{joint} velocity [{vel_unit}]',
-                 title=f'Velocity tracking of {joint}')
-        axes.legend()
+        axes.set(xlabel='time [s]', ylabel=f'{joint} velocity [{vel_unit}]')
+        axes.set_title(f'Velocity tracking of {joint}', loc='left')
+        _legend(axes)
         _mark_switches(axes, run)
         written.append(_save(fig, directory, f'velocity_{joint}.png'))
 
@@ -71,9 +87,9 @@ def plot_run(run: RunData, directory: str) -> List[str]:
     for j, joint in enumerate(run.joint_names):  # log: the error after the transient shows
         axes.plot(run.time, np.abs(run.error[:, j]),
                   label=f'{joint} [{joint_unit(joint, run.descriptor)}]')
-    axes.set(xlabel='time [s]', ylabel='|e| = |desired - actual|', yscale='log',
-             title='Tracking error (log scale)')
-    axes.legend()
+    axes.set(xlabel='time [s]', ylabel='|e| = |desired - actual|', yscale='log')
+    axes.set_title('Tracking error (log scale)', loc='left')
+    _legend(axes)
     _mark_switches(axes, run)
     written.append(_save(fig, directory, 'tracking_error.png'))
 
@@ -100,52 +116,62 @@ def _internals(run: RunData, directory: str) -> List[str]:
                           linewidth=0.8)
             units = {joint_unit(joint, run.descriptor) for joint in run.joint_names}
             unit = f'{units.pop()}/s' if len(units) == 1 else 'joint units/s'
-            axes.set(xlabel='time [s]', ylabel=f'sliding variable s [{unit}]', yscale='symlog',
-                     title=f'Sliding variable of {controller}')
+            axes.set(xlabel='time [s]', ylabel=f'sliding variable s [{unit}]', yscale='symlog')
+            axes.set_title(f'Sliding variable of {controller}', loc='left')
             axes.yaxis.set_major_formatter(PLAIN_TICKS)
-            axes.legend()
+            _legend(axes)
             _mark_switches(axes, run)
             written.append(_save(fig, directory, f'sliding_{controller}.png'))
         estimates = _estimates(run, controller, series)
         if estimates:
-            fig, axes = plt.subplots(figsize=(7, 3.2))
-            for label, (t, values) in estimates.items():
-                axes.plot(t, values, label=label, linewidth=1.0)
-            axes.set(xlabel='time [s]', ylabel=_estimate_label(run, estimates),
-                     title=f'Function approximation by {controller}')
-            axes.legend()
-            _mark_switches(axes, run)
+            rows = sorted({row for row, _ in estimates})
+            fig, panels = plt.subplots(len(rows), 1, figsize=(7, 1.2 + 2.0 * len(rows)),
+                                       sharex=True, squeeze=False)
+            for (row, label), (t, values) in estimates.items():
+                panels[rows.index(row), 0].plot(t, values, label=label, linewidth=1.0)
+            for row, (axes,) in zip(rows, panels):
+                axes.set_ylabel(_estimate_label(run, row), fontsize=8)
+                _legend(axes)
+                _mark_switches(axes, run)
+            panels[-1, 0].set_xlabel('time [s]')
+            panels[0, 0].set_title(f'Function approximation by {controller}', loc='left')
             written.append(_save(fig, directory, f'approximation_{controller}.png'))
     return written
 
 
-def _estimates(run: RunData, controller: str, series) -> Dict[str, tuple]:
-    """Return {label: (t, values)} of ||f||, ||f_hat|| (arm) or f, f_hat, g, g_hat (pendulum)."""
+def _estimates(run: RunData, controller: str, series) -> Dict[tuple, tuple]:
+    """
+    Return {(panel, label): (t, values)}: each estimate beside what it estimates.
+
+    An arm's RBF: f_i and f_hat_i of each joint i (thesis 3.60), a panel per
+    joint; the pendulum's: f, f_hat and g, g_hat (thesis 4.2), a panel each.
+    """
     labels = series.labels
+    truth = _true_function(run, controller) if ('f_hat1' in labels or 'g_hat' in labels) \
+        else None
     out = {}
     if 'f_hat1' in labels:
         from .report import f_hat_columns
-        f_hat = series.values[:, f_hat_columns(labels)]
-        out['||f_hat||'] = (series.time, np.linalg.norm(f_hat, axis=1))
-        truth = _true_function(run, controller)
-        if truth is not None:
-            out['||f||'] = (run.time, np.linalg.norm(truth['f'], axis=1))
+        for i, column in enumerate(f_hat_columns(labels)):
+            joint = run.joint_names[i]
+            if truth is not None:
+                out[(joint, f'f{i + 1}')] = (run.time, truth['f'][:, i])
+            out[(joint, f'f_hat{i + 1}')] = (series.time, series.values[:, column])
     elif 'g_hat' in labels:
-        out['f_hat'] = (series.time, series.column('f_hat'))
-        out['g_hat'] = (series.time, series.column('g_hat'))
-        truth = _true_function(run, controller)
-        if truth is not None:
-            out['f'] = (run.time, truth['f'])
-            out['g'] = (run.time, truth['g'])
+        for name in ('f', 'g'):
+            if truth is not None:
+                out[(name, name)] = (run.time, truth[name])
+            out[(name, f'{name}_hat')] = (series.time, series.column(f'{name}_hat'))
     return out
 
 
-def _estimate_label(run: RunData, estimates) -> str:
-    """Return the y label of an approximation plot, with the units of what it shows."""
-    if '||f_hat||' in estimates:  # the arm's f is a torque (thesis 3.60)
-        return f'||f||, ||f_hat|| [{effort_unit(run.descriptor)}]'
-    # the pendulum's f is an acceleration, g an acceleration per unit force (thesis 4.2)
-    return 'f [rad/s^2], g [rad/(N s^2)]'
+def _estimate_label(run: RunData, panel: str) -> str:
+    """Return the y label of one approximation panel, with the units of what it shows."""
+    if panel == 'f':  # the pendulum's f is an acceleration, g one per unit force (4.2)
+        return 'f [rad/s^2]'
+    if panel == 'g':
+        return 'g [rad/(N s^2)]'
+    return f'{panel}: f, f_hat [{effort_unit(run.descriptor)}]'  # a torque (3.60)
 
 
 def _true_function(run: RunData, controller: str):
