@@ -386,8 +386,12 @@ def test_killed_controller_trips_the_watchdog(procs, tmp_path):
         watcher.spin_until(lambda: len(seen) > 200, sim, what='controller commands')
         controller.kill()
         controller.wait()
-        watcher.spin_until(lambda: stats and stats[-1].data[5] == 1.0, sim, timeout=30,
-                           what='watchdog')
+        # on a loaded host the plant falls behind and the dead controller's backlog of
+        # commands still arrives after a first trip (a returning command ends it): wait
+        # until it has held for 50 steps
+        watcher.spin_until(lambda: len(stats) > 50 and all(m.data[5] == 1.0
+                                                           for m in stats[-50:]),
+                           sim, timeout=30, what='the watchdog to hold')
     sim.send_signal(signal.SIGTERM)
     assert procs.wait(sim, timeout=60) == 0
     assert 'watchdog: no command from smc' in procs.output(sim)

@@ -297,8 +297,8 @@ class PlantNode(Node):
         if problem is None and new != 'none' and self.manager.managed(new):
             ok, problem = self.manager.change(executor, new, 'activate', timeout)
         if problem and pending.strict:
-            self.get_logger().error(f'swap to {new} at step {self.step} not done: {problem}; '
-                                    f'{old} stays active')
+            self.get_logger().error(f'swap to {new} at step {self.integrator.step_index} not '
+                                    f'done: {problem}; {old} stays active')
             self._restore_controller(old)
             return
         if old in self.manager.active:
@@ -306,11 +306,15 @@ class PlantNode(Node):
             if not ok:
                 self.get_logger().warn(f'swapping out {old}: {why}')
         if problem:  # best effort: the old one is out, the new one could not come in
-            self.get_logger().warn(f'swap to {new} at step {self.step}: {problem}; running '
-                                   'with zero effort (switch_strictness best_effort)')
+            self.get_logger().warn(f'swap to {new} at step {self.integrator.step_index}: '
+                                   f'{problem}; running with zero effort (switch_strictness '
+                                   'best_effort)')
             new = 'none'
             self._restore_controller(new)
         self.active = new
+        # what arrived while the transitions were served answers the previous step; the swap
+        # is recorded at the step it takes effect at
+        self.step = self.integrator.step_index
         self._announce_controller()
 
     def _reset_switch_at(self):
@@ -598,7 +602,6 @@ class PlantNode(Node):
                 if self.integrator.step_index >= self._total_steps():
                     break
                 while self.pending and self.integrator.step_index >= self.pending[0].step:
-                    self.step = self.integrator.step_index
                     self._apply_switch(executor)
                 self._check_publishers(executor)
                 self.step = self.integrator.step_index
