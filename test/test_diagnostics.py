@@ -24,8 +24,10 @@ def level_of(status):
 
 def test_lockstep_run_records_its_diagnostics(procs, tmp_path):
     bag = tmp_path / 'diag'
+    # paced at twice real time, 2 s of wall time: as fast as it goes, a quiet host ran the
+    # 4 s in under the wall second between two reports
     sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=4.0',
-                      '-p', 'real_time_factor:=0.0', '-p', f'bag:={bag}')
+                      '-p', 'real_time_factor:=2.0', '-p', f'bag:={bag}')
     started = time.monotonic()
     assert procs.wait(sim, timeout=300) == 0, procs.output(sim)
     wall = time.monotonic() - started
