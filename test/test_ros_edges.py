@@ -144,8 +144,9 @@ def test_hostile_publisher_on_every_topic_neither_crashes_nor_lands_in_a_bag(pro
     recorder = procs.start('recorder', '--ros-args', '-p', f'bag:={recorded}')
     hostile = Hostile(procs.domain)
     try:
+        # 4 s: a realtime plant waits for nobody, and on a loaded host discovery took over 2
         sim = procs.start('arm_sim', '--ros-args', '-p', 'mode:=realtime',
-                          '-p', 'duration:=2.0', '-p', f'bag:={bag}')
+                          '-p', 'duration:=4.0', '-p', f'bag:={bag}')
         wait_until(lambda: hostile.publishers['/smc/commands'].get_subscription_count() >= 2
                    and hostile.publishers['/clock'].get_subscription_count() >= 2,
                    what='the plant, the reference node and the recorder')
@@ -169,7 +170,7 @@ def test_hostile_publisher_on_every_topic_neither_crashes_nor_lands_in_a_bag(pro
     for topic in ('/reference', '/smc/state'):
         assert f'{topic}: ' in report
     plant = read_independently(bag)
-    assert len(plant['/joint_states']) == 2000
+    assert len(plant['/joint_states']) == 4000
     assert_only_valid(plant)
     assert all(len(msg.data) == 2 for msg in plant['/smc/commands'])
     assert_only_valid(read_independently(recorded))

@@ -269,8 +269,14 @@ def reproduce(out: str, jobs: int = 2, duration: float = 10.0, progress=None) ->
 
 
 def _ignore_interrupts() -> None:
-    """Leave SIGINT to the parent, which stops the workers (one message, not one a worker)."""
+    """
+    Leave SIGINT to the parent, which stops the workers (one message, not one a worker).
+
+    SIGTERM, with which the parent stops them, ends a worker at once: a forked
+    worker would otherwise inherit the command's handler and print its unwinding.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def _stop_workers(pool: ProcessPoolExecutor) -> None:
