@@ -85,13 +85,14 @@ def test_controller_node_reads_other_layouts_and_joint_orders():
     rclpy.init(context=context, domain_id=new_domain())
     node = ControllerNode('arm', 'smc', context=context)
     try:
-        # configured at start, inactive: it holds what it receives, undecoded
+        # configured at start, inactive: a state is not even decoded, references are held
         assert node._state_machine.current_state[1] == 'inactive'
         node._on_state(b'\x00\x01\x00\x00')
-        assert not node.states and len(node._held_states) == 1
+        node._on_reference(b'\x00\x01\x00\x00')
+        assert not node.states and len(node._held_references) == 1
         node.trigger_activate()
         assert node._state_machine.current_state[1] == 'active'
-        assert not node._held_states and not node.states  # held states are never answered
+        assert not node._held_references and not node.states  # the held bytes were no point
         state = JointState(name=['joint2', 'joint1'], position=[0.2, 0.1],
                            velocity=[0.4, 0.3], effort=[0.0, 0.0])
         state.header.stamp.nanosec = 1_000_000

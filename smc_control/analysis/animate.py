@@ -27,16 +27,14 @@ class Skeleton:
     """A description's visual primitives, placed for any joint positions."""
 
     def __init__(self, urdf_text: str, joint_names):
-        """Build the Pinocchio model and visual geometry of ``urdf_text``."""
+        """Build the link frames and the visual geometry of ``urdf_text``."""
         import pinocchio
+        from ..models.link_frames import LinkFrames
         self._pinocchio = pinocchio
-        self.model = pinocchio.buildModelFromXML(urdf_text)
-        self.geometry = pinocchio.buildGeomFromUrdfString(self.model, urdf_text,
+        self.frames = LinkFrames(urdf_text, joint_names)
+        self.geometry = pinocchio.buildGeomFromUrdfString(self.frames.model, urdf_text,
                                                           pinocchio.GeometryType.VISUAL)
-        self.data, self.geometry_data = self.model.createData(), self.geometry.createData()
-        names = list(self.model.names)[1:]
-        # a bag's columns, in the model's joint order (its configuration vector)
-        self.order = [list(joint_names).index(name) for name in names]
+        self.geometry_data = self.geometry.createData()
 
     def shapes(self, position) -> List[Tuple[str, np.ndarray, float]]:
         """
@@ -46,11 +44,10 @@ class Skeleton:
         ends, radius), ('box', its outline, 0), ('ball', its centre, radius),
         ('joints', the polyline through the joints, 0) when nothing is visual.
         """
-        pinocchio = self._pinocchio
-        q = np.asarray(position, dtype=float)[self.order]
-        pinocchio.forwardKinematics(self.model, self.data, q)
-        pinocchio.updateGeometryPlacements(self.model, self.data, self.geometry,
-                                           self.geometry_data)
+        frames = self.frames
+        frames.place(position)
+        self._pinocchio.updateGeometryPlacements(frames.model, frames.data, self.geometry,
+                                                 self.geometry_data)
         out = []
         for placement, item in zip(self.geometry_data.oMg, self.geometry.geometryObjects):
             shape = item.geometry
@@ -69,17 +66,19 @@ class Skeleton:
             elif kind == 'Sphere':
                 out.append(('ball', placement.translation[[0, 2]][None, :], float(shape.radius)))
         if not out:
-            points = [np.zeros(3)] + [placement.translation for placement in self.data.oMi[1:]]
+            points = [np.zeros(3)] + [placement.translation
+                                      for placement in frames.data.oMi[1:]]
             out.append(('joints', np.array(points)[:, [0, 2]], 0.0))
         return out
 
 
 def skeleton_of(run: RunData) -> Skeleton:
     """Return the skeleton of the plant a bag recorded (its /run_config gives the plant)."""
-    from ..config import build
-    if run.run_config is None or run.system is None:
-        raise BagError(f'{run.path} has no /run_config: the plant to draw is unknown')
-    cfg = build(run.system, documents=[run.run_config.get('params', {})])
+    from .report import recorded_config
+    cfg = recorded_config(run)
+    if cfg is None:
+        raise BagError(f'{run.path} has no /run_config this package reads: the plant to draw '
+                       'is unknown')
     if cfg.system.urdf is None:
         raise BagError(f'the {cfg.system.name} system has no description to draw')
     return Skeleton(cfg.system.urdf(cfg.simulated_plant()), run.joint_names)

@@ -88,13 +88,9 @@ def true_functions(run: RunData, controller: str, mask) -> Optional[dict]:
     ``rbf_smc``: {'f': f(x), 'g': g(x)} of thesis 4.2.  None when the bag has
     no /run_config (so the plant model is unknown) or the controller has none.
     """
-    from ..config import build
     state = run.states.get(controller)
-    if state is None or run.run_config is None or run.system is None:
-        return None
-    try:
-        cfg = build(run.system, controller, documents=[run.run_config.get('params', {})])
-    except ValueError:
+    cfg = recorded_config(run, controller) if state is not None else None
+    if cfg is None:
         return None
     model = cfg.system.build_model(cfg.plant)
     x = np.hstack((run.position[mask], run.velocity[mask]))
@@ -111,23 +107,31 @@ def true_functions(run: RunData, controller: str, mask) -> Optional[dict]:
     return None
 
 
-def effort_limits(run: RunData) -> Optional[np.ndarray]:
-    """
-    Return the limit each input was saturated at: the run's effort_limit, or a rating below it.
-
-    A URDF arm's joints are held to their <limit effort> (``loop.plant``).
-    None when the bag has no /run_config.
-    """
+def recorded_config(run: RunData, controller: Optional[str] = None):
+    """Return the RunConfig of a bag's /run_config (None: it has none this package reads)."""
     from ..config import build
     if run.run_config is None or run.system is None:
         return None
     try:
-        cfg = build(run.system, documents=[run.run_config.get('params', {})])
+        return build(run.system, controller, documents=[run.run_config.get('params', {})])
     except ValueError:
         return None
-    limit = float(cfg.run['effort_limit'])
-    rated = getattr(cfg.system.build_model(cfg.simulated_plant()), 'effort_limits', None)
-    return np.minimum(rated, limit) if rated is not None else np.full(run.effort.shape[1], limit)
+
+
+def effort_limits(run: RunData) -> Optional[np.ndarray]:
+    """
+    Return the limit each input was saturated at: the run's effort_limit, or a rating below it.
+
+    The plant's own rule (``loop.plant.effort_limits``).  None when the bag
+    has no /run_config.
+    """
+    from ..loop.plant import effort_limits as plant_limits
+    cfg = recorded_config(run)
+    if cfg is None:
+        return None
+    model = cfg.system.build_model(cfg.simulated_plant())
+    limits = plant_limits(model, float(cfg.run['effort_limit']))
+    return np.broadcast_to(np.asarray(limits, dtype=float), (run.effort.shape[1],)).copy()
 
 
 def _time_at_limit(effort: dict, run: RunData, mask, limits) -> None:

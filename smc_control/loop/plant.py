@@ -67,6 +67,19 @@ def saturate(effort: np.ndarray, limit) -> np.ndarray:
     return np.minimum(np.maximum(effort, -limit), limit)
 
 
+def effort_limits(model, effort_limit: float):
+    """
+    Return the limit of each input: ``effort_limit``, or the model's rating where lower.
+
+    A URDF arm's ratings are its joints' <limit effort> (``UrdfArm.effort_limits``);
+    a plain number when no rating is below ``effort_limit``.
+    """
+    rated = getattr(model, 'effort_limits', None)
+    if rated is None or not np.any(rated < effort_limit):
+        return effort_limit
+    return np.minimum(rated, effort_limit)
+
+
 class PlantIntegrator:
     """
     The plant's state and clock, advanced one control period at a time.
@@ -82,8 +95,6 @@ class PlantIntegrator:
         self.model = model
         self.dt = dt
         self.substeps = substeps
-        #: the model's own per-input limits (a URDF's rated efforts), when it has any
-        self._rated = getattr(model, 'effort_limits', None)
         self.effort_limit = effort_limit
         self.state_limit = state_limit
         self.step_index = 0
@@ -106,9 +117,7 @@ class PlantIntegrator:
     @effort_limit.setter
     def effort_limit(self, value: float) -> None:
         self._effort_limit = value
-        rated = self._rated is not None and np.any(self._rated < value)
-        #: the limit of each input: the run's, or the model's rating where that is lower
-        self.limits = np.minimum(self._rated, value) if rated else value
+        self.limits = effort_limits(self.model, value)  #: the limit of each input
         self._lowest = float(np.min(self.limits))
 
     def saturate(self, effort: np.ndarray) -> np.ndarray:

@@ -46,7 +46,8 @@ class LinkFrames:
         """Return (parent, child) of each fixed joint, in the order of :meth:`static`."""
         return [pair for pair, _ in self.fixed]
 
-    def _place(self, position) -> None:
+    def place(self, position) -> None:
+        """Place every link (and joint) frame at ``position`` (the caller's joint order)."""
         q = np.asarray(position, dtype=float)[self.order]
         self._pinocchio.framesForwardKinematics(self.model, self.data, q)
 
@@ -62,15 +63,10 @@ class LinkFrames:
 
     def transforms(self, position) -> List[np.ndarray]:
         """Return each movable joint's transform at ``position`` (the caller's joint order)."""
-        self._place(position)
+        self.place(position)
         return self._relative(self.moving)
 
     def static(self) -> List[np.ndarray]:
         """Return each fixed joint's transform (they do not depend on the joint positions)."""
-        self._place(np.zeros(self.model.nq))
+        self.place(np.zeros(self.model.nq))
         return self._relative(self.fixed)
-
-    def world(self, position, link: str) -> np.ndarray:
-        """Return the 4x4 placement of ``link`` in the base frame at ``position``."""
-        self._place(position)
-        return self.data.oMf[self.model.getFrameId(link)].homogeneous

@@ -9,7 +9,7 @@ parameters, validated on every change; structural ones are read-only.
 
 A managed node (``rclpy.lifecycle``): configured at start, it is inactive until
 the plant activates it (``nodes.managed``; ``-p autostart:=true`` for a plant
-that does not manage its controllers).  Inactive, it holds the last messages
+that does not manage its controllers).  Inactive, it holds the last reference points
 undecoded and answers nothing, and its law does not adapt (``base.in_loop``);
 activated, it answers every state published after that.  A transition
 request the node cannot take is answered ``success: false``.
@@ -40,7 +40,8 @@ from ..trajectories import ReferencePoint, Trajectory
 
 #: states and references kept while waiting for their partner (older ones are dropped)
 MAX_PENDING = 1000
-#: raw messages an inactive controller holds per topic (the reference runs ahead of the state)
+#: raw reference points an inactive controller holds: the reference runs ahead of the state,
+#: so an activated controller has the points of the states to come
 HELD = 64
 AUTOSTART = Param('autostart', False, 'activate at start, for a plant that does not manage '
                   'its controllers (the plants of this package activate the one in the loop)',
@@ -76,7 +77,6 @@ class ControllerNode(LifecycleNode):
         #: the last answer: (stamp, command bytes, internals bytes or None), sent again when
         #: the plant sends that state again
         self.answer = None
-        self._held_states = collections.deque(maxlen=HELD)
         self._held_references = collections.deque(maxlen=HELD)
         self.state_wire = fixed.joint_states(self.names)
         self.reference_wire = fixed.reference(self.names)
@@ -150,17 +150,16 @@ class ControllerNode(LifecycleNode):
             del table[next(iter(table))]
 
     def _on_state(self, data):
-        self._receive(data, self._held_states, self._take_state)
+        if not self.controller.in_loop:  # inactive: no state published before the
+            return                       # activation is ever answered (``_wake``)
+        self._take_state(data)
+        self._compute()
 
     def _on_reference(self, data):
-        self._receive(data, self._held_references, self._take_reference)
-
-    def _receive(self, data, held, take):
-        """Hold ``data`` while inactive; else take it and answer what is complete."""
-        if not self.controller.in_loop:
-            held.append(data)
+        if not self.controller.in_loop:  # held undecoded, for the states to come
+            self._held_references.append(data)
             return
-        take(data)
+        self._take_reference(data)
         self._compute()
 
     def _wake(self):
@@ -168,12 +167,11 @@ class ControllerNode(LifecycleNode):
         Take the held references; answer only the states that arrive from now on.
 
         The plant activates a controller before it publishes the state of the
-        swap's step, so a state held while inactive is answered already or
-        never needed (and a plant started again counts from zero).
+        swap's step, so a state published while it was inactive is answered
+        already or never needed (and a plant started again counts from zero).
         """
         for data in self._held_references:
             self._take_reference(data)
-        self._held_states.clear()
         self._held_references.clear()
         self.states.clear()
         self.last_done = -1

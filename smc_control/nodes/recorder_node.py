@@ -43,7 +43,7 @@ from .live_bag import LiveBag
 from .process import spin_nodes
 from .ros_params import DeclaredParams
 from .. import safe_yaml
-from ..bag import contract
+from ..bag import contract, fixed
 from ..outputs import WriteFailed
 from ..parameters import Param
 
@@ -77,6 +77,7 @@ class RecorderNode(Node):
         #: per stamped topic: states or points kept, lost in transit, and the last stamp
         self.kept, self.lost, self.last_stamp = {}, {}, {}
         self.progress_pub = publisher(self, Clock, RECORDER_PROGRESS)
+        self.progress_wire = fixed.clock()  # a message a step: the template's bytes, restamped
         self.subscribed, self.mistyped = set(), set()
         self._discover()
         self.create_timer(0.2, self._discover)
@@ -112,8 +113,9 @@ class RecorderNode(Node):
             self.clock_ns = contract.stamp_ns(msg.clock)
             self.bag.write_raw(topic, msgtype, self.clock_ns, data)
         elif msgtype == contract.JOINT_STATE_TYPE:
-            self.progress_pub.publish(Clock(clock=msg.header.stamp))
-            self._count(topic, contract.stamp_ns(msg.header.stamp))
+            t_ns = contract.stamp_ns(msg.header.stamp)
+            self.progress_pub.publish(self.progress_wire.encode(t_ns))
+            self._count(topic, t_ns)
             if self.held is not None:  # contract.recorded_effort: the next live one has it
                 if self._next_step(self.held, msg):
                     self.held.effort = msg.effort
