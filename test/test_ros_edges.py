@@ -291,3 +291,43 @@ def test_two_plants_of_one_name_say_so_and_their_bags_report_it(procs, tmp_path)
         assert done.returncode == 0, done.stderr
         reports.append(done.stdout)
     assert any('WARNING: 2 plants of this name were on the domain' in text for text in reports)
+
+
+def test_garbage_on_the_recorders_progress_topic_is_rejected_and_the_run_goes_on(
+        procs, tmp_path):
+    # the plant paces itself by /recorder/progress (wait_for_recorder): any node may publish
+    # there, bytes that are no Clock, or a Clock from the future
+    own, recorded = tmp_path / 'own', tmp_path / 'recorded'
+    recorder = procs.start('recorder', '--ros-args', '-p', f'bag:={recorded}')
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=procs.domain)
+    node = Node('hostile_progress', context=context)
+    try:
+        progress = node.create_publisher(Clock, '/recorder/progress', STEP_QOS)
+        # paced, so that the flood meets the run once the plant has matched this publisher
+        sim = procs.start('arm_sim', '--ros-args', '-p', 'wait_for_recorder:=true',
+                          '-p', 'duration:=2.0', '-p', 'real_time_factor:=1.0',
+                          '-p', f'bag:={own}')
+        future = Clock()
+        future.clock.sec = 10**6
+        sent = 0
+        wait_until(lambda: progress.get_subscription_count() >= 1, what='the plant')
+        while sim.poll() is None and sent < 3000:
+            for payload in GARBAGE + [future]:
+                try:
+                    progress.publish(payload)
+                except RCLError:  # Fast DDS refuses bytes beyond a bounded type's size
+                    continue
+                sent += 1
+            time.sleep(0.005)
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+    assert procs.wait(sim, timeout=120) == 0, procs.output(sim)
+    recorder.send_signal(signal.SIGINT)
+    assert procs.wait(recorder, timeout=60) == 0, procs.output(recorder)
+    assert sent > 20 and 'rejected a message on /recorder/progress' in procs.output(sim)
+    plant = read_independently(own)
+    assert len(plant['/joint_states']) == 2000
+    assert_only_valid(plant)
+    assert_only_valid(read_independently(recorded))
