@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
 from ros_helpers import record_until, wait_until, Watcher
@@ -304,15 +305,17 @@ def test_garbage_on_the_recorders_progress_topic_is_rejected_and_the_run_goes_on
     node = Node('hostile_progress', context=context)
     try:
         progress = node.create_publisher(Clock, '/recorder/progress', STEP_QOS)
-        # paced, so that the flood meets the run once the plant has matched this publisher
+        # until stopped, paced: this node's discovery may take seconds on a loaded host, and
+        # the flood must meet the run
         sim = procs.start('arm_sim', '--ros-args', '-p', 'wait_for_recorder:=true',
-                          '-p', 'duration:=2.0', '-p', 'real_time_factor:=1.0',
+                          '-p', 'duration:=0.0', '-p', 'real_time_factor:=1.0',
                           '-p', f'bag:={own}')
         future = Clock()
         future.clock.sec = 10**6
+        wait_until(lambda: progress.get_subscription_count() >= 1 or sim.poll() is not None,
+                   what='the plant')
         sent = 0
-        wait_until(lambda: progress.get_subscription_count() >= 1, what='the plant')
-        while sim.poll() is None and sent < 3000:
+        for _ in range(300):
             for payload in GARBAGE + [future]:
                 try:
                     progress.publish(payload)
@@ -320,14 +323,26 @@ def test_garbage_on_the_recorders_progress_topic_is_rejected_and_the_run_goes_on
                     continue
                 sent += 1
             time.sleep(0.005)
+        # the run goes on past the flood: 200 more states
+        states = []
+        node.create_subscription(JointState, '/joint_states', states.append, STEP_QOS)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        deadline = time.monotonic() + 60
+        while len(states) <= 200 and sim.poll() is None and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
     finally:
         node.destroy_node()
         rclpy.shutdown(context=context)
+    assert sim.poll() is None, procs.output(sim)  # the flood did not end the run
+    assert len(states) > 200
+    sim.send_signal(signal.SIGINT)
     assert procs.wait(sim, timeout=120) == 0, procs.output(sim)
     recorder.send_signal(signal.SIGINT)
     assert procs.wait(recorder, timeout=60) == 0, procs.output(recorder)
     assert sent > 20 and 'rejected a message on /recorder/progress' in procs.output(sim)
     plant = read_independently(own)
-    assert len(plant['/joint_states']) == 2000
+    stamps = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in plant['/joint_states']]
+    assert len(stamps) > 100 and np.allclose(np.diff(stamps), 1e-3)  # every step, in order
     assert_only_valid(plant)
     assert_only_valid(read_independently(recorded))
