@@ -181,3 +181,84 @@ def test_the_recorder_gives_a_state_the_effort_of_the_next_only_when_it_is_the_n
     assert step(guessing, state(0), state(2_000_000))
     assert step(guessing, state(2_000_000), state(3_000_000))
     assert not step(guessing, state(3_000_000), state(5_000_000))
+
+
+def test_the_recorder_offers_its_progress_only_once_its_loop_subscriptions_have_matched(tmp_path):
+    # a lockstep plant waiting for a recorder starts when /recorder/progress appears: seeing the
+    # recorder subscribed was not enough (the reference node's publisher matched it ~20 steps
+    # late, and the bag lacked the first points)
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+    from smc_control.bag import contract
+    from smc_control.nodes.barrier import RECORDER_PROGRESS
+    from smc_control.nodes.recorder_node import RecorderNode
+    from trajectory_msgs.msg import JointTrajectory
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=new_domain())
+    recorder = RecorderNode(context=context, parameter_overrides=[
+        Parameter('bag', value=str(tmp_path / 'bag'))])
+    peer = Node('peer', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    for node in (recorder, peer):
+        executor.add_node(node)
+    try:
+        # the plant subscribes to every controller's commands: topics with no publisher
+        for name in ('smc', 'rbf_smc'):
+            subscription(peer, Float64MultiArray, contract.commands_topic(name), lambda m: None)
+        publishers = [publisher(peer, JointState, contract.JOINT_STATES),
+                      publisher(peer, Clock, contract.CLOCK)]
+        spin_until(executor, lambda: {contract.JOINT_STATES, contract.CLOCK,
+                                      contract.commands_topic('rbf_smc')} <= set(recorder.subscribed))
+        spin_until(executor, lambda: all(p.get_subscription_count() for p in publishers))
+        for _ in range(20):  # no reference publisher, no controller: not ready
+            executor.spin_once(timeout_sec=0.02)
+        assert recorder.progress_pub is None and peer.count_publishers(RECORDER_PROGRESS) == 0
+        publishers.append(publisher(peer, JointTrajectory, contract.REFERENCE))
+        spin_until(executor, lambda: contract.REFERENCE in recorder.subscribed)
+        for _ in range(20):
+            executor.spin_once(timeout_sec=0.02)
+        assert recorder.progress_pub is None  # still no controller publishing commands
+        publishers.append(publisher(peer, Float64MultiArray, contract.commands_topic('smc')))
+        spin_until(executor, lambda: peer.count_publishers(RECORDER_PROGRESS) == 1)
+        # every loop subscription had matched its publisher when the progress appeared
+        assert all(recorder.subscribed[topic].get_publisher_count() == 1 for topic in (
+            contract.JOINT_STATES, contract.CLOCK, contract.REFERENCE,
+            contract.commands_topic('smc')))
+    finally:
+        recorder.close()
+        for node in (recorder, peer):
+            executor.remove_node(node)
+            node.destroy_node()
+        executor.shutdown()
+        rclpy.shutdown(context=context)
+
+
+def test_a_writer_reaches_the_recorder_once_its_reader_is_matched_on_the_writer_side():
+    # a controller activated, or the reference's first tick, waits for this: the recorder's
+    # readiness sees only its own side of each match (its bag lacked the first 31 commands
+    # of a run once)
+    from smc_control.bag import contract
+    from smc_control.nodes.barrier import reaches_recorder, RECORDER
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=new_domain())
+    controller = Node('smc', context=context)
+    recorder = Node(RECORDER, context=context)
+    stranger = Node('stranger', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    try:
+        topic = contract.commands_topic('smc')
+        commands = publisher(controller, Float64MultiArray, topic)
+        spin_until(executor, lambda: RECORDER in controller.get_node_names())
+        assert not reaches_recorder(controller, commands)  # a recorder, not yet subscribed
+        # a reader whose QoS cannot match (it asks for transient local) is not waited for
+        subscription(stranger, Float64MultiArray, topic, lambda m: None,
+                     QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        subscription(recorder, Float64MultiArray, topic, lambda m: None)
+        spin_until(executor, lambda: reaches_recorder(controller, commands))
+        assert commands.get_subscription_count() == 1
+    finally:
+        for node in (controller, recorder, stranger):
+            node.destroy_node()
+        executor.shutdown()
+        rclpy.shutdown(context=context)

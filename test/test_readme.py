@@ -43,16 +43,25 @@ def ran(tmp_path_factory):
     script = '\n'.join(block for block in sh_blocks() if block.startswith(RUN_HERE))
     env = dict(ros_env(new_domain()), T='1')
     env.pop('VIRTUAL_ENV', None)
-    shell = subprocess.Popen(['bash', '-e', '-c', script], cwd=here, env=env, text=True,
-                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                             start_new_session=True)
+    # a file, not a pipe: the background jobs of a failed block would hold a pipe open
+    # after the shell has ended, and the test would wait for them
+    log = here / 'output.txt'
+    with open(log, 'w') as out:
+        shell = subprocess.Popen(['bash', '-e', '-c', script], cwd=here, env=env, text=True,
+                                 stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
     try:
-        output, _ = shell.communicate(timeout=400)
+        shell.wait(timeout=400)
+    except subprocess.TimeoutExpired:
+        running = subprocess.run(['ps', '-o', 'pid,etime,args', '-s', str(shell.pid)],
+                                 capture_output=True, text=True).stdout
+        pytest.fail(f'the blocks ran over 400 s; still running:\n{running}\n'
+                    f'their output ended:\n{log.read_text()[-3000:]}')
     finally:
-        try:  # whatever a failed block left running
+        try:  # whatever the blocks left running (a failed block, its background jobs)
             os.killpg(shell.pid, signal.SIGKILL)
         except ProcessLookupError:
             pass
+    output = log.read_text()
     return here, shell.returncode, output
 
 

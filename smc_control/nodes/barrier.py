@@ -8,12 +8,17 @@ so that the bag is complete.  Controllers out of the loop are inactive
 ``PEER_TIMEOUT`` is no longer waited for; the active controller silent for
 ``peer_timeout`` ends the run.  With a recorder in the run
 (``wait_for_recorder``), the plant starts once the recorder subscribes to
-the loop's topics and never runs more than ``RECORDER_WINDOW`` steps ahead
+the loop's topics and publishes its progress (which it does once those
+subscriptions have matched their publishers), and never runs more than ``RECORDER_WINDOW`` steps ahead
 of the newest state the recorder says it has (``RECORDER_PROGRESS``), so
 that no queue on the way overflows and the recorder keeps every message.
+The peers' writers, before their first message, wait until they reach the
+recorder (``wait_to_reach_recorder``).
 """
 
 import time
+
+from rclpy.qos import DurabilityPolicy
 
 from ..bag import contract
 
@@ -28,6 +33,36 @@ RECORDER = 'recorder'
 RECORDER_PROGRESS = f'/{RECORDER}/progress'
 #: steps a lockstep plant may run ahead of its recorder: below the topics' depth of 100
 RECORDER_WINDOW = 50
+#: wall seconds a peer's writer waits, before its first message, to reach the recorder
+DELIVERY_WAIT = 2.0
+
+
+def reaches_recorder(node, publisher) -> bool:
+    """
+    Whether ``publisher`` (volatile) has matched every reader the graph shows.
+
+    The recorder's among them, when a recorder is in the graph: a reader
+    matches its writers on its side and on theirs independently, and the
+    recorder's readiness (``recorder_node``) sees only its side.
+    """
+    # a reader that asks for transient local never matches a volatile writer: not waited for
+    readers = [info for info in node.get_subscriptions_info_by_topic(publisher.topic_name)
+               if info.qos_profile.durability != DurabilityPolicy.TRANSIENT_LOCAL]
+    if publisher.get_subscription_count() < len(readers):
+        return False
+    return RECORDER not in node.get_node_names() or any(
+        info.node_name == RECORDER for info in readers)
+
+
+def wait_to_reach_recorder(node, publishers) -> None:
+    """Wait up to DELIVERY_WAIT until every one of ``publishers`` reaches the recorder."""
+    deadline = time.monotonic() + DELIVERY_WAIT
+    while not all(reaches_recorder(node, pub) for pub in publishers):
+        if time.monotonic() > deadline:
+            node.get_logger().warn('the recorder has not matched this node yet: its bag may '
+                                   'miss the first messages')
+            return
+        time.sleep(0.005)  # matching happens in the DDS threads: nothing to spin
 
 
 class PeerTimeout(RuntimeError):
@@ -135,12 +170,12 @@ class StepBarrier:
                                   f'for {waited:.1f} s (peer_timeout)')
 
     def recorder_missing(self, topics) -> list:
-        """Return which of ``topics`` the recorder does not subscribe to yet (and its progress)."""
+        """Say what the recorder lacks: subscriptions to ``topics``, or its readiness."""
         node = self.node
-        missing = [topic for topic in topics if not any(
+        missing = [f'the recorder on {topic}' for topic in topics if not any(
             info.node_name == RECORDER for info in node.get_subscriptions_info_by_topic(topic))]
-        if node.count_publishers(RECORDER_PROGRESS) == 0:
-            missing.append(RECORDER_PROGRESS)
+        if node.count_publishers(RECORDER_PROGRESS) == 0:  # published once all are matched
+            missing.append(f'the recorder matched to the loop ({RECORDER_PROGRESS})')
         return missing
 
     def wait_for_discovery(self, executor, active: str, activatable, stopped,
@@ -166,8 +201,7 @@ class StepBarrier:
                 (f'a subscriber of {contract.CLOCK}', node.count_subscribers(contract.CLOCK) > 0),
                 ) if not ready]
             if recorder_topics is not None:
-                missing += [f'the recorder on {topic}'
-                            for topic in self.recorder_missing(recorder_topics)]
+                missing += self.recorder_missing(recorder_topics)
             if not missing:
                 return
             waited = time.monotonic() - start

@@ -27,6 +27,7 @@ from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 from . import wire
+from .barrier import wait_to_reach_recorder
 from .endpoints import publisher, subscription
 from .process import probe_params, spin_nodes
 from .ros_params import declare_plant, DeclaredParams, honour_sim_time
@@ -116,7 +117,8 @@ class ControllerNode(LifecycleNode):
         service.callback = guarded
 
     def on_activate(self, state) -> TransitionCallbackReturn:
-        """Join the loop: answer, and adapt, from the next state on."""
+        """Join the loop: answer, and adapt, from the next state on; reach the recorder first."""
+        wait_to_reach_recorder(self, (self.commands_pub, self.state_pub))
         self.controller.in_loop = True
         self._wake()
         return TransitionCallbackReturn.SUCCESS

@@ -15,7 +15,7 @@ import sys
 from .controller_node import ControllerNode
 from .executor import loop_executor
 from .plant_node import PlantNode
-from .process import apply_thread_priority, fail, init, on_signals, SETUP_ERRORS, shutdown
+from .process import apply_thread_priority, fail, init, on_stop, SETUP_ERRORS, shutdown
 from .reference_node import ReferenceNode
 from ..systems import get_system, SYSTEMS
 
@@ -42,7 +42,7 @@ def run_system(system_name, argv) -> int:
 
     def stop():
         plant.stop_requested = True
-    on_signals(stop)
+    on_stop(stop)
     try:
         return plant.run(executor)
     finally:

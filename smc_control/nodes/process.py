@@ -82,9 +82,13 @@ def init(argv):
     """
     Start rclpy for ``argv`` (its --ros-args), with this process's own signal handling.
 
+    SIGINT and SIGTERM are caught from here on, before any node can be
+    discovered: a background job of a shell starts with SIGINT ignored, and
+    a stop sent between discovery and the spin was lost (the process ran on).
     A params file that is not a regular file ends the process with one line
     and exit code 2 before rcl reads it.
     """
+    catch_stop_signals()
     problem = params_file_problem(argv)
     if problem:
         sys.exit(fail(argv[0] if argv else 'smc_control', problem))
@@ -93,10 +97,28 @@ def init(argv):
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
 
 
-def on_signals(callback):
-    """Call ``callback`` on SIGINT and SIGTERM."""
+#: what a stop signal calls, and whether one has come
+_on_stop = []
+_stopped = []
+
+
+def _stop(*_):
+    _stopped.append(True)
+    for callback in _on_stop:
+        callback()
+
+
+def catch_stop_signals():
+    """From now on, SIGINT and SIGTERM ask this process to stop (``on_stop``)."""
     for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: callback())
+        signal.signal(sig, _stop)
+
+
+def on_stop(callback):
+    """Call ``callback`` on SIGINT or SIGTERM; at once if one has come already."""
+    _on_stop.append(callback)
+    if _stopped:
+        callback()
 
 
 def fail(name, error) -> int:
@@ -129,7 +151,7 @@ def spin_nodes(argv, build) -> int:
     for node in nodes:
         apply_thread_priority(getattr(node, 'thread_priority', 0), node.get_logger())
     stopping = []
-    on_signals(lambda: stopping.append(True))
+    on_stop(lambda: stopping.append(True))
     code = 0
     try:
         while not stopping:

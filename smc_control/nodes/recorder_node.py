@@ -20,7 +20,12 @@ rebuilds one from a recorder that was killed).
 
 It publishes the stamp of each state it receives on ``/recorder/progress``
 (rosgraph_msgs/Clock), so that a lockstep plant started with
-``wait_for_recorder`` never runs ahead of it.  States and reference points
+``wait_for_recorder`` never runs ahead of it.  That publisher appears only
+once the recorder's subscriptions to the loop's stamped topics have matched
+every publisher the graph shows (``ready``): the plant waits for it, and so
+starts only when no state, point or command of the first steps can miss the
+bag (seeing the recorder subscribed was not enough: the reference node's
+publisher could match it a few steps later).  States and reference points
 lost in transit (gaps in their stamps, in realtime) are counted and reported
 at the end, beside those kept.
 """
@@ -51,6 +56,8 @@ TYPES = {contract.JOINT_STATE_TYPE: JointState, contract.TRAJECTORY_TYPE: JointT
          contract.ARRAY_TYPE: Float64MultiArray, contract.CLOCK_TYPE: Clock,
          contract.STRING_TYPE: String, contract.DIAGNOSTICS_TYPE: DiagnosticArray}
 SUFFIXES = ('/commands', '/state', '/active_controller', '/loop_stats')
+#: the topics a lockstep plant needs recorded from its first step, besides every controller's
+LOOP = (contract.JOINT_STATES, contract.REFERENCE, contract.CLOCK)
 #: /tf is left to rosbag2 on a full ROS install: tf2_msgs, which a subscription needs, is not
 #: installed here (the plant's own bag has it)
 FIXED = (contract.JOINT_STATES, contract.REFERENCE, contract.CLOCK, contract.RUN_CONFIG,
@@ -76,11 +83,32 @@ class RecorderNode(Node):
         self.unattributed = 0
         #: per stamped topic: states or points kept, lost in transit, and the last stamp
         self.kept, self.lost, self.last_stamp = {}, {}, {}
-        self.progress_pub = publisher(self, Clock, RECORDER_PROGRESS)
+        self.progress_pub = None  # created once ready()
         self.progress_wire = fixed.clock()  # a message a step: the template's bytes, restamped
-        self.subscribed, self.mistyped = set(), set()
+        self.subscribed, self.mistyped = {}, set()
         self._discover()
         self.create_timer(0.2, self._discover)
+        self._readiness = self.create_timer(0.02, self._announce_when_ready)
+
+    def ready(self) -> bool:
+        """
+        Whether the loop's topics and a controller's commands are matched to a publisher.
+
+        And every stamped topic to all the publishers the graph shows (a topic
+        may have none: the plant subscribes to every controller's commands).
+        """
+        matched = {topic: sub.get_publisher_count() for topic, sub in self.subscribed.items()
+                   if topic in LOOP or topic.endswith(('/commands', '/state'))}
+        return (all(matched.get(topic, 0) > 0 for topic in LOOP)
+                and any(count > 0 for topic, count in matched.items()
+                        if topic.endswith('/commands'))
+                and all(count >= self.count_publishers(topic)
+                        for topic, count in matched.items()))
+
+    def _announce_when_ready(self):
+        if self.ready():
+            self._readiness.cancel()
+            self.progress_pub = publisher(self, Clock, RECORDER_PROGRESS)
 
     def _discover(self):
         for topic, types in self.get_topic_names_and_types():
@@ -93,13 +121,13 @@ class RecorderNode(Node):
                     self.get_logger().warn(f'{topic} is offered as {", ".join(types)}; the '
                                            f'contract says {msgtype}: not recorded')
                 continue
+            offers = self.get_publishers_info_by_topic(topic)
             qos = LATCHED_QOS if contract.latched(topic) else STEP_QOS
-            subscription(self, TYPES[msgtype], topic,
-                         lambda data, t=topic, m=msgtype: self._on(t, m, data), qos, raw=True)
-            self.subscribed.add(topic)
+            self.subscribed[topic] = subscription(
+                self, TYPES[msgtype], topic,
+                lambda data, t=topic, m=msgtype: self._on(t, m, data), qos, raw=True)
             # as rosbag2 does: the bag keeps the QoS each publisher offers
-            self.bag.offer(topic, [bag_qos(info.qos_profile)
-                                   for info in self.get_publishers_info_by_topic(topic)])
+            self.bag.offer(topic, [bag_qos(info.qos_profile) for info in offers])
 
     def _on(self, topic, msgtype, data):
         if self.bag is None:
@@ -114,7 +142,8 @@ class RecorderNode(Node):
             self.bag.write_raw(topic, msgtype, self.clock_ns, data)
         elif msgtype == contract.JOINT_STATE_TYPE:
             t_ns = contract.stamp_ns(msg.header.stamp)
-            self.progress_pub.publish(self.progress_wire.encode(t_ns))
+            if self.progress_pub is not None:
+                self.progress_pub.publish(self.progress_wire.encode(t_ns))
             self._count(topic, t_ns)
             if self.held is not None:  # contract.recorded_effort: the next live one has it
                 if self._next_step(self.held, msg):

@@ -19,6 +19,7 @@ from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory
 
 from . import wire
+from .barrier import wait_to_reach_recorder
 from .endpoints import publisher, subscription
 from .process import probe_params, spin_nodes
 from .ros_params import declare_plant, DeclaredParams, honour_sim_time
@@ -75,6 +76,8 @@ class ReferenceNode(Node):
         self.clock_ns = now_ns
         sent = not repeat and self.published_ns >= now_ns
         first = self.published_ns + self.period_ns if sent else now_ns
+        if self.published_ns < 0:
+            wait_to_reach_recorder(self, (self.publisher,))
         for t_ns in range(first, now_ns + self.lead_ns + 1, self.period_ns):
             self._publish(t_ns)
         self.published_ns = max(self.published_ns, now_ns + self.lead_ns)

@@ -26,13 +26,20 @@ RETRY_AFTER = 2.0
 
 
 def set_controller(node: Node, target: str, name: str, timeout: float = 10.0,
-                   executor=None, at: float = -1.0, strictness: str = 'strict'):
-    """Ask ``target`` to switch to ``name`` at simulated time ``at``; return (ok, reason)."""
+                   executor=None, at: float = -1.0, strictness: str = 'strict', say=None):
+    """
+    Ask ``target`` to switch to ``name`` at simulated time ``at``; return (ok, reason).
+
+    ``say(line)``, when given, is told once if the plant is not there at once.
+    """
     from rclpy.executors import SingleThreadedExecutor
     from rcl_interfaces.srv import SetParametersAtomically
     client = node.create_client(SetParametersAtomically, f'{target}/set_parameters_atomically')
-    if not client.wait_for_service(timeout_sec=timeout):
-        return False, f'no parameter service at {target} (is the plant running?)'
+    if not client.wait_for_service(timeout_sec=min(1.0, timeout)):
+        if say:
+            say(f'{target}: waiting for the plant (up to {timeout:g} s)')
+        if not client.wait_for_service(timeout_sec=max(0.0, timeout - 1.0)):
+            return False, f'no parameter service at {target} (is the plant running?)'
     request = SetParametersAtomically.Request(parameters=[
         Parameter('switch_at', value=float(at)).to_parameter_msg(),
         Parameter('switch_strictness', value=strictness).to_parameter_msg(),
@@ -67,14 +74,17 @@ def main(args=None) -> int:
                         'refuses the swap, best_effort deactivates the old one and runs on '
                         'with zero effort (default strict)')
     parser.add_argument('--node', default='/arm_sim', help='plant node (default /arm_sim)')
-    parser.add_argument('--timeout', type=number(low=0.1, high=3600.0), default=10.0)
+    parser.add_argument('--timeout', type=number(low=0.1, high=3600.0), default=30.0,
+                        help='seconds to wait for the plant and its answer (default 30: a '
+                        'plant just started may take that long to come up on a busy machine)')
     argv = sys.argv[1:] if args is None else args
     options = parser.parse_args(rclpy.utilities.remove_ros_args(['x'] + argv)[1:])
     rclpy.init(args=['switch_controller'] + argv)
     node = Node('switch_controller')
     try:
         ok, reason = set_controller(node, options.node, options.controller, options.timeout,
-                                    at=options.at, strictness=options.strictness)
+                                    at=options.at, strictness=options.strictness,
+                                    say=lambda line: print(line, file=sys.stderr, flush=True))
     finally:
         node.destroy_node()
         rclpy.shutdown()
