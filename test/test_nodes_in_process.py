@@ -207,8 +207,8 @@ def test_the_recorder_offers_its_progress_only_once_its_loop_subscriptions_have_
             subscription(peer, Float64MultiArray, contract.commands_topic(name), lambda m: None)
         publishers = [publisher(peer, JointState, contract.JOINT_STATES),
                       publisher(peer, Clock, contract.CLOCK)]
-        spin_until(executor, lambda: {contract.JOINT_STATES, contract.CLOCK,
-                                      contract.commands_topic('rbf_smc')} <= set(recorder.subscribed))
+        wanted = {contract.JOINT_STATES, contract.CLOCK, contract.commands_topic('rbf_smc')}
+        spin_until(executor, lambda: wanted <= set(recorder.subscribed))
         spin_until(executor, lambda: all(p.get_subscription_count() for p in publishers))
         for _ in range(20):  # no reference publisher, no controller: not ready
             executor.spin_once(timeout_sec=0.02)

@@ -2,6 +2,8 @@
 
 import math
 import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -11,8 +13,12 @@ from smc_control.studies.reproduce import SCENARIOS, STUDY
 
 @pytest.fixture(scope='module')
 def reproduced(tmp_path_factory):
+    """Reproduce as a user does: a fresh process (a test process may hold rclpy's threads)."""
     out = tmp_path_factory.mktemp('reproduce') / 'out'
-    assert main(['reproduce', '--out', str(out), '--jobs', '2', '--duration', '3.5']) == 0
+    command = os.path.join(os.path.dirname(sys.executable), 'smc_control')
+    done = subprocess.run([command, 'reproduce', '--out', str(out), '--jobs', '2',
+                           '--duration', '3.5'], capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
     return out
 
 

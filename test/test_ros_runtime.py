@@ -164,6 +164,7 @@ def test_runtime_swap_is_applied_recorded_and_validated(procs, tmp_path):
         # states by over a second on a loaded host, and its times with it
         clock = watcher.watch(Clock, '/clock')
         active = watcher.watch(String, '/arm_sim/active_controller', LATCHED_QOS)
+        answers = watcher.watch(Float64MultiArray, '/rbf_smc/commands')
         refused = subprocess.run(switch + ['bogus'], capture_output=True, text=True,
                                  env=procs_env(procs), timeout=60)
         assert refused.returncode == 1
@@ -177,6 +178,9 @@ def test_runtime_swap_is_applied_recorded_and_validated(procs, tmp_path):
         assert done.returncode == 0, done.stderr
         # run on under rbf_smc for 1.5 simulated seconds, then stop
         watcher.spin_until(lambda: active and active[-1].data == 'rbf_smc', sim, what='switch')
+        # the latched swap overtakes the ticks queued for the watcher: count from rbf_smc's
+        # first answer the watcher has, which it receives behind the ticks before it
+        watcher.spin_until(lambda: answers, sim, what="rbf_smc's first answer")
         seen = seconds_of(clock[-1].clock)
         watcher.spin_until(lambda: seconds_of(clock[-1].clock) > seen + 1.5, sim,
                            what='1.5 s more')

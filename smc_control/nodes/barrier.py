@@ -9,9 +9,10 @@ so that the bag is complete.  Controllers out of the loop are inactive
 ``peer_timeout`` ends the run.  With a recorder in the run
 (``wait_for_recorder``), the plant starts once the recorder subscribes to
 the loop's topics and publishes its progress (which it does once those
-subscriptions have matched their publishers), and never runs more than ``RECORDER_WINDOW`` steps ahead
-of the newest state the recorder says it has (``RECORDER_PROGRESS``), so
-that no queue on the way overflows and the recorder keeps every message.
+subscriptions have matched their publishers), and never runs more than
+``RECORDER_WINDOW`` steps ahead of the newest state the recorder says it
+has (``RECORDER_PROGRESS``), so that no queue on the way overflows and the
+recorder keeps every message.
 The peers' writers, before their first message, wait until they reach the
 recorder (``wait_to_reach_recorder``).
 """

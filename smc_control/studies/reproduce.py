@@ -14,6 +14,7 @@ and 5.1.2 follow, as Liu sets them up (``Scenario.source`` says where from).
 
 from concurrent.futures import as_completed, ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
+import gc
 import math
 import os
 import signal
@@ -248,6 +249,11 @@ def reproduce(out: str, jobs: int = 2, duration: float = 10.0, progress=None) ->
     os.makedirs(os.path.join(out, 'bags'))
     scenarios = SCENARIOS + STUDY
     results = {}
+    # the workers are forked: the parent's objects are frozen out of their garbage collection
+    # (as Python's gc docs advise; a worker forked from a test process that had run rclpy
+    # nodes segfaulted collecting what it inherited)
+    gc.collect()
+    gc.freeze()
     pool = ProcessPoolExecutor(max_workers=max(1, jobs), initializer=_ignore_interrupts)
     try:
         futures = {pool.submit(run_scenario, s, out, duration): s for s in scenarios}
@@ -261,6 +267,7 @@ def reproduce(out: str, jobs: int = 2, duration: float = 10.0, progress=None) ->
         raise
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
+        gc.unfreeze()
     ordered = [results[s.name] for s in scenarios]
     with open(os.path.join(out, 'REPORT.md'), 'w') as handle:
         handle.write(render_report(ordered, duration, out))
