@@ -22,12 +22,12 @@ It publishes the stamp of each state it receives on ``/recorder/progress``
 (rosgraph_msgs/Clock), so that a lockstep plant started with
 ``wait_for_recorder`` never runs ahead of it.  That publisher appears only
 once the recorder's subscriptions to the loop's stamped topics have matched
-every publisher the graph shows (``ready``): the plant waits for it, and so
-starts only when no state, point or command of the first steps can miss the
-bag (seeing the recorder subscribed was not enough: the reference node's
-publisher could match it a few steps later).  States and reference points
-lost in transit (gaps in their stamps, in realtime) are counted and reported
-at the end, beside those kept.
+every publisher the graph shows (``ready``), and the plant starts only then:
+seeing the recorder subscribed was not enough, the reference's publisher
+matched it some steps later.  That is the recorder's side of each match;
+the writers wait for theirs (``barrier.wait_to_reach_recorder``).  States
+and reference points lost in transit (gaps in their stamps, in realtime) are
+counted and reported at the end, beside those kept.
 """
 
 import sys
