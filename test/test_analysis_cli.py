@@ -42,8 +42,14 @@ def test_analyze_prints_tables_and_writes_json_csv_plots(bags, tmp_path):
     for word in ('segment rbf_smc', 'rmse', 'delay_time', 'chattering', 'approximation of f'):
         assert word in done.stdout
     report = json.loads((tmp_path / 'r.json').read_text())
-    assert report['schema'] == 3 and report['system'] == 'arm'
+    assert report['schema'] == 4 and report['system'] == 'arm'
     segment = report['segments'][0]
+    # link 2 starts at rest 1 rad off cos(0): its step figures are left out, and why is said
+    link2 = segment['joints']['joint2']['response']['actual']
+    assert link2['overshoot_pct'] is None and 'not where the reference starts' in link2[
+        'undefined']['overshoot_pct']
+    assert 'joint2 actual delay_time, joint2 actual rise_time' in done.stdout
+    assert segment['joints']['joint2']['response']['desired']['extremum'] == 'trough'
     assert segment['holes'] == {'steps': 3000, 'complete': True, 'missing': {
         '/joint_states': 0, '/reference': 0, '/rbf_smc/commands': 0}}
     assert 'lacks steps' not in done.stdout

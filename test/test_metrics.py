@@ -85,3 +85,42 @@ def test_sine_reference_window_targets_the_first_peak():
     cosine = np.cos(math.pi * t)
     initial, target, end = response.target_window(t, cosine)
     assert (initial, target) == (1.0, pytest.approx(-1.0, abs=1e-5))
+
+
+def test_a_figure_is_given_only_where_its_definition_holds():
+    t = np.linspace(0.0, 2.0, 20001)
+    rising = 1.0 - np.exp(-t)  # monotone: its largest value is the window's last
+    figures = response.response_figures(t, rising, 0.0, 1.0)
+    assert math.isnan(figures['peak_time']) and figures['overshoot_pct'] == 0.0
+    assert 'no peak inside the window' in figures['undefined']['peak_time']
+    past = response.response_figures(t, 2.0 * rising, 0.0, 1.0)  # past the target, rising
+    assert math.isnan(past['overshoot_pct']) and 'still moving' in past['undefined'][
+        'overshoot_pct']
+    assert figures['delay_time'] == pytest.approx(math.log(2), abs=1e-3)  # still defined
+    # a cosine falls to its first extremum: a trough, said so
+    cosine = np.cos(math.pi * t)
+    initial, target, end = response.target_window(t, cosine)
+    falling = response.response_figures(t[:end], cosine[:end], initial, target)
+    assert falling['extremum'] == 'trough'
+    assert not set(response.STEP_FIGURES) & set(falling['undefined'])
+    assert falling['peak_time'] == pytest.approx(1.0, abs=1e-3)
+    # a signal that starts at rest under a reference that starts at 1 answers no step
+    late = 1.0 - np.exp(-5 * t)
+    off = response.response_figures(t[:end], late[:end], float(late[0]), target,
+                                    reference_initial=initial)
+    assert all(math.isnan(off[f]) for f in response.STEP_FIGURES)
+    assert 'not where the reference starts (1)' in off['undefined']['overshoot_pct']
+    on = response.response_figures(t[:end], cosine[:end], 1.0, target, reference_initial=1.0)
+    assert not set(response.STEP_FIGURES) & set(on['undefined'])
+
+
+def test_sinusoid_figures_recover_a_known_gain_and_lag():
+    t = np.arange(0.0, 6.0, 1e-3)
+    desired = 0.5 + np.sin(W * t)
+    actual = 0.5 + 0.8 * np.sin(W * t - math.radians(12.0))  # behind by 12 degrees
+    figures = response.sinusoid_figures(t, actual, desired, W)
+    assert figures['amplitude_ratio'] == pytest.approx(0.8, abs=1e-9)
+    assert figures['phase_lag_deg'] == pytest.approx(12.0, abs=1e-9)
+    assert figures['rmse'] == pytest.approx(math.sqrt(np.mean((desired - actual) ** 2)))
+    ahead = response.sinusoid_figures(t, np.sin(W * t + 0.1), np.sin(W * t), W)
+    assert ahead['phase_lag_deg'] == pytest.approx(-math.degrees(0.1), abs=1e-9)

@@ -48,8 +48,10 @@ def rows(report, prefix):
 
 
 def value(row, column):
+    """Return a cell's number: NaN for a dash (and its footnote), without "(trough)"."""
     cell = row.split('|')[column].strip()
-    return math.nan if cell == '-' else float(cell)
+    return math.nan if cell.startswith('-') and not cell[1:2].isdigit() else float(
+        cell.removesuffix(' (trough)'))
 
 
 def test_reproduced_numbers_within_tolerance(reproduced):
@@ -70,6 +72,27 @@ def test_reproduced_numbers_within_tolerance(reproduced):
     assert value(sign, 4) > 50 * value(layer, 4)  # chattering index u0
     implicit = rows(study, '| implicit |')[0]
     assert value(sign, 4) > 100 * value(implicit, 4)  # the same gains, no layer to tune
+
+
+def test_smc_and_rbf_smc_are_compared_on_one_plant_and_the_opposite_is_said(reproduced):
+    report = (reproduced / 'REPORT.md').read_text()
+    section = report.split('## Comparisons the thesis draws')[1].split('With and without')[0]
+    assert "on one plant: Liu's arm with friction and disturbance" in section
+    overshoot = rows(section, '| joint1 overshoot % |')[0]
+    smc, rbf = value(overshoot, 2), value(overshoot, 3)
+    assert (value(overshoot, 4), value(overshoot, 5)) == (17.9, 14.18)  # Tables 5.2, 5.4
+    assert rbf > smc and 'no, the opposite: RBF-SMC higher here' in overshoot
+    # the SMC column is the chattering study's sign run (the same plant as RBF-SMC's), as
+    # its bag says
+    from smc_control.analysis import metrics
+    from smc_control.bag.reader import read_run
+    run = read_run(str(reproduced / 'bags' / 'chattering_sign'))
+    plants = [read_run(str(reproduced / 'bags' / name)).run_config['params']['/**'][
+        'ros__parameters']['plant'] for name in ('chattering_sign', 'arm_rbf_smc')]
+    assert plants[0] == plants[1] and plants[0]['model'] == 'p_vector'
+    chattering = metrics.total_variation_rate(run.effort[:, 0], run.time)
+    assert value(rows(section, '| u0 chattering')[0], 2) == pytest.approx(chattering, rel=1e-3)
+    assert 'not comparable' in rows(section, '| joint2 overshoot % |')[0]
 
 
 def test_implicit_switching_on_chap6_1_removes_the_chattering_of_sign(reproduced):
@@ -98,8 +121,9 @@ def test_pendulum_tables_are_on_the_angle_and_its_rate(reproduced):
         # 0.1 sin(w t) peaks a quarter period in, x2's reference 0.1 w cos(w t) at half
         assert value(rows(text, '| x1 desired | peak_time |')[0], 3) == pytest.approx(
             period / 4, abs=2e-3)
-        assert value(rows(text, '| x2 desired | peak_time |')[0], 3) == pytest.approx(
-            period / 2, abs=2e-3)
+        trough = rows(text, '| x2 desired | peak_time |')[0]
+        assert value(trough, 3) == pytest.approx(period / 2, abs=2e-3)
+        assert '(trough)' in trough  # the cosine falls to it
         run = read_run(str(reproduced / 'bags' / bag))
         band = 0.02 * np.max(np.abs(run.ref_position[:, 0]))
         settling = metrics.settling_time(run.error[:, 0], run.time, band)
@@ -107,6 +131,17 @@ def test_pendulum_tables_are_on_the_angle_and_its_rate(reproduced):
             settling, abs=1e-3)
         assert settling < 1.0  # the thesis's 5.8 s and 5.46 s fit neither reference
         assert value(rows(text, '| x1 actual | peak_time |')[0], 5) in (2.0, 2.09)
+        # the pendulum starts 3 degrees off its reference: no step figure holds for it
+        assert value(rows(text, '| x1 actual | overshoot_pct |')[0], 3) != value(
+            rows(text, '| x1 actual | overshoot_pct |')[0], 3)
+        assert 'not where the reference starts (0)' in text
+        # its sinusoid figures instead, against the bag read independently
+        ratio, lag, rmse = (value(rows(text, '| pole | position |')[0], c) for c in (3, 4, 5))
+        after = run.time >= 1.0
+        error = run.ref_position[after, 0] - run.position[after, 0]
+        assert rmse == pytest.approx(float(np.sqrt(np.mean(error ** 2))), rel=1e-3)
+        swing = np.ptp(run.position[after, 0]) / np.ptp(run.ref_position[after, 0])
+        assert ratio == pytest.approx(swing, abs=0.02) and abs(lag) < 1.0
     assert '### Extra to Table 5.6: the cart of the full cart-pole' in report
 
 
@@ -114,6 +149,8 @@ def test_arm_tables_give_the_variant_with_link_2_on_its_reference(reproduced):
     report = (reproduced / 'REPORT.md').read_text()
     table_52 = report.split('## Table 5.2')[1].split('## Table')[0]
     overshoot = rows(table_52, '| joint2 | actual | overshoot_pct |')[0]
-    assert value(overshoot, 4) > 40.0  # from rest at q = 0: link 2 starts 1 rad off
+    # from rest at q = 0 link 2 starts 1 rad off cos(0) = 1: its step figures do not hold
+    assert math.isnan(value(overshoot, 4)) and overshoot.split('|')[4].strip() == '- (1)'
+    assert '- (1) starts at 0, not where the reference starts (1)' in table_52
     assert value(overshoot, 7) < 1.0  # from [0, 1, 0, 0] it starts on cos(0) = 1
     assert value(overshoot, 6) == pytest.approx(14.53)

@@ -53,7 +53,7 @@ from .units import effort_unit, input_names, joint_unit, metric_header
 from ..bag.reader import RunData
 from ..outputs import json_safe
 
-SCHEMA = 3
+SCHEMA = 4
 DEFINITIONS = {
     'rmse': 'sqrt(1/T integral e^2 dt), e = desired - actual',
     'iae / ise / itae': 'integral of |e|, e^2, (t - t0)|e| over the segment',
@@ -61,6 +61,8 @@ DEFINITIONS = {
     'settling_time': 'time from segment start after which |e| stays within the band '
                      '(2 % of the largest |reference|)',
     'delay/rise/peak/overshoot/settling (response)': response.__doc__.split('\n\n')[1].strip(),
+    'undefined (response)': next(paragraph.strip() for paragraph in response.__doc__.split(
+        '\n\n') if paragraph.startswith('A figure is given only')),
     'chattering': 'total variation of u per second, sum |u[k+1] - u[k]| / T',
     'hf_share': 'share of the power of u - mean(u) above the cutoff frequency',
 }
@@ -255,7 +257,7 @@ def analyze(run: RunData, cutoff_hz: float = 50.0) -> dict:
             initial, target, end = response.target_window(time, desired)
             joints[name] = {'tracking': tracking, 'response': {
                 'actual': response.response_figures(time[:end], actual[:end], actual[0],
-                                                    target),
+                                                    target, reference_initial=initial),
                 'desired': response.response_figures(time[:end], desired[:end], initial,
                                                      target)}}
         effort = {f'u{i}': metrics.control_metrics(run.effort[mask, i], time, cutoff_hz)
@@ -315,6 +317,7 @@ def format_text(report: dict) -> str:
                                                     for c in RESPONSE_COLUMNS])
         lines += [''] + _table(['response'] + [metric_header(c) for c in RESPONSE_COLUMNS],
                                rows)
+        lines += _undefined_lines(seg['joints'])
         unit = units['effort']
         rows = [[f'{name} (u = {unit})'] + [format_value(values[c]) for c in EFFORT_COLUMNS]
                 for name, values in seg['effort'].items()]
@@ -351,6 +354,16 @@ def format_text(report: dict) -> str:
     return '\n'.join(lines)
 
 
+def _undefined_lines(joints: dict) -> List[str]:
+    """Say, under the response table, why each dash in it is one (grouped by reason)."""
+    reasons = {}
+    for joint, values in joints.items():
+        for which in ('actual', 'desired'):
+            for figure, reason in values['response'][which].get('undefined', {}).items():
+                reasons.setdefault(reason, []).append(f'{joint} {which} {figure}')
+    return [f'- {", ".join(where)}: {reason}' for reason, where in reasons.items()]
+
+
 def flat_rows(report: dict) -> List[dict]:
     """Return one row per segment, joint or input and metric (the CSV form)."""
     rows = []
@@ -361,9 +374,9 @@ def flat_rows(report: dict) -> List[dict]:
                 rows.append(dict(base, item=joint, group='tracking', metric=metric,
                                  value=value))
             for which in ('actual', 'desired'):
-                for metric, value in values['response'][which].items():
+                for metric in RESPONSE_COLUMNS:
                     rows.append(dict(base, item=joint, group=f'response_{which}',
-                                     metric=metric, value=value))
+                                     metric=metric, value=values['response'][which][metric]))
         for name, values in seg['effort'].items():
             for metric, value in values.items():
                 rows.append(dict(base, item=name, group='effort', metric=metric, value=value))

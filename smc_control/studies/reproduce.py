@@ -188,9 +188,10 @@ def run_scenario(scenario: Scenario, out: str, duration: float) -> dict:
               'effort_min': [float(np.min(run.effort[:, i])) for i in range(n_inputs)],
               'effort_max': [float(np.max(run.effort[:, i])) for i in range(n_inputs)]}
     figures_of = _cart_figures(run) if scenario.system == 'cartpole' else _responses(run)
+    sinusoids = _sinusoids(run, config.reference, after)
     return {'name': scenario.name, 'section': scenario.section, 'bag': bag,
             'figures': figures, 'segment': segment, 'study': scenario.study, 'steady': steady,
-            'responses': figures_of, 'source': scenario.source,
+            'responses': figures_of, 'sinusoids': sinusoids, 'source': scenario.source,
             'config': {'system': scenario.system, 'controller': scenario.controller,
                        'overrides': dict(scenario.overrides)},
             'seconds': time.monotonic() - start}
@@ -218,10 +219,40 @@ def _responses(run) -> dict:
             for which, values, start in (('actual', actual, float(actual[0])),
                                          ('desired', desired, initial)):
                 for definition in ('standard', 'thesis'):
-                    figures = response.response_figures(run.time[:end], values[:end], start,
-                                                        target, definition=definition)
+                    figures = response.response_figures(
+                        run.time[:end], values[:end], start, target, definition=definition,
+                        reference_initial=initial if which == 'actual' else None)
+                    # the actual signal's settling is its tracking error's, not its own
                     figures['settling_time'] = settling if which == 'actual' else math.nan
+                    figures['undefined'].pop('settling_time', None)
+                    if which == 'actual' and math.isnan(settling):
+                        figures['undefined']['settling_time'] = (
+                            'the tracking error does not stay within 2 % of the largest '
+                            '|desired| by the end of the run')
                     out['|'.join((joint, quantity, which, definition))] = figures
+    return out
+
+
+def _sinusoids(run, reference: dict, after: np.ndarray) -> dict:
+    """
+    Return the sinusoid figures of each joint's position and velocity after the transient.
+
+    Keys 'joint|position or velocity'; none for a joint whose reference is
+    not a moving sine.
+    """
+    from ..analysis import response
+    out = {}
+    if reference['kind'] != 'sine':
+        return out
+    for j, joint in enumerate(run.joint_names):
+        omega = float(reference['omega'][j])
+        if omega <= 0 or reference['amplitude'][j] == 0:
+            continue
+        for quantity, actual, desired in (
+                ('position', run.position[:, j], run.ref_position[:, j]),
+                ('velocity', run.velocity[:, j], run.ref_velocity[:, j])):
+            out[f'{joint}|{quantity}'] = response.sinusoid_figures(
+                run.time[after], actual[after], desired[after], omega)
     return out
 
 
@@ -313,15 +344,18 @@ def render_report(results: List[dict], duration: float, out: str) -> str:
                   '| link | signal | figure | ours (standard) | ours (thesis-style) | '
                   'thesis | on reference (standard) | on reference (thesis-style) |',
                   '|---|---|---|---|---|---|---|---|']
+        notes = _Notes()
         for (joint, which), values in published.items():
             for figure, value in zip(ARM_FIGURES, values):
                 if value is None:
                     continue
-                cells = [_response_cell(r, f'{joint}|position|{which}', style, figure)
+                cells = [notes.cell(r['responses'][f'{joint}|position|{which}|{style}'],
+                                    figure)
                          for r in (result, variant) for style in ('standard', 'thesis')]
                 lines.append(f'| {joint} | {which} | {figure} | {cells[0]} | {cells[1]} | '
                              f'{_fmt(value)} | {cells[2]} | {cells[3]} |')
-        lines.append('')
+        lines += notes.lines() + ['']
+        lines += _sinusoid_table((result, variant), ('ours', 'on reference'))
     for table, (name, published) in PENDULUM_TABLES.items():
         result = by_name[name]
         lines += [f'## Table {table}: pendulum angle x1 and rate x2 ({result["section"]})', '',
@@ -330,18 +364,21 @@ def render_report(results: List[dict], duration: float, out: str) -> str:
                   'of the tracking error, into 2 % of the largest |desired|.', '',
                   '| signal | figure | ours (standard) | ours (thesis-style) | thesis |',
                   '|---|---|---|---|---|']
+        notes = _Notes()
         for row, values in published.items():
             quantity = 'position' if row == 'x1' else 'velocity'
             for which in ('actual', 'desired'):
                 for figure, value in zip(CART_FIGURES, values):
                     if which == 'desired' and figure == 'settling_time':
                         continue
-                    cells = [_response_cell(result, f'pole|{quantity}|{which}', style, figure)
+                    cells = [notes.cell(result['responses'][f'pole|{quantity}|{which}|{style}'],
+                                        figure)
                              for style in ('standard', 'thesis')]
                     thesis = _fmt(value) if which == 'actual' else ''
                     lines.append(f'| {row} {which} | {figure} | {cells[0]} | {cells[1]} | '
                                  f'{thesis} |')
-        lines.append('')
+        lines += notes.lines() + ['']
+        lines += _sinusoid_table((result,), ('ours',))
     for table, (name, published) in CART_TABLES.items():
         result = by_name[name]
         lines += [f'### Extra to Table {table}: the cart of the full cart-pole '
@@ -350,12 +387,13 @@ def render_report(results: List[dict], duration: float, out: str) -> str:
                   'the full cart-pole moving to a 0.5 m step, a reading of the tables this '
                   'package used to give.', '', '| signal | figure | ours | thesis |',
                   '|---|---|---|---|']
+        notes = _Notes()
         for which, values in published.items():
             ours = result['responses'][f'cart|{which}']
             for figure, value in zip(CART_FIGURES, values):
-                lines.append(f'| cart {which} | {figure} | {_fmt(ours[figure])} | '
+                lines.append(f'| cart {which} | {figure} | {notes.cell(ours, figure)} | '
                              f'{_fmt(value)} |')
-        lines.append('')
+        lines += notes.lines() + ['']
     lines += _liu_sections(by_name)
     lines += ['## Every scenario', '',
               'u is the unit of the joint (rad; m for the cart); efforts are in N m on the '
@@ -403,8 +441,47 @@ def render_report(results: List[dict], duration: float, out: str) -> str:
     return '\n'.join(lines) + '\n'
 
 
-def _response_cell(result: dict, path: str, style: str, figure: str) -> str:
-    return _fmt(result['responses'][f'{path}|{style}'][figure])
+class _Notes:
+    """The footnotes of one table: each undefined figure's reason, numbered once."""
+
+    def __init__(self):
+        """Start with no footnote."""
+        self.reasons = []
+
+    def cell(self, figures: dict, figure: str) -> str:
+        """Return the cell of ``figure``: its value, or a dash and the number of its reason."""
+        reason = figures.get('undefined', {}).get(figure)
+        if reason is None:
+            trough = figure == 'peak_time' and figures.get('extremum') == 'trough'
+            return _fmt(figures[figure]) + (' (trough)' if trough else '')
+        if reason not in self.reasons:
+            self.reasons.append(reason)
+        return f'- ({self.reasons.index(reason) + 1})'
+
+    def lines(self) -> List[str]:
+        """Return the footnotes, under the table."""
+        return [''] + [f'- ({n}) {reason}' for n, reason in enumerate(self.reasons, 1)] \
+            if self.reasons else []
+
+
+def _sinusoid_table(results, labels) -> List[str]:
+    """Render the sinusoid figures of ``results`` (one column group each) as one table."""
+    keys = list(results[0]['sinusoids'])
+    if not keys:
+        return []
+    head = ''.join(f' {label}: amplitude ratio | {label}: phase lag [deg] | '
+                   f'{label}: RMS error [u] |' for label in labels)
+    lines = [f'Sinusoid figures after the first {TRANSIENT:g} s: each signal fitted with a '
+             "sinusoid at its reference's frequency; a positive lag is the actual signal "
+             'behind the desired (analysis/response.py).', '',
+             f'| joint | signal |{head}', '|---|---|' + '---|' * (3 * len(labels))]
+    for key in keys:
+        joint, quantity = key.split('|')
+        cells = ''.join(f' {_fmt(f["amplitude_ratio"])} | {_fmt(f["phase_lag_deg"])} | '
+                        f'{_fmt(f["rmse"])} |'
+                        for f in (result['sinusoids'][key] for result in results))
+        lines.append(f'| {joint} | {quantity} |{cells}')
+    return lines + ['']
 
 
 def _liu_sections(by_name) -> List[str]:
@@ -447,19 +524,34 @@ def _setting(value) -> str:
 
 
 def _comparisons(by_name) -> List[str]:
-    smc, rbf = by_name['arm_smc']['segment'], by_name['arm_rbf_smc']['segment']
-    lines = ['| quantity | SMC (5.1.1) | RBF-SMC (5.1.2) |', '|---|---|---|']
+    """
+    Render SMC against RBF-SMC on one plant, beside the thesis's reading of them.
+
+    The thesis sets SMC on the point-mass arm (5.1.1) against RBF-SMC on
+    Liu's arm with friction and disturbance (5.1.2); here both run on the
+    latter, from the same start on the same reference (the SMC run is the
+    chattering study's sign run), and each overshoot is set against the
+    thesis's ordering of its Tables 5.2 and 5.4.
+    """
+    smc, rbf = by_name['chattering_sign']['segment'], by_name['arm_rbf_smc']['segment']
+    lines = ["SMC against RBF-SMC on one plant: Liu's arm with friction and disturbance "
+             '(3.81-3.85), the same start and reference (the SMC run is the chattering '
+             "study's sign run; the thesis sets SMC on the point-mass arm instead).", '',
+             '| quantity | SMC | RBF-SMC | thesis SMC (5.2) | thesis RBF-SMC (5.4) | '
+             'ordered as in the thesis? |', '|---|---|---|---|---|---|']
     for joint in ('joint1', 'joint2'):
-        for label, key, group in (('overshoot %', 'overshoot_pct', 'response'),
-                                  ('RMSE', 'rmse', 'tracking')):
-            def value(segment):
-                data = segment['joints'][joint][group]
-                return data['actual'][key] if group == 'response' else data[key]
-            lines.append(f'| {joint} {label} | {_fmt(value(smc))} | {_fmt(value(rbf))} |')
+        ours = [segment['joints'][joint]['response']['actual']['overshoot_pct']
+                for segment in (smc, rbf)]
+        thesis = [THESIS_TABLES[table][1][(joint, 'actual')][3] for table in ('5.2', '5.4')]
+        lines.append(f'| {joint} overshoot % | {_fmt(ours[0])} | {_fmt(ours[1])} | '
+                     f'{_fmt(thesis[0])} | {_fmt(thesis[1])} | {_ordering(ours, thesis)} |')
+        lines.append(f'| {joint} RMSE [{joint_unit(joint)}] | '
+                     f'{_fmt(smc["joints"][joint]["tracking"]["rmse"])} | '
+                     f'{_fmt(rbf["joints"][joint]["tracking"]["rmse"])} | | | |')
     for name in ('u0', 'u1'):
         lines.append(f'| {labelled(f"{name} chattering", "arm")} | '
                      f'{_fmt(smc["effort"][name]["chattering"])} | '
-                     f'{_fmt(rbf["effort"][name]["chattering"])} |')
+                     f'{_fmt(rbf["effort"][name]["chattering"])} | | | |')
     plain = by_name['cartpole_smc_disturbed']['segment']
     compensated = by_name['cartpole_rbf_smc_disturbed']['segment']
     lines += ['', 'With and without RBF compensation (cart-pole, 1 N disturbance):', '',
@@ -471,6 +563,16 @@ def _comparisons(by_name) -> List[str]:
                  f'{_fmt(plain["effort"]["u0"]["chattering"])} | '
                  f'{_fmt(compensated["effort"]["u0"]["chattering"])} |')
     return lines
+
+
+def _ordering(ours, thesis) -> str:
+    """Say whether RBF-SMC's figure is below SMC's here as in the thesis, or the opposite."""
+    if any(value is None or not math.isfinite(value) for value in ours):
+        return 'not comparable: a figure does not hold here (see the tables above)'
+    if (ours[1] < ours[0]) == (thesis[1] < thesis[0]):
+        return 'yes: RBF-SMC ' + ('lower' if ours[1] < ours[0] else 'not lower')
+    return (f'no, the opposite: RBF-SMC {"lower" if ours[1] < ours[0] else "higher"} here, '
+            f'{"lower" if thesis[1] < thesis[0] else "higher"} in the thesis')
 
 
 def _chattering_plot(results, path):
