@@ -31,7 +31,7 @@ def chattering(result):
 
 
 @pytest.mark.parametrize('switching', ['sign', 'saturation', 'tanh', 'super_twisting',
-                                       'implicit'])
+                                       'implicit', 'implicit_tde'])
 def test_smc_tracks_sin_and_cos_on_point_mass_arm(switching):
     result = run('smc', ('smc.switching', switching))
     assert np.all(last_5s_rmse(result) < 5e-4)
@@ -66,6 +66,40 @@ def test_implicit_switching_lands_the_nominal_sliding_variable_on_the_surface():
     outside = np.array([0.1, -0.01])
     assert np.array_equal(switching.term(settings, outside, k), np.array([5.0, -2.0]))
     assert switching.term(settings, 0.3, 0.0) == 0.0  # k = 0: no term, no division by zero
+
+
+def test_implicit_tde_cancels_what_else_moves_s_from_one_period_to_the_next():
+    # s driven by an unknown d besides the term: ds/dt = d - T, held over each period h.
+    # The implicit law leaves s about h d off the surface; with the time-delay estimate the
+    # residue is h^2 dd/dt, and a constant d is cancelled exactly after the first periods
+    from smc_control.controllers import switching
+    h, k = 1e-3, np.array([12.0, 12.0])
+
+    def residue(kind, disturbance, steps=3000):
+        term, s, worst = switching.SwitchingTerm(h), np.array([0.5, -0.2]), np.zeros(2)
+        params = {'switching': kind, 'boundary_layer': 0.05}
+        for j in range(steps):
+            value = switching.term(term.settings(params), s, k)
+            term.advance(s, params, k)
+            s = s + h * (disturbance(j * h) - value)
+            if j * h > 1.0:  # after the reaching phase
+                worst = np.maximum(worst, np.abs(s))
+        return worst
+    constant = lambda t: np.array([10.0, -4.0])  # noqa: E731
+    assert np.all(residue('implicit', constant) == pytest.approx(h * np.array([10.0, 4.0])))
+    assert np.all(residue('implicit_tde', constant) < 1e-12)
+    sine = lambda t: 10.0 * np.sin(t) * np.ones(2)  # noqa: E731
+    assert np.all(residue('implicit', sine) > 1e-3)  # h |d| at its peak
+    assert np.all(residue('implicit_tde', sine) <= 1.01 * h ** 2 * 10.0)  # h^2 max |dd/dt|
+
+
+def test_implicit_tde_tracks_the_disturbed_arm_far_closer_than_implicit_without_chattering():
+    liu = (('plant.model', 'p_vector'), ('plant.friction', True), ('plant.disturbance', True))
+    sign = run('smc', ('smc.switching', 'sign'), *liu)
+    implicit = run('smc', ('smc.switching', 'implicit'), *liu)
+    tde = run('smc', ('smc.switching', 'implicit_tde'), *liu)
+    assert np.all(last_5s_rmse(tde) < last_5s_rmse(implicit) / 10.0)
+    assert np.all(chattering(sign) > 100.0 * chattering(tde))
 
 
 def test_smc_rejects_liu_friction_and_disturbance():

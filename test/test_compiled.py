@@ -26,6 +26,9 @@ RUNS = [
     ('pendulum', 'smc', {'smc.switching': 'super_twisting', 'plant.disturbance': True}),
     ('arm', 'smc', {'smc.switching': 'implicit'}),
     ('pendulum', 'smc', {'smc.switching': 'implicit', 'plant.disturbance': True, 'rate': 500.0}),
+    ('pendulum', 'smc', {'smc.switching': 'implicit_tde', 'plant.disturbance': True}),
+    ('arm', 'backstepping', {'backstepping.switching': 'implicit_tde', 'plant.model': 'p_vector',
+                             'plant.friction': True, 'plant.disturbance': True}),
 ]
 SIGNALS = ('state', 'command', 'effort', 'internals')
 
@@ -95,7 +98,7 @@ def test_the_cache_folder_is_named_by_the_compiled_sources(monkeypatch, tmp_path
     assert loops._cache_directory().startswith(tempfile.gettempdir())
 
 
-@pytest.mark.parametrize('system, controller, overrides', RUNS[1:5] + RUNS[-1:])
+@pytest.mark.parametrize('system, controller, overrides', RUNS[1:5] + RUNS[-3:-1])
 def test_batches_equal_the_numpy_loop_serial_or_threaded(monkeypatch, system, controller,
                                                          overrides):
     cfg = config.build(system, controller, overrides=overrides)

@@ -183,7 +183,37 @@ def test_the_recorder_gives_a_state_the_effort_of_the_next_only_when_it_is_the_n
     assert not step(guessing, state(3_000_000), state(5_000_000))
 
 
-def test_the_recorder_offers_its_progress_only_once_its_loop_subscriptions_have_matched(tmp_path):
+@pytest.fixture
+def graph():
+    """Give a context on a domain of its own and an executor; destroy the nodes added after."""
+    from types import SimpleNamespace
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=new_domain())
+    executor = SingleThreadedExecutor(context=context)
+    nodes = []
+
+    def add(node):
+        executor.add_node(node)
+        nodes.append(node)
+        return node
+    yield SimpleNamespace(context=context, executor=executor, add=add)
+    for node in nodes:
+        getattr(node, 'close', lambda: None)()
+        executor.remove_node(node)
+        node.destroy_node()
+    executor.shutdown()
+    rclpy.shutdown(context=context)
+
+
+def recorder_in(graph, bag):
+    """Add a recorder node writing to ``bag`` to ``graph``."""
+    from smc_control.nodes.recorder_node import RecorderNode
+    return graph.add(RecorderNode(context=graph.context, parameter_overrides=[
+        Parameter('bag', value=str(bag))]))
+
+
+def test_the_recorder_offers_its_progress_only_once_its_loop_subscriptions_have_matched(
+        graph, tmp_path):
     # a lockstep plant waiting for a recorder starts when /recorder/progress appears: seeing the
     # recorder subscribed was not enough (the reference node's publisher matched it ~20 steps
     # late, and the bag lacked the first points)
@@ -191,74 +221,87 @@ def test_the_recorder_offers_its_progress_only_once_its_loop_subscriptions_have_
     from sensor_msgs.msg import JointState
     from smc_control.bag import contract
     from smc_control.nodes.barrier import RECORDER_PROGRESS
-    from smc_control.nodes.recorder_node import RecorderNode
     from trajectory_msgs.msg import JointTrajectory
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=new_domain())
-    recorder = RecorderNode(context=context, parameter_overrides=[
-        Parameter('bag', value=str(tmp_path / 'bag'))])
-    peer = Node('peer', context=context)
-    executor = SingleThreadedExecutor(context=context)
-    for node in (recorder, peer):
-        executor.add_node(node)
-    try:
-        # the plant subscribes to every controller's commands: topics with no publisher
-        for name in ('smc', 'rbf_smc'):
-            subscription(peer, Float64MultiArray, contract.commands_topic(name), lambda m: None)
-        publishers = [publisher(peer, JointState, contract.JOINT_STATES),
-                      publisher(peer, Clock, contract.CLOCK)]
-        wanted = {contract.JOINT_STATES, contract.CLOCK, contract.commands_topic('rbf_smc')}
-        spin_until(executor, lambda: wanted <= set(recorder.subscribed))
-        spin_until(executor, lambda: all(p.get_subscription_count() for p in publishers))
-        for _ in range(20):  # no reference publisher, no controller: not ready
-            executor.spin_once(timeout_sec=0.02)
-        assert recorder.progress_pub is None and peer.count_publishers(RECORDER_PROGRESS) == 0
-        publishers.append(publisher(peer, JointTrajectory, contract.REFERENCE))
-        spin_until(executor, lambda: contract.REFERENCE in recorder.subscribed)
-        for _ in range(20):
-            executor.spin_once(timeout_sec=0.02)
-        assert recorder.progress_pub is None  # still no controller publishing commands
-        publishers.append(publisher(peer, Float64MultiArray, contract.commands_topic('smc')))
-        spin_until(executor, lambda: peer.count_publishers(RECORDER_PROGRESS) == 1)
-        # every loop subscription had matched its publisher when the progress appeared
-        assert all(recorder.subscribed[topic].get_publisher_count() == 1 for topic in (
-            contract.JOINT_STATES, contract.CLOCK, contract.REFERENCE,
-            contract.commands_topic('smc')))
-    finally:
-        recorder.close()
-        for node in (recorder, peer):
-            executor.remove_node(node)
-            node.destroy_node()
-        executor.shutdown()
-        rclpy.shutdown(context=context)
+    recorder = recorder_in(graph, tmp_path / 'bag')
+    peer, executor = graph.add(Node('peer', context=graph.context)), graph.executor
+    # the plant subscribes to every controller's commands: topics with no publisher
+    for name in ('smc', 'rbf_smc'):
+        subscription(peer, Float64MultiArray, contract.commands_topic(name), lambda m: None)
+    publishers = [publisher(peer, JointState, contract.JOINT_STATES),
+                  publisher(peer, Clock, contract.CLOCK)]
+    wanted = {contract.JOINT_STATES, contract.CLOCK, contract.commands_topic('rbf_smc')}
+    spin_until(executor, lambda: wanted <= set(recorder.subscribed))
+    spin_until(executor, lambda: all(p.get_subscription_count() for p in publishers))
+    for _ in range(20):  # no reference publisher, no controller: not ready
+        executor.spin_once(timeout_sec=0.02)
+    assert recorder.progress_pub is None and peer.count_publishers(RECORDER_PROGRESS) == 0
+    publishers.append(publisher(peer, JointTrajectory, contract.REFERENCE))
+    spin_until(executor, lambda: contract.REFERENCE in recorder.subscribed)
+    for _ in range(20):
+        executor.spin_once(timeout_sec=0.02)
+    assert recorder.progress_pub is None  # still no controller publishing commands
+    publishers.append(publisher(peer, Float64MultiArray, contract.commands_topic('smc')))
+    spin_until(executor, lambda: peer.count_publishers(RECORDER_PROGRESS) == 1)
+    # every loop subscription had matched its publisher when the progress appeared
+    assert all(recorder.subscribed[topic].get_publisher_count() == 1 for topic in (
+        contract.JOINT_STATES, contract.CLOCK, contract.REFERENCE,
+        contract.commands_topic('smc')))
 
 
-def test_a_writer_reaches_the_recorder_once_its_reader_is_matched_on_the_writer_side():
+def test_a_writer_reaches_the_recorder_once_its_reader_is_matched_on_the_writer_side(graph):
     # a controller activated, or the reference's first tick, waits for this: the recorder's
     # readiness sees only its own side of each match (its bag lacked the first 31 commands
     # of a run once)
+    from rclpy.qos import DurabilityPolicy, QoSProfile
     from smc_control.bag import contract
     from smc_control.nodes.barrier import reaches_recorder, RECORDER
-    from rclpy.qos import DurabilityPolicy, QoSProfile
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=new_domain())
-    controller = Node('smc', context=context)
-    recorder = Node(RECORDER, context=context)
-    stranger = Node('stranger', context=context)
-    executor = SingleThreadedExecutor(context=context)
-    try:
-        topic = contract.commands_topic('smc')
-        commands = publisher(controller, Float64MultiArray, topic)
-        spin_until(executor, lambda: RECORDER in controller.get_node_names())
-        assert not reaches_recorder(controller, commands)  # a recorder, not yet subscribed
-        # a reader whose QoS cannot match (it asks for transient local) is not waited for
-        subscription(stranger, Float64MultiArray, topic, lambda m: None,
-                     QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
-        subscription(recorder, Float64MultiArray, topic, lambda m: None)
-        spin_until(executor, lambda: reaches_recorder(controller, commands))
-        assert commands.get_subscription_count() == 1
-    finally:
-        for node in (controller, recorder, stranger):
-            node.destroy_node()
-        executor.shutdown()
-        rclpy.shutdown(context=context)
+    controller, recorder, stranger = (graph.add(Node(name, context=graph.context))
+                                      for name in ('smc', RECORDER, 'stranger'))
+    topic = contract.commands_topic('smc')
+    commands = publisher(controller, Float64MultiArray, topic)
+    spin_until(graph.executor, lambda: RECORDER in controller.get_node_names())
+    assert not reaches_recorder(controller, commands)  # a recorder, not yet subscribed
+    # a reader whose QoS cannot match (it asks for transient local) is not waited for
+    subscription(stranger, Float64MultiArray, topic, lambda m: None,
+                 QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    subscription(recorder, Float64MultiArray, topic, lambda m: None)
+    spin_until(graph.executor, lambda: reaches_recorder(controller, commands))
+    assert commands.get_subscription_count() == 1
+
+
+def test_the_recorder_keeps_the_first_of_a_repeated_state_or_point(graph, tmp_path):
+    # a lockstep plant nudging a stalled step sends its state again, and the reference node
+    # its points: the recorder took a repeated state for a lost one (and warned of a state
+    # "not recorded") and wrote repeated points twice
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    from sensor_msgs.msg import JointState
+    from smc_control.bag import contract, fixed
+    from trajectory_msgs.msg import JointTrajectory
+    recorder = recorder_in(graph, tmp_path / 'bag')
+    peer, executor = graph.add(Node('peer', context=graph.context)), graph.executor
+    states = publisher(peer, JointState, contract.JOINT_STATES)
+    points = publisher(peer, JointTrajectory, contract.REFERENCE)
+    names = ['joint1', 'joint2']
+    state, reference = fixed.joint_states(names), fixed.reference(names)
+    topics = {contract.JOINT_STATES, contract.REFERENCE}
+    spin_until(executor, lambda: topics <= set(recorder.subscribed))
+    spin_until(executor, lambda: states.get_subscription_count()
+               and points.get_subscription_count())
+    for k in (0, 1, 1, 2):
+        t_ns = contract.step_ns(k, 1e-3)
+        states.publish(state.encode(t_ns, [0.1 * k] * 2, [0.0] * 2, [float(k)] * 2))
+        points.publish(reference.encode(t_ns, [0.1 * k] * 2, [0.0] * 2, [0.0] * 2))
+    spin_until(executor, lambda: sum(recorder.repeated.values()) == 2
+               and sum(recorder.kept.values()) == 6)
+    recorder.close()
+    assert recorder.unattributed == 0
+    assert 'repeats left out' in recorder.counts()
+    stamps = {}
+    (name,) = [n.name for n in (tmp_path / 'bag').iterdir() if n.suffix == '.mcap']
+    with open(tmp_path / 'bag' / name, 'rb') as stream:  # an independent reader
+        for _, channel, _, decoded in make_reader(
+                stream, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+            stamps.setdefault(channel.topic, []).append(decoded.header.stamp.nanosec)
+    assert stamps[contract.JOINT_STATES] == [0, 1_000_000, 2_000_000]
+    assert stamps[contract.REFERENCE] == [0, 1_000_000, 2_000_000]

@@ -104,6 +104,24 @@ def test_implicit_switching_on_chap6_1_removes_the_chattering_of_sign(reproduced
     assert u0_chattering('liu_chap6_1') > 100 * u0_chattering('liu_chap6_1_implicit')
 
 
+def test_implicit_tde_on_chap6_1_meets_the_continuous_loops_accuracy_without_chattering(
+        reproduced):
+    # issue 26's goal at 1 kHz, same gains: 100x less chattering than sign, and max |e| after
+    # 1 s within 2x the continuous loop's 1.31e-5 rad (a figure measured by an independent
+    # re-implementation of chap6_1 evaluated at every RK4 stage; the implicit law alone, at
+    # about 2.7e-4, is held off the surface by h times the disturbance)
+    report = (reproduced / 'REPORT.md').read_text()
+
+    def figures(name):
+        section = report.split(f'### {name}:')[1].split('###')[0]
+        return value(rows(section, '| pole |')[0], 4), value(rows(section, '| u0 |')[0], 4)
+    tde_error, tde_chattering = figures('liu_chap6_1_implicit_tde')
+    _, sign_chattering = figures('liu_chap6_1')
+    implicit_error, _ = figures('liu_chap6_1_implicit')
+    assert sign_chattering > 100 * tde_chattering
+    assert tde_error <= 2 * 1.31e-5 and tde_error < implicit_error / 10
+
+
 def test_existing_output_is_refused(reproduced, capsys):
     assert main(['reproduce', '--out', str(reproduced), '--duration', '0.1']) == 2
     assert 'exists already' in capsys.readouterr().err

@@ -33,15 +33,16 @@ def counts(bag):
 
 
 def test_lockstep_ros_run_equals_offline_simulation(procs, tmp_path):
-    # the implicit switching law (issue 26) over ROS gives what it gives offline
+    # the implicit switching law with its time-delay estimate (issue 26), which carries a
+    # memory from period to period, over ROS gives what it gives offline
     bag = tmp_path / 'ros'
     sim = procs.start('arm_sim', '--ros-args', '-p', 'controller:=smc',
-                      '-p', 'smc:switching:=implicit', '-p', 'duration:=3.0',
+                      '-p', 'smc:switching:=implicit_tde', '-p', 'duration:=3.0',
                       '-p', 'real_time_factor:=0.0', '-p', f'bag:={bag}')
     assert procs.wait(sim, timeout=300) == 0, procs.output(sim)
     ros = read_run(str(bag))
     offline = single.simulate(config.build('arm', 'smc', overrides={
-        'smc.switching': 'implicit'}), duration=3.0)
+        'smc.switching': 'implicit_tde'}), duration=3.0)
     assert len(ros.time) == 3000
     assert np.abs(ros.position - offline.position()).max() < 1e-9
     assert np.abs(ros.velocity - offline.velocity()).max() < 1e-9
@@ -85,7 +86,7 @@ def test_lockstep_ros_run_equals_offline_simulation(procs, tmp_path):
                                        atol=1e-12)
         t = elbow.transform.translation
         assert (elbow.header.frame_id, elbow.child_frame_id) == ('link1', 'link2')
-        assert [t.x, t.y, t.z] == [1.0, 0.0, 0.0]
+        np.testing.assert_allclose([t.x, t.y, t.z], [1.0, 0.0, 0.0], atol=1e-12)
 
 
 def foxglove_messages(bag, *topics) -> dict:

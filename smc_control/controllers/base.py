@@ -100,10 +100,17 @@ class Controller:
 
 
 class SlidingModeController(Controller):
-    """A controller with a switching term (``switching.SwitchingTerm``), reset with it."""
+    """
+    A controller with a switching term (``switching.SwitchingTerm``), reset with it.
+
+    ``SWITCH_GAIN`` names the gain of ``GAINS`` that multiplies the term in
+    the law (a controller that calls ``switching_term`` gives it there).
+    """
+
+    SWITCH_GAIN = ''
 
     def reset(self) -> None:
-        """Clear the switching term's integrator (super-twisting)."""
+        """Clear the switching term's state (super-twisting, implicit_tde)."""
         self.switch = switching.SwitchingTerm(self.dt)
 
     def switch_settings(self) -> tuple:
@@ -113,18 +120,18 @@ class SlidingModeController(Controller):
     def apply_law(self, law, q, dq, reference: ReferencePoint, *model_terms):
         """Evaluate the law as ``Controller.apply_law``, then advance the switching term."""
         output, s = super().apply_law(law, q, dq, reference, *model_terms)
-        self.advance(s)
+        self.advance(s, self.gains(self.SWITCH_GAIN))
         return output, s
 
-    def advance(self, s: np.ndarray) -> None:
-        """Advance the switching term's integrator over one period (held out of the loop)."""
+    def advance(self, s: np.ndarray, gain) -> None:
+        """Carry the switching term's state over one period (held out of the loop)."""
         if self.in_loop:
-            self.switch.advance(s, self.params)
+            self.switch.advance(s, self.params, gain)
 
     def switching_term(self, s: np.ndarray, gain) -> np.ndarray:
-        """Return the selected switching term for s and advance its integrator."""
+        """Return the selected switching term for s and carry its state on."""
         value = switching.term(self.switch_settings(), s, gain)
-        self.advance(s)
+        self.advance(s, gain)
         return value
 
 

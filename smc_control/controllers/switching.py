@@ -19,6 +19,16 @@ usual continuous approximations are offered too:
   predicted s on the surface when |s| <= h k, the full gain otherwise.  The
   sign law overshoots the surface every period (chattering from sampling, not
   from the law); this one does not, with no parameter beyond k.
+* ``implicit_tde``: the implicit law with a time-delay estimate of what else
+  moves s (Youcef-Toumi and Ito, ASME J. Dyn. Syst. Meas. Control 112(1),
+  1990).  Whatever drove s over the last period besides the term, the
+  disturbance and the law's own linear terms alike, is
+  d = (s - s_prev) / h + T_prev, and it is cancelled as well:
+  T = proj_[-k, k](s / h + d).  The implicit law leaves s about h d off the
+  surface under a disturbance d (O(h)); this one about h^2 dd/dt (O(h^2)),
+  still bounded by the gain, with no parameter beyond k.  Its memory
+  m = T - s / h (so that s / h + d = 2 s / h + m) is kept between periods;
+  the first period, with none before it, is the implicit law's.
 
 Each returns the term that multiplies into the control law where the thesis
 writes k sgn(s): ``gain * sgn(s)`` or a bounded approximation of it, and for
@@ -29,8 +39,10 @@ import numpy as np
 
 from ..parameters import Param
 
-KINDS = ('sign', 'saturation', 'tanh', 'super_twisting', 'implicit')
-SIGN, SATURATION, TANH, SUPER_TWISTING, IMPLICIT = range(len(KINDS))
+KINDS = ('sign', 'saturation', 'tanh', 'super_twisting', 'implicit', 'implicit_tde')
+SIGN, SATURATION, TANH, SUPER_TWISTING, IMPLICIT, IMPLICIT_TDE = range(len(KINDS))
+#: the kinds whose width is the control period
+PERIODIC = ('implicit', 'implicit_tde')
 
 
 def params(n: int, alpha: float = 5.0, beta: float = 20.0):
@@ -64,12 +76,19 @@ def term(settings, s, gain):
         return gain * np.tanh(s / layer)
     if kind == IMPLICIT:  # k proj(s / (h k)), written so that k = 0 needs no division
         return np.minimum(np.maximum(s / layer, -gain), gain)
+    if kind == IMPLICIT_TDE:  # the integral slot holds the memory m
+        return np.minimum(np.maximum(2.0 * s / layer + integral, -gain), gain)
     return alpha * np.sqrt(np.abs(s)) * np.sign(s) + integral
 
 
+def memory(settings, s, gain):
+    """Return the ``implicit_tde`` memory m = T - s / h for the next period, T = term(s)."""
+    return term(settings, s, gain) - s / settings[1]
+
+
 def layer(params: dict, dt: float):
-    """Return the width :func:`term` divides s by: the period dt for ``implicit``, else phi."""
-    return dt if params['switching'] == 'implicit' else params['boundary_layer']
+    """Return the width :func:`term` divides s by: the period dt for implicit laws, else phi."""
+    return dt if params['switching'] in PERIODIC else params['boundary_layer']
 
 
 def integral_rate(s, beta):
@@ -78,26 +97,33 @@ def integral_rate(s, beta):
 
 
 class SwitchingTerm:
-    """Evaluate the selected switching term, holding the super-twisting integrator."""
+    """Evaluate the selected switching term, holding its state (super-twisting, implicit_tde)."""
 
     def __init__(self, dt: float):
-        """Start with a zero super-twisting integrator."""
+        """Start with a zero super-twisting integrator and no implicit_tde memory."""
         self.dt = dt
         self.integral = 0.0
+        self.memory = None
 
     def reset(self) -> None:
-        """Clear the super-twisting integrator."""
+        """Clear the super-twisting integrator and the implicit_tde memory."""
         self.integral = 0.0
+        self.memory = None
 
     def settings(self, params: dict) -> tuple:
         """Return the (kind, layer, alpha, integral) that :func:`term` takes."""
         kind = KINDS.index(params['switching'])
-        if kind != SUPER_TWISTING:
-            return kind, layer(params, self.dt), None, None
-        return kind, None, np.asarray(params['st_alpha']), self.integral
+        if kind == SUPER_TWISTING:
+            return kind, None, np.asarray(params['st_alpha']), self.integral
+        if kind == IMPLICIT_TDE:  # no period before the first: the implicit law's
+            return (IMPLICIT, self.dt, None, None) if self.memory is None else \
+                (kind, self.dt, None, self.memory)
+        return kind, layer(params, self.dt), None, None
 
-    def advance(self, s: np.ndarray, params: dict) -> None:
-        """Integrate the super-twisting term over one period from s (others hold no state)."""
+    def advance(self, s: np.ndarray, params: dict, gain) -> None:
+        """Carry the term's state over one period from s and its ``gain`` (others hold none)."""
         if params['switching'] == 'super_twisting':
             beta = np.asarray(params['st_beta'])
             self.integral = self.integral + self.dt * integral_rate(s, beta)
+        elif params['switching'] == 'implicit_tde':
+            self.memory = memory(self.settings(params), s, gain)

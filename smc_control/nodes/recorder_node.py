@@ -27,7 +27,9 @@ seeing the recorder subscribed was not enough, the reference's publisher
 matched it some steps later.  That is the recorder's side of each match;
 the writers wait for theirs (``barrier.wait_to_reach_recorder``).  States
 and reference points lost in transit (gaps in their stamps, in realtime) are
-counted and reported at the end, beside those kept.
+counted and reported at the end, beside those kept; one that repeats a stamp
+already kept (a lockstep plant nudging a stalled step sends it again) is
+counted and left out.
 """
 
 import sys
@@ -81,8 +83,8 @@ class RecorderNode(Node):
         #: the run's control period [ns] once /run_config says it, the shortest gap until then
         self.period_ns = self.shortest_gap = None
         self.unattributed = 0
-        #: per stamped topic: states or points kept, lost in transit, and the last stamp
-        self.kept, self.lost, self.last_stamp = {}, {}, {}
+        #: per stamped topic: states or points kept, lost in transit, repeated, the last stamp
+        self.kept, self.lost, self.repeated, self.last_stamp = {}, {}, {}, {}
         self.progress_pub = None  # created once ready()
         self.progress_wire = fixed.clock()  # a message a step: the template's bytes, restamped
         self.subscribed, self.mistyped = {}, set()
@@ -144,6 +146,8 @@ class RecorderNode(Node):
             t_ns = contract.stamp_ns(msg.header.stamp)
             if self.progress_pub is not None:
                 self.progress_pub.publish(self.progress_wire.encode(t_ns))
+            if self._repeated(topic, t_ns):
+                return
             self._count(topic, t_ns)
             if self.held is not None:  # contract.recorded_effort: the next live one has it
                 if self._next_step(self.held, msg):
@@ -153,12 +157,27 @@ class RecorderNode(Node):
                     self.unattributed += 1
             self.held = msg
         elif msgtype == contract.TRAJECTORY_TYPE:
+            if self._repeated(topic, contract.stamp_ns(msg.header.stamp)):
+                return
             self._count(topic, contract.stamp_ns(msg.header.stamp))
             self.bag.write_raw(topic, msgtype, contract.stamp_ns(msg.header.stamp), data)
         else:
             if topic == contract.RUN_CONFIG:
                 self.period_ns = _period_ns(msg.data) or self.period_ns
             self.bag.write_raw(topic, msgtype, self.clock_ns, data)
+
+    def _repeated(self, topic, t_ns) -> bool:
+        """
+        Say whether a stamped message repeats one already kept (then it is counted, not kept).
+
+        A lockstep plant nudging a stalled step sends its state and tick again,
+        and the reference node its points: the bag keeps the first of each.
+        """
+        last = self.last_stamp.get(topic)
+        if last is None or t_ns > last:
+            return False
+        self.repeated[topic] = self.repeated.get(topic, 0) + 1
+        return True
 
     def _count(self, topic, t_ns):
         """Count a stamped message kept, and the steps lost since the last one of its topic."""
@@ -169,9 +188,10 @@ class RecorderNode(Node):
             self.lost[topic] = self.lost.get(topic, 0) + max(0, round((t_ns - last) / period) - 1)
 
     def counts(self) -> str:
-        """Return the kept and lost counts of the stamped topics, as one sentence."""
+        """Return the kept, lost and repeated counts of the stamped topics, as one sentence."""
         return '; '.join(f'{topic}: {self.kept[topic]} kept, {self.lost.get(topic, 0)} lost '
-                         'in transit' for topic in sorted(self.kept)) or 'nothing stamped'
+                         f'in transit, {self.repeated.get(topic, 0)} repeats left out'
+                         for topic in sorted(self.kept)) or 'nothing stamped'
 
     def _next_step(self, held, msg) -> bool:
         """

@@ -125,6 +125,11 @@ SCENARIOS = (
             'switching law (Acary and Brogliato 2010) in place of sign, same gains',
             overrides=dict(LIU_CHAP6_1.overrides, **{'smc.switching': 'implicit'}),
             source=LIU_CHAP6_1.source + '; switching: implicit instead of sign'),
+    replace(LIU_CHAP6_1, name='liu_chap6_1_implicit_tde', section='Liu chap6_1 with the '
+            'implicit switching law and a time-delay estimate of the disturbance in place of '
+            'sign, same gains',
+            overrides=dict(LIU_CHAP6_1.overrides, **{'smc.switching': 'implicit_tde'}),
+            source=LIU_CHAP6_1.source + '; switching: implicit_tde instead of sign'),
     Scenario('liu_chap9_7', 'arm', 'rbf_smc', 'Liu chap9_7: RBF adaptive SMC of the arm, '
              'one network per joint', {
                  'plant.model': 'p_vector', 'plant.friction': True,
@@ -155,7 +160,8 @@ STUDY = tuple(
         ('layer_0.2', {'smc.switching': 'saturation', 'smc.boundary_layer': 0.2}),
         ('tanh_0.05', {'smc.switching': 'tanh', 'smc.boundary_layer': 0.05}),
         ('super_twisting', {'smc.switching': 'super_twisting'}),
-        ('implicit', {'smc.switching': 'implicit'})))
+        ('implicit', {'smc.switching': 'implicit'}),
+        ('implicit_tde', {'smc.switching': 'implicit_tde'})))
 
 
 def run_scenario(scenario: Scenario, out: str, duration: float) -> dict:

@@ -20,6 +20,7 @@ ROS nodes never need it.
 """
 
 from dataclasses import dataclass
+import math
 import os
 import sys
 import threading
@@ -69,7 +70,8 @@ class Plan:
     nominal: np.ndarray
     #: the controller's gains, one row per member
     gains: np.ndarray
-    #: the controller's state (super-twisting integrators), one row per member
+    #: the switching term's state (super-twisting integrators, implicit_tde memories), one
+    #: row per member
     state: np.ndarray
 
 
@@ -95,14 +97,18 @@ def plan(plant_model, controller, members: int = 1, steps: Optional[int] = None)
         columns += [_per_member(params['st_alpha'], members, n),
                     _per_member(params['st_beta'], members, n),
                     _per_member(switching.layer(params, controller.dt), members, 1),
-                    np.full((members, 1), float(switching.KINDS.index(params['switching'])))]
+                    np.full((members, 1), float(switching.KINDS.index(params['switching']))),
+                    np.full((members, 1), float(names.index(controller.SWITCH_GAIN)))]
     else:  # no switching term: the same layout
-        columns += [np.zeros((members, 2 * n + 1)), np.full((members, 1), float(switching.SIGN))]
+        columns += [np.zeros((members, 2 * n + 1)), np.full((members, 1), float(switching.SIGN)),
+                    np.zeros((members, 1))]
+    # the switching term's state: implicit_tde's memory starts as none (NaN), the rest at 0
+    memory = params.get('switching') == 'implicit_tde'
     plant = plant_model.compiled_params()
     return Plan(MODELS[type(plant_model)], LAWS[type(controller)], len(names),
                 np.array(np.broadcast_to(plant, (members, plant.shape[1])), order='C'),
                 controller.model.compiled_params()[0], np.array(np.hstack(columns), order='C'),
-                np.zeros((members, n)))
+                np.full((members, n), math.nan if memory else 0.0))
 
 
 def _per_member(value, members: int, width: int) -> np.ndarray:

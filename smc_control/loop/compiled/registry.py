@@ -66,17 +66,22 @@ def law(code, x, rp, rv, ra, g, named, nominal, state, dt, u, internals, acc, jo
 
     g is one member's row of ``Plan.gains``: the ``named`` gains of the law,
     n values each (``GAINS`` order), then st_alpha and st_beta (n each), the
-    boundary layer and the switching function's index; ``state`` holds the
-    super-twisting integrators, advanced as ``SwitchingTerm.advance`` does.
+    boundary layer, the switching function's index and the index in ``GAINS``
+    of its gain (``SWITCH_GAIN``); ``state`` holds the super-twisting
+    integrators or the implicit_tde memories (NaN: none yet), carried on as
+    ``SwitchingTerm`` does.
     The arm's laws give a joint acceleration each, which the nominal arm's
     inverse dynamics turn into torque.  ``acc`` and ``joint_gains`` are scratch.
     """
     n = rp.shape[0]
     layer, kind = g[(named + 2) * n], int(g[(named + 2) * n + 1])
+    switch_gain = int(g[(named + 2) * n + 2])
     for i in range(n):
         for j in range(named):
             joint_gains[j] = g[j * n + i]
-        switch = (kind, layer, g[named * n + i], state[i])
+        used = switching.IMPLICIT if kind == switching.IMPLICIT_TDE and math.isnan(state[i]) \
+            else kind  # no period before the first: the implicit law's
+        switch = (used, layer, g[named * n + i], state[i])
         if code == PENDULUM_SMC:
             constants = (nominal[0], nominal[1], nominal[2], nominal[3])
             f = pendulum.drift(x[0], x[1], constants, math.cos, math.sin)
@@ -95,6 +100,8 @@ def law(code, x, rp, rv, ra, g, named, nominal, state, dt, u, internals, acc, jo
         internals[i] = s
         if kind == switching.SUPER_TWISTING:
             state[i] = state[i] + dt * switching.integral_rate(s, g[(named + 1) * n + i])
+        elif kind == switching.IMPLICIT_TDE:
+            state[i] = switching.memory(switch, s, joint_gains[switch_gain])
     if code != PENDULUM_SMC:  # the nominal arm: H ddq + C dq + G for ddq = acc
         u[0], u[1] = two_link_arm.inverse_dynamics(
             x[0], x[1], x[2], x[3], acc[0], acc[1],
@@ -106,7 +113,7 @@ def law(code, x, rp, rv, ra, g, named, nominal, state, dt, u, internals, acc, jo
 #: (their files' text keys its cache, with this file's)
 EQUATIONS = (two_link_arm.accelerations, two_link_arm.inverse_dynamics, pendulum.effective_length,
              pendulum.drift, pendulum.input_gain, pendulum.disturbance, pendulum.acceleration,
-             switching.term, switching.integral_rate, arm_smc.law, computed_torque.law,
-             arm_backstepping.law, pendulum_smc.law)
+             switching.term, switching.memory, switching.integral_rate, arm_smc.law,
+             computed_torque.law, arm_backstepping.law, pendulum_smc.law)
 #: the dispatch itself
 DISPATCH = (derivative, law)
