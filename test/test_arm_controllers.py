@@ -91,6 +91,14 @@ def test_implicit_tde_cancels_what_else_moves_s_from_one_period_to_the_next():
     sine = lambda t: 10.0 * np.sin(t) * np.ones(2)  # noqa: E731
     assert np.all(residue('implicit', sine) > 1e-3)  # h |d| at its peak
     assert np.all(residue('implicit_tde', sine) <= 1.01 * h ** 2 * 10.0)  # h^2 max |dd/dt|
+    # a law changed at run time (a ROS parameter) forgets the memory: back on implicit_tde,
+    # its first period is the implicit law's again
+    term, s = switching.SwitchingTerm(h), np.array([1e-3, 2e-3])
+    term.advance(s, {'switching': 'implicit_tde'}, k)
+    assert term.memory is not None
+    term.advance(s, {'switching': 'sign'}, k)
+    assert term.memory is None
+    assert term.settings({'switching': 'implicit_tde'})[0] == switching.IMPLICIT
 
 
 def test_implicit_tde_tracks_the_disturbed_arm_far_closer_than_implicit_without_chattering():

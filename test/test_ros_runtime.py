@@ -426,19 +426,30 @@ def test_sigint_leaves_a_readable_bag(procs, tmp_path):
 def test_standalone_recorder_writes_the_contract(procs, tmp_path):
     recorded, own = tmp_path / 'recorded', tmp_path / 'own'
     recorder = procs.start('recorder', '--ros-args', '-p', f'bag:={recorded}')
-    sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=1.0',
+    # paced until stopped, and stopped once the recorder has had a second of it: DDS
+    # discovery between two processes started together took over 2 s at times, and a 1 s
+    # run was over before the recorder saw it
+    sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=0.0',
                       '-p', 'real_time_factor:=1.0', '-p', f'bag:={own}')
+    with Watcher(procs.domain) as watcher:
+        progress = watcher.watch(Clock, '/recorder/progress')
+        watcher.spin_until(lambda: progress and seconds_of(progress[-1].clock) > 1.0, sim,
+                           what='a second recorded')
+    sim.send_signal(signal.SIGINT)
     assert procs.wait(sim, timeout=120) == 0, procs.output(sim)
     recorder.send_signal(signal.SIGINT)  # what is still in flight is simply not compared
     assert procs.wait(recorder, timeout=60) == 0, procs.output(recorder)
     run, reference = read_run(str(recorded)), read_run(str(own))
     assert run.system == 'arm' and len(run.time) > 500
     # the recorder realigns the live effort (previous step's) to the contract: at every
-    # stamp but the last it equals what the plant itself recorded as applied
-    index = np.searchsorted(reference.time, run.time)
-    assert np.array_equal(reference.time[index], run.time)
-    assert np.array_equal(run.effort[:-1], reference.effort[index][:-1])
-    assert np.array_equal(run.position, reference.position[index])
+    # stamp but the last it equals what the plant itself recorded as applied (the plant,
+    # stopped, does not record the state it published last; the recorder has it)
+    both = run.time <= reference.time[-1]
+    assert np.count_nonzero(~both) <= 1
+    index = np.searchsorted(reference.time, run.time[both])
+    assert np.array_equal(reference.time[index], run.time[both])
+    assert np.array_equal(run.effort[both][:-1], reference.effort[index][:-1])
+    assert np.array_equal(run.position[both], reference.position[index])
     assert set(run.commands) == {'smc'}  # the others are inactive: they answer nothing
     # both bags keep the QoS their topics were offered with, as rosbag2 Jazzy does
     for bag in (own, recorded):

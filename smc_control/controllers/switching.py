@@ -125,5 +125,6 @@ class SwitchingTerm:
         if params['switching'] == 'super_twisting':
             beta = np.asarray(params['st_beta'])
             self.integral = self.integral + self.dt * integral_rate(s, beta)
-        elif params['switching'] == 'implicit_tde':
-            self.memory = memory(self.settings(params), s, gain)
+        # a memory from before a change of law at run time would estimate with old periods
+        self.memory = memory(self.settings(params), s, gain) \
+            if params['switching'] == 'implicit_tde' else None
