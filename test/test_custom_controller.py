@@ -62,14 +62,21 @@ def swap_in_pd(procs, watcher, sim, steps):
     return pd
 
 
-def check_pd_took_over(bag):
+def check_pd_took_over(bag, realtime=False):
     run = read_run(str(bag))
     assert [name for _, name in run.switches] == ['smc', 'pd']
     t_swap = run.switches[1][0]
     after = run.time >= t_swap + 0.01
     limit = run.run_config['params']['arm_sim']['ros__parameters']['effort_limit']
     applied = np.clip(run.commands['pd'].sample_at(run.time[after]), -limit, limit)
-    assert np.allclose(run.effort[after], applied)
+    # where the watchdog held the effort at zero (a starved pd, in realtime), it is zero
+    stats = run.loop_stats.sample_at(run.time[after])
+    held = stats[:, run.loop_stats.labels.index('watchdog')] > 0
+    assert realtime or not held.any()  # lockstep waits for every command
+    applied[held] = 0.0
+    wrong = np.flatnonzero(~np.isclose(run.effort[after], applied).all(axis=1))
+    assert wrong.size == 0, [(run.time[after][i], run.effort[after][i], applied[i],
+                              dict(zip(run.loop_stats.labels, stats[i]))) for i in wrong[:5]]
     settled = run.time >= t_swap + 0.5
     rmse = np.sqrt(np.mean(run.error[settled] ** 2, axis=0))
     assert rmse.max() < 0.05  # the reference swings by 1 rad: PD tracks it
@@ -106,4 +113,4 @@ def test_a_users_pd_node_is_swapped_in_under_realtime(procs, tmp_path):
         swap_in_pd(procs, watcher, sim, 1500)
     sim.send_signal(signal.SIGINT)
     assert procs.wait(sim, timeout=60) == 0, procs.output(sim)
-    check_pd_took_over(bag)
+    check_pd_took_over(bag, realtime=True)
