@@ -81,6 +81,11 @@ def term(settings, s, gain):
     return alpha * np.sqrt(np.abs(s)) * np.sign(s) + integral
 
 
+def kind_in_use(kind, fresh):
+    """Return the kind a period uses: ``implicit`` for implicit_tde with no memory yet."""
+    return IMPLICIT if kind == IMPLICIT_TDE and fresh else kind
+
+
 def memory(settings, s, gain):
     """Return the ``implicit_tde`` memory m = T - s / h for the next period, T = term(s)."""
     return term(settings, s, gain) - s / settings[1]
@@ -115,10 +120,7 @@ class SwitchingTerm:
         kind = KINDS.index(params['switching'])
         if kind == SUPER_TWISTING:
             return kind, None, np.asarray(params['st_alpha']), self.integral
-        if kind == IMPLICIT_TDE:  # no period before the first: the implicit law's
-            return (IMPLICIT, self.dt, None, None) if self.memory is None else \
-                (kind, self.dt, None, self.memory)
-        return kind, layer(params, self.dt), None, None
+        return kind_in_use(kind, self.memory is None), layer(params, self.dt), None, self.memory
 
     def advance(self, s: np.ndarray, params: dict, gain) -> None:
         """Carry the term's state over one period from s and its ``gain`` (others hold none)."""

@@ -79,9 +79,8 @@ def law(code, x, rp, rv, ra, g, named, nominal, state, dt, u, internals, acc, jo
     for i in range(n):
         for j in range(named):
             joint_gains[j] = g[j * n + i]
-        used = switching.IMPLICIT if kind == switching.IMPLICIT_TDE and math.isnan(state[i]) \
-            else kind  # no period before the first: the implicit law's
-        switch = (used, layer, g[named * n + i], state[i])
+        switch = (switching.kind_in_use(kind, math.isnan(state[i])), layer, g[named * n + i],
+                  state[i])
         if code == PENDULUM_SMC:
             constants = (nominal[0], nominal[1], nominal[2], nominal[3])
             f = pendulum.drift(x[0], x[1], constants, math.cos, math.sin)
@@ -113,7 +112,7 @@ def law(code, x, rp, rv, ra, g, named, nominal, state, dt, u, internals, acc, jo
 #: (their files' text keys its cache, with this file's)
 EQUATIONS = (two_link_arm.accelerations, two_link_arm.inverse_dynamics, pendulum.effective_length,
              pendulum.drift, pendulum.input_gain, pendulum.disturbance, pendulum.acceleration,
-             switching.term, switching.memory, switching.integral_rate, arm_smc.law,
-             computed_torque.law, arm_backstepping.law, pendulum_smc.law)
+             switching.term, switching.kind_in_use, switching.memory, switching.integral_rate,
+             arm_smc.law, computed_torque.law, arm_backstepping.law, pendulum_smc.law)
 #: the dispatch itself
 DISPATCH = (derivative, law)
