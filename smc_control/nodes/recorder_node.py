@@ -146,9 +146,8 @@ class RecorderNode(Node):
             t_ns = contract.stamp_ns(msg.header.stamp)
             if self.progress_pub is not None:
                 self.progress_pub.publish(self.progress_wire.encode(t_ns))
-            if self._repeated(topic, t_ns):
+            if not self._keep(topic, t_ns):
                 return
-            self._count(topic, t_ns)
             if self.held is not None:  # contract.recorded_effort: the next live one has it
                 if self._next_step(self.held, msg):
                     self.held.effort = msg.effort
@@ -157,35 +156,32 @@ class RecorderNode(Node):
                     self.unattributed += 1
             self.held = msg
         elif msgtype == contract.TRAJECTORY_TYPE:
-            if self._repeated(topic, contract.stamp_ns(msg.header.stamp)):
-                return
-            self._count(topic, contract.stamp_ns(msg.header.stamp))
-            self.bag.write_raw(topic, msgtype, contract.stamp_ns(msg.header.stamp), data)
+            t_ns = contract.stamp_ns(msg.header.stamp)
+            if self._keep(topic, t_ns):
+                self.bag.write_raw(topic, msgtype, t_ns, data)
         else:
             if topic == contract.RUN_CONFIG:
                 self.period_ns = _period_ns(msg.data) or self.period_ns
             self.bag.write_raw(topic, msgtype, self.clock_ns, data)
 
-    def _repeated(self, topic, t_ns) -> bool:
+    def _keep(self, topic, t_ns) -> bool:
         """
-        Say whether a stamped message repeats one already kept (then it is counted, not kept).
+        Count a stamped message; say whether it is kept (not a repeat of one kept already).
 
-        A lockstep plant nudging a stalled step sends its state and tick again,
+        A kept one also counts the steps lost since the last of its topic.  A
+        lockstep plant nudging a stalled step sends its state and tick again,
         and the reference node its points: the bag keeps the first of each.
         """
         last = self.last_stamp.get(topic)
-        if last is None or t_ns > last:
+        if last is not None and t_ns <= last:
+            self.repeated[topic] = self.repeated.get(topic, 0) + 1
             return False
-        self.repeated[topic] = self.repeated.get(topic, 0) + 1
-        return True
-
-    def _count(self, topic, t_ns):
-        """Count a stamped message kept, and the steps lost since the last one of its topic."""
         self.kept[topic] = self.kept.get(topic, 0) + 1
-        last, self.last_stamp[topic] = self.last_stamp.get(topic), t_ns
+        self.last_stamp[topic] = t_ns
         period = self.period_ns or self.shortest_gap
-        if last is not None and period and t_ns > last:
+        if last is not None and period:
             self.lost[topic] = self.lost.get(topic, 0) + max(0, round((t_ns - last) / period) - 1)
+        return True
 
     def counts(self) -> str:
         """Return the kept, lost and repeated counts of the stamped topics, as one sentence."""
