@@ -62,6 +62,21 @@ def test_single_runs_equal_the_numpy_loop(monkeypatch, system, controller, overr
     assert fractions == sorted(fractions) and fractions[-1] == 1.0 and len(fractions) >= 50
 
 
+@pytest.mark.parametrize('system, controller, overrides', [
+    ('pendulum', 'smc', {'plant.disturbance': True, 'substeps': 3}),
+    ('arm', 'smc', {'smc.switching': 'saturation', 'substeps': 2}),
+    ('arm', 'computed_torque', {})])
+def test_continuous_runs_equal_the_numpy_loop(monkeypatch, system, controller, overrides):
+    cfg = config.build(system, controller, overrides=overrides)
+    fast = single.simulate(cfg, duration=0.5, continuous=True)
+    slow = numpy_loop(monkeypatch, single.simulate, cfg, duration=0.5, continuous=True)
+    assert_same(fast, slow, SIGNALS + ('ref_position', 'ref_velocity', 'ref_acceleration'))
+    sampled = single.simulate(cfg, duration=0.5)
+    assert np.array_equal(fast.ref_position, sampled.ref_position)
+    assert fast.command[0].tolist() == sampled.command[0].tolist()  # the same first sample
+    assert not np.array_equal(fast.state, sampled.state)  # and a law evaluated in between
+
+
 @pytest.mark.parametrize('overrides, message', [
     ({'state_limit': 3.0}, 'left |x| <= 3 at t = 0.'),  # the arm's rates reach 3.6 rad/s
     ({'smc.k': [1e308, 1e308]}, 'controller smc returned a non-finite effort at t = 0.0000 s'),
@@ -197,5 +212,5 @@ def test_unknown_codes_raise_and_never_run_another_law():
         # a non-finite command (law) or state (model) at the first period, nothing else
         status, k = kernels.run(model_code, law_code, plan.named, 0, steps, plant.state.copy(),
                                 plan.state[0], plan.plant[0], plan.nominal, plan.gains[0],
-                                *refs, cfg.dt, 1, 1e6, 1e6, *arrays)
+                                *refs, cfg.dt, 1, 1e6, 1e6, *arrays, 1)
         assert (status, k) == ((1, 0) if law_code == 99 else (2, 0))

@@ -104,12 +104,27 @@ def test_implicit_switching_on_chap6_1_removes_the_chattering_of_sign(reproduced
     assert u0_chattering('liu_chap6_1') > 100 * u0_chattering('liu_chap6_1_implicit')
 
 
+def test_chap6_1_gives_the_continuous_loops_figures_beside_the_sampled_ones(reproduced):
+    report = (reproduced / 'REPORT.md').read_text()
+    section = report.split('### liu_chap6_1:')[1].split('###')[0]
+    sampled = rows(section, '| sampled, 1000 Hz |')[0]
+    continuous = rows(section, '| continuous, 0.1 ms RK4 |')[0]
+    # the figures of issue 26, measured by an independent re-implementation of chap6_1 run
+    # with the law at every RK4 stage of 0.1 ms (1.31e-5 rad) and at the 1 kHz hold
+    # (2.67e-4 rad); its chattering (744 and 6,509 N/s) is over the second half of 10 s,
+    # where this shortened reproduction has 3.5 s
+    assert value(continuous, 2) == pytest.approx(1.31e-5, rel=0.01)
+    assert value(sampled, 2) == pytest.approx(2.67e-4, rel=0.01)
+    assert value(sampled, 4) > 5 * value(continuous, 4)
+    # the sampled row is the bag's own: its max |e| is the one the tracking table gives
+    assert value(sampled, 2) == value(rows(section, '| pole |')[0], 4)
+
+
 def test_implicit_tde_on_chap6_1_meets_the_continuous_loops_accuracy_without_chattering(
         reproduced):
     # issue 26's goal at 1 kHz, same gains: 100x less chattering than sign, and max |e| after
-    # 1 s within 2x the continuous loop's 1.31e-5 rad (a figure measured by an independent
-    # re-implementation of chap6_1 evaluated at every RK4 stage; the implicit law alone, at
-    # about 2.7e-4, is held off the surface by h times the disturbance)
+    # 1 s within 2x the continuous loop's (the implicit law alone, at about 2.7e-4, is held
+    # off the surface by h times the disturbance)
     report = (reproduced / 'REPORT.md').read_text()
 
     def figures(name):
@@ -118,8 +133,10 @@ def test_implicit_tde_on_chap6_1_meets_the_continuous_loops_accuracy_without_cha
     tde_error, tde_chattering = figures('liu_chap6_1_implicit_tde')
     _, sign_chattering = figures('liu_chap6_1')
     implicit_error, _ = figures('liu_chap6_1_implicit')
+    continuous = report.split('### liu_chap6_1:')[1].split('###')[0]
+    continuous_error = value(rows(continuous, '| continuous, 0.1 ms RK4 |')[0], 2)
     assert sign_chattering > 100 * tde_chattering
-    assert tde_error <= 2 * 1.31e-5 and tde_error < implicit_error / 10
+    assert tde_error <= 2 * continuous_error and tde_error < implicit_error / 10
 
 
 def test_existing_output_is_refused(reproduced, capsys):

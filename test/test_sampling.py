@@ -11,7 +11,8 @@ PERIODS = (4e-3, 2e-3, 1e-3, 5e-4)
 
 @pytest.fixture(scope='module')
 def summary():
-    return sampling.study(('sign', 'super_twisting', 'implicit'), PERIODS, duration=3.0)
+    return sampling.study(('sign', 'super_twisting', 'implicit', 'implicit_tde'), PERIODS,
+                          duration=3.0)
 
 
 def test_fitted_slopes_are_those_theory_predicts(summary):
@@ -27,6 +28,15 @@ def test_the_implicit_law_stays_far_closer_to_the_surface_than_sign(summary):
     for k, period in enumerate(PERIODS):
         assert implicit['s'][k] < sign['s'][k] / 10.0, period  # O(dt^2) against O(dt)
         assert implicit['e'][k] < sign['e'][k], period
+
+
+def test_implicit_tde_stays_closer_to_the_surface_than_implicit_at_every_period(summary):
+    implicit, tde = summary['laws']['implicit'], summary['laws']['implicit_tde']
+    for k, period in enumerate(PERIODS):
+        assert tde['s'][k] < implicit['s'][k] / 10.0, period
+        assert tde['e'][k] <= implicit['e'][k] * 1.05, period  # both reach a floor of e
+    assert implicit['slope_s'] == pytest.approx(2.0, abs=0.25)
+    assert tde['slope_s'] > 1.75  # O(dt^2) at least
 
 
 def test_the_command_writes_the_table_json_and_plot(tmp_path, capsys):

@@ -42,6 +42,7 @@ class ArmBackstepping(PerJoint, SlidingModeController):
 
     name = 'backstepping'
     GAINS = ('c1', 'c2', 'eta')
+    STATIC = True
     SWITCH_GAIN = 'eta'
     PARAMS = (
         gain('c1', (5.0, 5.0), 'step-1 gain C1 per joint [1/s]',

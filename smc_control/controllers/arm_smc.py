@@ -42,6 +42,7 @@ class ArmSMC(PerJoint, SlidingModeController):
 
     name = 'smc'
     GAINS = ('lambda', 'k')
+    STATIC = True
     SWITCH_GAIN = 'k'
     PARAMS = (
         gain('lambda', (10.0, 10.0), 'sliding surface slope Lambda per joint [1/s]',

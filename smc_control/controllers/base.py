@@ -38,6 +38,9 @@ class Controller:
     in_loop = True
     #: a compiled form's gains, in the order its law function reads them (``apply_law``)
     GAINS: Tuple[str, ...] = ()
+    #: whether the law keeps nothing between periods besides its switching term's state
+    #: (no integrator, adaptation or estimate of its own; see :meth:`stateless`)
+    STATIC = False
 
     def __init__(self, model, dt: float, params: dict = None,
                  trajectory: Trajectory = None):
@@ -74,6 +77,10 @@ class Controller:
 
     def reset(self) -> None:
         """Clear the controller's internal state (integrators, weights)."""
+
+    def stateless(self) -> bool:
+        """Return whether the effort is a function of time, state and reference alone."""
+        return self.STATIC
 
     def update(self, t: float, x: np.ndarray,
                reference: ReferencePoint) -> Tuple[np.ndarray, Dict[str, np.ndarray]]:
@@ -112,6 +119,10 @@ class SlidingModeController(Controller):
     def reset(self) -> None:
         """Clear the switching term's state (super-twisting, implicit_tde)."""
         self.switch = switching.SwitchingTerm(self.dt)
+
+    def stateless(self) -> bool:
+        """Return whether the law is static and its switching term keeps no state."""
+        return self.STATIC and self.params['switching'] in switching.STATELESS
 
     def switch_settings(self) -> tuple:
         """Return the selected switching function's settings (``switching.term``)."""
@@ -180,6 +191,7 @@ class Passive(Controller):
     """Zero effort: the passive plant (controller ``none``)."""
 
     name = 'none'
+    STATIC = True
 
     def __init__(self, model, dt, params=None, trajectory=None, n_inputs: int = None):
         """Remember how many inputs to drive with zeros."""

@@ -29,6 +29,7 @@ class ComputedTorque(PerJoint, Controller):
 
     name = 'computed_torque'
     GAINS = ('kp', 'kd')
+    STATIC = True
     PARAMS = (
         gain('kp', (64.0, 64.0), 'outer-loop proportional gain per joint [1/s^2]',
              tune=(1.0, 400.0)),

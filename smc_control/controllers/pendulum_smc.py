@@ -42,6 +42,7 @@ class PendulumSMC(SlidingModeController):
 
     name = 'smc'
     GAINS = ('c1', 'c2', 'eta', 'gain_offset')
+    STATIC = True
     SWITCH_GAIN = 'eta'
     PARAMS = (
         gain('c1', 35.0, 'step-1 gain c1 (thesis: 35) [1/s]',

@@ -43,6 +43,8 @@ KINDS = ('sign', 'saturation', 'tanh', 'super_twisting', 'implicit', 'implicit_t
 SIGN, SATURATION, TANH, SUPER_TWISTING, IMPLICIT, IMPLICIT_TDE = range(len(KINDS))
 #: the kinds whose width is the control period
 PERIODIC = ('implicit', 'implicit_tde')
+#: the kinds that are functions of s alone, with no state and no period in them
+STATELESS = ('sign', 'saturation', 'tanh')
 
 
 def params(n: int, alpha: float = 5.0, beta: float = 20.0):

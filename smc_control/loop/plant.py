@@ -10,6 +10,12 @@ bit-identical results.  The single run, the batch, the compiled loop (which
 follows the same steps in numba) and the ROS plant node all step the plant
 through :class:`PlantIntegrator`, so a lockstep ROS run reproduces an
 offline one.
+
+A continuous loop (``single.simulate(..., continuous=True)``) evaluates the
+law afresh at every RK4 stage instead of holding it: the limit the sampled
+loop tends to as dt goes to 0, for laws that are functions of the state alone
+(``Controller.stateless``).  Its reference is sampled every half RK4 step
+(:func:`stage_times`).
 """
 
 import math
@@ -39,18 +45,25 @@ def rk4_step(derivative: Callable, t: float, x: np.ndarray, u: np.ndarray,
     return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
-def rk4_step_floats(derivative: Callable, t: float, x: list, u: list, h: float) -> list:
+def rk4_step_floats(derivative: Callable, t: float, x: list, u, h: float,
+                    index: int = 0) -> list:
     """
     Do what :func:`rk4_step` does for one small system held in lists of floats.
 
     ``derivative(t, x, u)`` takes and returns sequences of floats; on a handful
-    of numbers the stage sums cost less in Python floats than in numpy.
+    of numbers the stage sums cost less in Python floats than in numpy.  ``u``
+    is the held input, or a function ``u(i, t, x)`` that evaluates it at each
+    stage, i counting half steps from ``index`` (the continuous loop).
     """
     half = 0.5 * h
-    k1 = derivative(t, x, u)
-    k2 = derivative(t + half, [a + half * b for a, b in zip(x, k1)], u)
-    k3 = derivative(t + half, [a + half * b for a, b in zip(x, k2)], u)
-    k4 = derivative(t + h, [a + h * b for a, b in zip(x, k3)], u)
+    at = u if callable(u) else (lambda i, t, x: u)
+    k1 = derivative(t, x, at(index, t, x))
+    x2 = [a + half * b for a, b in zip(x, k1)]
+    k2 = derivative(t + half, x2, at(index + 1, t + half, x2))
+    x3 = [a + half * b for a, b in zip(x, k2)]
+    k3 = derivative(t + half, x3, at(index + 1, t + half, x3))
+    x4 = [a + h * b for a, b in zip(x, k3)]
+    k4 = derivative(t + h, x4, at(index + 2, t + h, x4))
     sixth = h / 6.0
     return [a + sixth * (b + 2.0 * c + 2.0 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4)]
 
@@ -60,6 +73,17 @@ def float_derivative(model) -> Callable:
     if hasattr(model, 'derivative_floats'):
         return model.derivative_floats
     return lambda t, x, u: model.derivative(t, np.array(x), np.array(u)).tolist()
+
+
+def stage_times(steps: int, dt: float, substeps: int) -> np.ndarray:
+    """
+    Return the instants a continuous loop evaluates its law at: every half RK4 step.
+
+    Row 2 substeps k is period k's start, k dt exactly as the sampled loop has it.
+    """
+    halves = np.arange(2 * substeps) * (0.5 * dt / substeps)
+    starts = np.arange(steps + 1) * dt
+    return np.add.outer(starts, halves).ravel()[:2 * substeps * steps + 1]
 
 
 def saturate(effort: np.ndarray, limit) -> np.ndarray:
@@ -136,8 +160,14 @@ class PlantIntegrator:
         self.step(effort)
         return effort
 
-    def step(self, effort: np.ndarray) -> np.ndarray:
-        """Hold the (already validated) effort over one period; return the new state."""
+    def step(self, effort, index: int = 0) -> np.ndarray:
+        """
+        Hold the (already validated) effort over one period; return the new state.
+
+        ``effort`` may instead be a function ``effort(i, t, x)`` of one run,
+        evaluated at every RK4 stage (i: the stage's half step, counted from
+        ``index`` at the period's start; see :func:`stage_times`).
+        """
         h = self.dt / self.substeps
         t0 = self.time
         if self._derivative is None:
@@ -146,9 +176,9 @@ class PlantIntegrator:
                 x = rk4_step(self.model.derivative, t0 + i * h, x, effort, h)
             within = np.max(np.abs(x)) <= self.state_limit
         else:
-            xs, us = self.state.tolist(), effort.tolist()
+            xs, us = self.state.tolist(), effort if callable(effort) else effort.tolist()
             for i in range(self.substeps):
-                xs = rk4_step_floats(self._derivative, t0 + i * h, xs, us, h)
+                xs = rk4_step_floats(self._derivative, t0 + i * h, xs, us, h, index + 2 * i)
             x = np.array(xs)
             within = all(abs(v) <= self.state_limit for v in xs)
         self.step_index += 1
@@ -179,15 +209,27 @@ class PlantIntegrator:
             f'{np.array2string(x, precision=3)}')
 
 
-def closed_loop_step(controller, plant: PlantIntegrator, reference: ReferencePoint):
+def closed_loop_step(controller, plant: PlantIntegrator, reference: ReferencePoint,
+                     stages=None):
     """
     Close the loop for one control period: return (command, internals, applied effort).
 
     The controller computes the effort from the sampled state and the
     reference; the plant saturates it and holds it over the period.  A single
     run stops on a non-finite command; in a batch that member diverges.
+    With ``stages`` (the run's references at :func:`stage_times`) the law is
+    evaluated again at every RK4 stage (a continuous loop); what it gave at
+    the period's start is returned.
     """
     command, internals = controller.update(plant.time, plant.state, reference)
     if plant.retired is None and not math.isfinite(sum(command.tolist())):
         raise SimulationDiverged.non_finite_effort(controller.name, plant.time)
-    return command, internals, plant.apply(command)
+    if stages is None:
+        return command, internals, plant.apply(command)
+
+    def effort(i, t, x):
+        point = ReferencePoint(stages.position[i], stages.velocity[i], stages.acceleration[i])
+        return plant.saturate(controller.update(t, np.array(x), point)[0]).tolist()
+    applied = plant.saturate(command)
+    plant.step(effort, 2 * plant.substeps * plant.step_index)
+    return command, internals, applied

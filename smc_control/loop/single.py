@@ -3,7 +3,9 @@ One offline closed-loop run: the loop of ``plant`` over a whole reference.
 
 Where the plant and the controller have a compiled form the run takes the
 compiled loop (``compiled``), with the same results bit for bit; otherwise
-the numpy loop below steps :func:`plant.closed_loop_step`.
+the numpy loop below steps :func:`plant.closed_loop_step`.  Either loop runs
+sampled (the law held over each period) or continuous (the law evaluated at
+every RK4 stage: see ``plant``).
 """
 
 from typing import Callable, Optional
@@ -11,7 +13,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from . import compiled
-from .plant import closed_loop_step, PlantIntegrator
+from .plant import closed_loop_step, PlantIntegrator, stage_times
 from .results import SimulationResult
 from ..config import RunConfig
 from ..trajectories import ReferencePoint
@@ -23,14 +25,25 @@ def steps_of(config: RunConfig, duration: Optional[float]) -> int:
 
 
 def simulate(config: RunConfig, duration: Optional[float] = None,
-             progress: Optional[Callable[[float], None]] = None) -> SimulationResult:
-    """Run the closed loop of ``config`` for ``duration`` seconds of simulated time."""
+             progress: Optional[Callable[[float], None]] = None,
+             continuous: bool = False) -> SimulationResult:
+    """
+    Run the closed loop of ``config`` for ``duration`` seconds of simulated time.
+
+    ``continuous`` evaluates the law at every RK4 stage instead of once a
+    period; it needs a law of the state alone (``Controller.stateless``).
+    """
     system = config.system
     plant = PlantIntegrator(system.build_model(config.simulated_plant()), config.dt,
                             config.run['substeps'],
                             config.run['initial_state'], config.run['effort_limit'],
                             config.run['state_limit'])
     controller = config.build_controller()
+    if continuous and not controller.stateless():
+        raise ValueError(f'a continuous loop evaluates the law at every RK4 stage: '
+                         f'{controller.name} with switching '
+                         f'{controller.params.get("switching", "none")} keeps a state between '
+                         'periods (only laws of the state alone run continuously)')
     trajectory = config.trajectory()
     steps = steps_of(config, duration)
     n_states, n_inputs = plant.state.size, system.n_inputs
@@ -39,19 +52,25 @@ def simulate(config: RunConfig, duration: Optional[float] = None,
     state = np.empty((steps, n_states))
     command = np.empty((steps, n_inputs))
     effort = np.empty((steps, n_inputs))
-    refs = trajectory.sample(time)  # the reference depends on time alone
+    # the reference depends on time alone; a continuous loop's at every half RK4 step
+    stride = 2 * plant.substeps if continuous else 1
+    stages = trajectory.sample(stage_times(steps, config.dt, plant.substeps)) \
+        if continuous else None
+    refs = ReferencePoint(*(a[::stride][:steps] for a in stages)) if continuous \
+        else trajectory.sample(time)
     internals = np.empty((steps, len(labels)))
-    plan = compiled.plan(plant.model, controller, steps=steps)
+    plan = compiled.plan(plant.model, controller, steps=steps * stride)
     if plan is not None:
-        compiled.run(plan, plant, refs, steps, (state, command, effort, internals),
-                     controller.name, progress)
+        compiled.run(plan, plant, stages if continuous else refs, steps,
+                     (state, command, effort, internals), controller.name, progress, stride)
     else:
         report_every = max(1, steps // 100)
         for k in range(steps):
             reference = ReferencePoint(refs.position[k], refs.velocity[k],
                                        refs.acceleration[k])
             state[k] = plant.state
-            command[k], values, effort[k] = closed_loop_step(controller, plant, reference)
+            command[k], values, effort[k] = closed_loop_step(controller, plant, reference,
+                                                             stages)
             internals[k] = [values[label] for label in labels]
             if progress and (k + 1) % report_every == 0:
                 progress((k + 1) / steps)

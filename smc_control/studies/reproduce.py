@@ -65,6 +65,8 @@ CART_TABLES = {table: (name.replace('pendulum', 'cartpole'),
 CART_FIGURES = ('delay_time', 'rise_time', 'peak_time', 'settling_time', 'overshoot_pct')
 #: seconds left out as the initial transient where a figure says "after the transient"
 TRANSIENT = 1.0
+#: the RK4 step of the continuous loop [s] (Liu's examples run ode45 with the law inside)
+CONTINUOUS_STEP = 1e-4
 #: Liu's Gaussian exp(-||z - c||^2 / b^2) with b = 10 is width b / sqrt(2) here
 LIU_WIDTH = 10.0 / math.sqrt(2.0)
 
@@ -81,6 +83,9 @@ class Scenario:
     study: bool = False
     #: where the scenario's settings come from, when not the thesis
     source: str = ''
+    #: whether the report also gives the continuous loop's figures (the law evaluated at
+    #: every RK4 stage of CONTINUOUS_STEP), the limit of the sampled loop
+    continuous: bool = False
 
 
 #: Liu's example that thesis 5.2.1 follows, run as Liu sets it up
@@ -94,7 +99,7 @@ LIU_CHAP6_1 = Scenario(
     source='J. Liu, MATLAB example chap6_1 (controller chap6_1ctrl.m): c1 = c2 = 35, '
     'xite = D + 0.1 with D = 10, ut divided by gx + 0.001; x0 = [pi/60, 0], '
     'x1d = 0.1 sin(pi t); on the plant the disturbance 10 sin t that D bounds (assumed: '
-    "Liu's plant file for chap6_1 was not found, only its controller)")
+    "Liu's plant file for chap6_1 was not found, only its controller)", continuous=True)
 SCENARIOS = (
     Scenario('arm_smc', 'arm', 'smc', '5.1.1 SMC, point-mass arm (3.55)'),
     Scenario('arm_rbf_smc', 'arm', 'rbf_smc', '5.1.2 RBF-SMC, Liu arm with friction and '
@@ -121,13 +126,14 @@ SCENARIOS = (
                                 ('computed_torque', '5.1.3 feedback linearization'))
 ) + (
     LIU_CHAP6_1,
-    replace(LIU_CHAP6_1, name='liu_chap6_1_implicit', section='Liu chap6_1 with the implicit '
-            'switching law (Acary and Brogliato 2010) in place of sign, same gains',
+    replace(LIU_CHAP6_1, name='liu_chap6_1_implicit', continuous=False,
+            section='Liu chap6_1 with the implicit switching law (Acary and Brogliato 2010) in '
+            'place of sign, same gains',
             overrides=dict(LIU_CHAP6_1.overrides, **{'smc.switching': 'implicit'}),
             source=LIU_CHAP6_1.source + '; switching: implicit instead of sign'),
-    replace(LIU_CHAP6_1, name='liu_chap6_1_implicit_tde', section='Liu chap6_1 with the '
-            'implicit switching law and a time-delay estimate of the disturbance in place of '
-            'sign, same gains',
+    replace(LIU_CHAP6_1, name='liu_chap6_1_implicit_tde', continuous=False,
+            section='Liu chap6_1 with the implicit switching law and a time-delay estimate of '
+            'the disturbance in place of sign, same gains',
             overrides=dict(LIU_CHAP6_1.overrides, **{'smc.switching': 'implicit_tde'}),
             source=LIU_CHAP6_1.source + '; switching: implicit_tde instead of sign'),
     Scenario('liu_chap9_7', 'arm', 'rbf_smc', 'Liu chap9_7: RBF adaptive SMC of the arm, '
@@ -166,7 +172,7 @@ STUDY = tuple(
 
 def run_scenario(scenario: Scenario, out: str, duration: float) -> dict:
     """Simulate, record, analyze and plot one scenario; return its summary."""
-    from ..analysis import metrics, report
+    from ..analysis import report
     from ..analysis.plots import plot_run
     from ..bag.reader import run_of
     from ..bag.writer import write_result
@@ -182,17 +188,15 @@ def run_scenario(scenario: Scenario, out: str, duration: float) -> dict:
     figures = [] if scenario.study else plot_run(run, os.path.join(out, 'figures',
                                                                    scenario.name))
     segment = analyzed['segments'][0]
-    half = run.time >= duration / 2
     after = run.time >= min(TRANSIENT, duration / 2)
-    n_inputs = config.system.n_inputs
-    steady = {'rmse': [metrics.rmse(run.error[half, j], run.time[half])
-                       for j in range(len(run.joint_names))],
-              'chattering': [metrics.total_variation_rate(run.effort[half, i], run.time[half])
-                             for i in range(run.effort.shape[1])],
-              'max_error_after_transient': [float(np.max(np.abs(run.error[after, j])))
-                                            for j in range(len(run.joint_names))],
-              'effort_min': [float(np.min(run.effort[:, i])) for i in range(n_inputs)],
-              'effort_max': [float(np.max(run.effort[:, i])) for i in range(n_inputs)]}
+    steady = _steady(run, duration)
+    if scenario.continuous:
+        substeps = max(1, round(config.dt / CONTINUOUS_STEP))
+        loop = build(scenario.system, scenario.controller,
+                     overrides=dict(scenario.overrides, substeps=substeps))
+        steady['continuous'] = _steady(run_of(simulate(loop, duration, continuous=True)),
+                                       duration)
+        steady['continuous']['step'] = loop.dt / substeps
     figures_of = _cart_figures(run) if scenario.system == 'cartpole' else _responses(run)
     sinusoids = _sinusoids(run, config.reference, after)
     return {'name': scenario.name, 'section': scenario.section, 'bag': bag,
@@ -200,7 +204,27 @@ def run_scenario(scenario: Scenario, out: str, duration: float) -> dict:
             'responses': figures_of, 'sinusoids': sinusoids, 'source': scenario.source,
             'config': {'system': scenario.system, 'controller': scenario.controller,
                        'overrides': dict(scenario.overrides)},
-            'seconds': time.monotonic() - start}
+            'dt': config.dt, 'seconds': time.monotonic() - start}
+
+
+def _steady(run, duration: float) -> dict:
+    """
+    Return a run's steady figures, keyed as ``run_scenario`` reports them.
+
+    RMSE and chattering over the second half, max |e| after the transient,
+    the effort's range over the whole run.
+    """
+    from ..analysis import metrics
+    half = run.time >= duration / 2
+    after = run.time >= min(TRANSIENT, duration / 2)
+    joints, inputs = range(len(run.joint_names)), range(run.effort.shape[1])
+    return {'rmse': [metrics.rmse(run.error[half, j], run.time[half]) for j in joints],
+            'chattering': [metrics.total_variation_rate(run.effort[half, i], run.time[half])
+                           for i in inputs],
+            'max_error_after_transient': [float(np.max(np.abs(run.error[after, j])))
+                                          for j in joints],
+            'effort_min': [float(np.min(run.effort[:, i])) for i in inputs],
+            'effort_max': [float(np.max(run.effort[:, i])) for i in inputs]}
 
 
 def _responses(run) -> dict:
@@ -520,7 +544,34 @@ def _liu_sections(by_name) -> List[str]:
             lines.append(f'| {name} | {_fmt(steady["effort_min"][i])} | '
                          f'{_fmt(steady["effort_max"][i])} | {_fmt(effort["chattering"])} |')
         lines.append('')
+        if 'continuous' in steady:
+            lines += _continuous_table(result)
     return lines
+
+
+def _continuous_table(result: dict) -> List[str]:
+    """Render the sampled loop's steady figures beside the continuous loop's."""
+    steady, continuous = result['steady'], result['steady']['continuous']
+    joints = list(result['segment']['joints'])
+    inputs = list(result['segment']['effort'])
+    rate = 1.0 / result['dt']
+    lines = [f'The same law run continuously, evaluated at every RK4 stage of '
+             f'{continuous["step"] * 1e3:g} ms (the limit the sampled loop tends to as its '
+             'period shrinks; Liu runs his examples so, with the law inside ode45), beside the '
+             f'sampled loop of the bag (the law held over each {1e3 / rate:g} ms period). '
+             f'RMSE and chattering over the second half of the run, max |e| after '
+             f'{TRANSIENT:g} s:', '',
+             '| loop | ' + ' | '.join(f'{j} max abs e after transient | {j} RMSE'
+                                      for j in joints) + ' | ' + ' | '.join(
+                 f'{i} chattering [input/s]' for i in inputs) + ' |',
+             '|---|' + '---|---|' * len(joints) + '---|' * len(inputs)]
+    for label, figures in ((f'sampled, {rate:g} Hz', steady),
+                           (f'continuous, {continuous["step"] * 1e3:g} ms RK4', continuous)):
+        cells = [f'{_fmt(figures["max_error_after_transient"][j])} | {_fmt(figures["rmse"][j])}'
+                 for j in range(len(joints))]
+        cells += [_fmt(figures['chattering'][i]) for i in range(len(inputs))]
+        lines.append(f'| {label} | ' + ' | '.join(cells) + ' |')
+    return lines + ['']
 
 
 def _setting(value) -> str:

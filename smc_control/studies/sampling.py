@@ -8,8 +8,10 @@ steady mean |s| and RMS tracking error against the period with the slope of
 their least-squares line on log-log axes.  Sliding-mode theory predicts
 |s| = O(dt) for first-order sign SMC and O(dt^2) for super-twisting (Levant's
 real sliding of order two); a boundary layer holds s within its own width at
-any period, and the implicit law lands s on the surface up to what the
-one-period prediction leaves (``controllers.switching``).
+any period, the implicit law lands s on the surface up to what the
+one-period prediction leaves (O(dt^2)), and implicit_tde, which also cancels
+the last period's drift, to what changes from one period to the next
+(O(dt^2) or better; ``controllers.switching``).
 """
 
 import math
@@ -24,7 +26,7 @@ from ..analysis.units import joint_unit
 PERIODS = (1e-2, 5e-3, 2e-3, 1e-3, 5e-4, 2e-4, 1e-4, 5e-5)
 #: the switching functions compared, with what theory predicts for |s|
 LAWS = {'sign': 'O(dt)', 'saturation': 'within the layer', 'super_twisting': 'O(dt^2)',
-        'implicit': 'on the surface'}
+        'implicit': 'on the surface', 'implicit_tde': 'O(dt^2) or better'}
 #: [q1, q2, dq1, dq2]: on the reference of sin(pi t) and cos(pi t) at t = 0 but for dq1
 START = (0.0, 1.0, 0.0, 0.0)
 

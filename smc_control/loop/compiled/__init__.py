@@ -126,12 +126,14 @@ def _blocks(steps: int, progress):
         yield first, min(first + size, steps)
 
 
-def run(plan: Plan, plant, refs, steps: int, arrays, name: str, progress=None):
+def run(plan: Plan, plant, refs, steps: int, arrays, name: str, progress=None,
+        stride: int = 1):
     """
     Run one closed loop compiled, filling ``arrays`` (state, command, effort, internals).
 
     ``plant`` is the run's ``PlantIntegrator`` (its state and step index
-    advance); raises ``SimulationDiverged`` as the numpy loop does.
+    advance); raises ``SimulationDiverged`` as the numpy loop does.  ``stride``
+    2 ``substeps`` runs the continuous loop on references at ``plant.stage_times``.
     """
     from . import kernels
     registry.check(plan.model, plan.law)
@@ -140,7 +142,8 @@ def run(plan: Plan, plant, refs, steps: int, arrays, name: str, progress=None):
     for first, last in _blocks(steps, progress):
         status, k = kernels.run(plan.model, plan.law, plan.named, first, last, x, plan.state[0],
                                 plan.plant[0], plan.nominal, plan.gains[0], *refs, plant.dt,
-                                plant.substeps, plant.effort_limit, plant.state_limit, *arrays)
+                                plant.substeps, plant.effort_limit, plant.state_limit, *arrays,
+                                stride)
         if status == 1:
             raise SimulationDiverged.non_finite_effort(name, k * plant.dt)
         plant.state, plant.step_index = x.copy(), k + (status == 2)

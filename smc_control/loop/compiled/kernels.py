@@ -95,6 +95,49 @@ def _hold(model, t0, x, effort, p, dt, substeps, k1, k2, k3, k4, stage):
 
 
 @_inline
+def _rate(model, law, named, t, x, p, nominal, gains, state, rp, rv, ra, dt, effort_limit, u,
+          effort, internals, acc, joint_gains, out):
+    """Write dx/dt at (t, x) with the law evaluated there (rp, rv, ra: the reference at t)."""
+    _law(law, x, rp, rv, ra, gains, named, nominal, state, dt, u, internals, acc, joint_gains)
+    for i in range(u.shape[0]):
+        effort[i] = _saturated(u[i], effort_limit)
+    _derivative(model, t, x, effort, p, out)
+
+
+@_inline
+def _hold_evaluated(model, law, named, t0, x, p, nominal, gains, state, rp, rv, ra, index, dt,
+                    substeps, effort_limit, u, effort, internals, acc, joint_gains, k1, k2, k3,
+                    k4, stage):
+    """
+    Advance x by one period of the continuous loop: the law evaluated at every RK4 stage.
+
+    ``_hold``'s stages, each with its own effort; the reference rows count half
+    steps from ``index`` (``plant.stage_times``).  Only laws of the state alone
+    run here (``Controller.stateless``), so ``state`` is read, never carried on.
+    """
+    h = dt / substeps
+    half, sixth = 0.5 * h, h / 6.0
+    for j in range(substeps):
+        t, i = t0 + j * h, index + 2 * j
+        _rate(model, law, named, t, x, p, nominal, gains, state, rp[i], rv[i], ra[i], dt,
+              effort_limit, u, effort, internals, acc, joint_gains, k1)
+        for m in range(x.shape[0]):
+            stage[m] = x[m] + half * k1[m]
+        _rate(model, law, named, t + half, stage, p, nominal, gains, state, rp[i + 1],
+              rv[i + 1], ra[i + 1], dt, effort_limit, u, effort, internals, acc, joint_gains, k2)
+        for m in range(x.shape[0]):
+            stage[m] = x[m] + half * k2[m]
+        _rate(model, law, named, t + half, stage, p, nominal, gains, state, rp[i + 1],
+              rv[i + 1], ra[i + 1], dt, effort_limit, u, effort, internals, acc, joint_gains, k3)
+        for m in range(x.shape[0]):
+            stage[m] = x[m] + h * k3[m]
+        _rate(model, law, named, t + h, stage, p, nominal, gains, state, rp[i + 2], rv[i + 2],
+              ra[i + 2], dt, effort_limit, u, effort, internals, acc, joint_gains, k4)
+        for m in range(x.shape[0]):
+            x[m] = x[m] + sixth * (k1[m] + 2.0 * k2[m] + 2.0 * k3[m] + k4[m])
+
+
+@_inline
 def _saturated(u, limit):
     """Return u clipped to +-limit, NaN kept (as ``simulation.saturate``)."""
     return np.minimum(np.maximum(u, -limit), limit)
@@ -111,10 +154,12 @@ def _within(x, limit):
 
 @_jit
 def run(model, law, named, first, last, x, state, plant, nominal, gains, rp, rv, ra, dt,
-        substeps, effort_limit, state_limit, states, commands, efforts, internals):
+        substeps, effort_limit, state_limit, states, commands, efforts, internals, stride):
     """
     Run control periods first..last-1 of one run, logging every period.
 
+    ``stride`` 1 holds the law over each period; 2 ``substeps`` is the
+    continuous loop, whose reference rows are every half RK4 step.
     Return (0, last), or (1, k) when the command of period k is not finite,
     or (2, k) when the state left the bounds after period k (x holds it).
     """
@@ -124,11 +169,12 @@ def run(model, law, named, first, last, x, state, plant, nominal, gains, rp, rv,
     acc = np.empty(rp.shape[1])
     joint_gains = np.empty(max(named, 1))
     buffers = np.empty((5, n_states))
+    scratch = np.empty(internals.shape[1])
     for k in range(first, last):
-        t = k * dt
+        t, row = k * dt, k * stride
         states[k] = x
-        _law(law, x, rp[k], rv[k], ra[k], gains, named, nominal, state, dt, u, internals[k], acc,
-             joint_gains)
+        _law(law, x, rp[row], rv[row], ra[row], gains, named, nominal, state, dt, u, internals[k],
+             acc, joint_gains)
         total = 0.0
         for i in range(n_inputs):
             total += u[i]
@@ -138,8 +184,14 @@ def run(model, law, named, first, last, x, state, plant, nominal, gains, rp, rv,
             commands[k, i] = u[i]
             effort[i] = _saturated(u[i], effort_limit)
             efforts[k, i] = effort[i]
-        _hold(model, t, x, effort, plant, dt, substeps, buffers[0], buffers[1], buffers[2],
-              buffers[3], buffers[4])
+        if stride == 1:
+            _hold(model, t, x, effort, plant, dt, substeps, buffers[0], buffers[1], buffers[2],
+                  buffers[3], buffers[4])
+        else:
+            _hold_evaluated(model, law, named, t, x, plant, nominal, gains, state, rp, rv, ra,
+                            row, dt, substeps, effort_limit, u, effort, scratch, acc,
+                            joint_gains, buffers[0], buffers[1], buffers[2], buffers[3],
+                            buffers[4])
         if not _within(x, state_limit):
             return 2, k
     return 0, last
