@@ -33,6 +33,7 @@ robot_sim:
     switch_at: -1.0
     switch_strictness: strict
     switch_to: ''
+    publish_tf: true
     wait_for_recorder: false
 smc:
   ros__parameters:

@@ -113,6 +113,9 @@ def ros_run_params() -> tuple:
         Param('switch_to', '', 'at start: the controller to swap in at switch_at (empty: '
               'none), for a run whose swap is part of its parameters',
               pattern=f'(|{CONTROLLER_NAME})', read_only=True),
+        Param('publish_tf', True, 'publish /tf and /tf_static live where tf2_msgs is '
+              'installed; false leaves them to robot_state_publisher (a bag records them '
+              'either way)', read_only=True),
         Param('wait_for_recorder', False, 'lockstep: a recorder node (named recorder) is part '
               "of the run: start once it subscribes to the loop's topics, and never run "
               'further ahead of what it has received than its queues hold, so that it keeps '

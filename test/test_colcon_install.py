@@ -1,8 +1,10 @@
 """Build the package with colcon as the README says; check what ros2 run and launch rely on."""
 
+import importlib
 import os
 from pathlib import Path
 import re
+import shlex
 import shutil
 import signal
 import subprocess
@@ -10,9 +12,11 @@ import sys
 import tempfile
 import xml.etree.ElementTree as ElementTree
 
+from ament_index_python import get_package_prefix, get_package_share_directory
 import numpy as np
 import pytest
 from ros_helpers import new_domain, ROOT, ros_env
+from rosbags.rosbag2 import Reader
 from smc_control.bag.reader import read_run
 from smc_control.descriptions import shipped
 from smc_control.systems import SYSTEMS
@@ -40,6 +44,13 @@ def workspace(tmp_path_factory):
         cwd=ws, env=env, capture_output=True, text=True, timeout=600)
     assert build.returncode == 0, build.stdout + build.stderr
     return ws, build.stdout
+
+
+@pytest.fixture(autouse=True)
+def sourced(workspace, monkeypatch):
+    """Give the tests the ament index that ``. install/setup.bash`` gives a shell."""
+    path = re.search(r'^AMENT_PREFIX_PATH=(.*)$', workspace[1], re.M).group(1)
+    monkeypatch.setenv('AMENT_PREFIX_PATH', path)
 
 
 def test_colcon_build_installs_the_ros2_run_layout(workspace):
@@ -94,14 +105,91 @@ def installed_env(prefix, domain=None):
     return env
 
 
-def launch_value(text):
+def launch_value(text, type_name=None):
     """
     Return a ``<param value=>`` as launch types it: by YAML rules, '' kept as ''.
 
-    ros2/launch ``launch/utilities/type_utils.py`` (jazzy), ``coerce_to_type`` with no
-    data type: ``convert_as_yaml`` forwards an empty string, else ``yaml.safe_load``.
+    ros2/launch ``launch/utilities/type_utils.py`` (jazzy), ``coerce_to_type``: with no
+    data type ``convert_as_yaml`` forwards an empty string, else ``yaml.safe_load``; a
+    ``type="str"`` attribute (``frontend/type_utils.py``) keeps the text as it is.
     """
+    if type_name is not None:
+        assert type_name == 'str', type_name
+        return text
     return yaml.safe_load(text) if text else text
+
+
+def perform(name, args, values, share):
+    """
+    Perform one substitution of a launch file, as ros2/launch and launch_ros (jazzy) do.
+
+    ``var``: the argument's value.  ``find-pkg-share``: the package's share folder
+    (``FindPackageShare``, through the ament index).  ``command``
+    (``launch/substitutions/command.py``): ``shlex.split`` of the text run with stdout
+    and stderr captured; a non-zero exit or any stderr fails (``on_stderr`` 'fail').
+    ``eval`` (``launch/substitutions/python_expression.py``): each comma-separated
+    module of the second argument (default ``math``) imported, its name bound, ``math``'s
+    names bound too, and ``str(eval(expression, {}, names))``.
+    """
+    if name == 'var':
+        return values[args[0]]
+    if name == 'find-pkg-share':
+        return str(share / args[0]) if args[0] == 'smc_control' else \
+            get_package_share_directory(args[0])
+    if name == 'command':
+        result = subprocess.run(shlex.split(args[0]), stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, universal_newlines=True)
+        assert result.returncode == 0 and not result.stderr, result.stderr
+        return result.stdout
+    assert name == 'eval' and len(args) in (1, 2), name
+    modules = [m.strip() for m in args[1].split(',')] if len(args) == 2 else ['math']
+    names = {}
+    for module in map(importlib.import_module, modules):
+        if module.__name__ == 'math':
+            names.update(vars(module))
+        names[module.__name__] = module
+    return str(eval(args[0], {}, names))
+
+
+def substitute(text, values, share):
+    """
+    Expand every ``$(name args...)`` of ``text``, nested ones first, by launch's grammar.
+
+    ros2/launch ``share/launch/frontend/grammar.lark`` (jazzy): arguments are separated
+    by one space, each unquoted or in single or double quotes, and may hold
+    substitutions themselves.  Backslash escapes are not used by the package's files,
+    so they fail here.
+    """
+    assert '\\' not in text, text
+
+    def expand(i, stop):
+        out = ''
+        while i < len(text) and text[i] not in stop:
+            if text.startswith('$(', i):
+                value, i = call(i + 2)
+                out += value
+            else:
+                out += text[i]
+                i += 1
+        return out, i
+
+    def call(i):
+        name = re.match(r'[A-Za-z][\w-]*', text[i:]).group(0)
+        i += len(name)
+        args = []
+        while text[i] == ' ':
+            quote = text[i + 1] if text[i + 1] in '\'"' else ''
+            if quote:
+                arg, i = expand(i + 2, quote)
+                i += 1
+            else:
+                arg, i = expand(i + 1, ' )\'"')
+            args.append(arg)
+        assert text[i] == ')', text
+        return perform(name, args, values, share), i + 1
+    expanded, end = expand(0, '')
+    assert end == len(text)
+    return expanded
 
 
 def launch_commands(path, prefix, folder, **given):
@@ -114,50 +202,56 @@ def launch_commands(path, prefix, folder, **given):
     value=>`` is a parameter dict of its own (``Node.parse_nested_parameters``) that
     ``_create_params_file_from_dict`` dumps into a new file (here: in ``folder``) under
     the node's full name when it has a name and a namespace, else under ``/**``, and
-    passes as ``--params-file`` in document order.  Only what the package's files use
-    is understood (arg, node, param, if); anything else fails the test, so a file
-    cannot say more than this reading checks.
+    passes as ``--params-file`` in document order.  A node of another package runs
+    from its prefix's ``lib/PKG`` (``ExecutableInPackage``).  Only what the package's
+    files use is understood (arg, node, param, if, type="str"); anything else fails the
+    test, so a file cannot say more than this reading checks.
     """
     root = ElementTree.parse(path).getroot()
     assert root.tag == 'launch'
     args = {}
     share = prefix / 'share'
-
-    def substitute(text):
-        text = re.sub(r'\$\(var (\w+)\)', lambda m: args[m.group(1)], text)
-        return re.sub(r'\$\(find-pkg-share (\w+)\)', lambda m: str(share / m.group(1)), text)
     commands = []
     for element in root:
         assert element.tag in ('arg', 'node'), element.tag
         if element.tag == 'arg':
             assert set(element.attrib) <= {'name', 'default', 'description'}
-            args[element.get('name')] = str(given.pop(element.get('name'),
-                                                      element.get('default')))
+            name = element.get('name')
+            args[name] = str(given.pop(name)) if name in given else \
+                substitute(element.get('default'), args, share)
             continue
         assert set(element.attrib) <= {'pkg', 'exec', 'name', 'output', 'if', 'on_exit'}
         # ExecuteProcess.parse (ros2/launch, execute_process.py): only 'shutdown' exists
         assert element.get('on_exit') in (None, 'shutdown')
         condition = element.get('if')
-        if condition is not None and substitute(condition).lower() not in ('true', '1'):
-            continue
-        executable = prefix / 'lib' / element.get('pkg') / element.get('exec')
+        # evaluate_condition_expression (ros2/launch, conditions): true/1, false/0, or fail
+        if condition is not None:
+            value = substitute(condition, args, share).strip().lower()
+            assert value in ('true', '1', 'false', '0'), value
+            if value in ('false', '0'):
+                continue
+        package = element.get('pkg')
+        executable = (prefix if package == 'smc_control' else
+                      Path(get_package_prefix(package))) / 'lib' / package / element.get('exec')
         assert executable.is_file(), executable
         argv = [str(executable), '--ros-args']
         if element.get('name'):  # launch names a node by remapping every node of the process
             argv += ['-r', f'__node:={element.get("name")}']
         for param in element:
-            assert param.tag == 'param' and set(param.attrib) in ({'from'}, {'name', 'value'})
+            assert param.tag == 'param' and set(param.attrib) in (
+                {'from'}, {'name', 'value'}, {'name', 'value', 'type'})
             if param.get('from'):
-                params_file = substitute(param.get('from'))
+                params_file = substitute(param.get('from'), args, share)
                 assert params_file.startswith(str(share / 'smc_control')), params_file
                 assert os.path.isfile(params_file), params_file
                 argv += ['--params-file', params_file]
             else:  # no namespace= in our files: the node's name is not fully specified
+                value = launch_value(substitute(param.get('value'), args, share),
+                                     param.get('type'))
                 with tempfile.NamedTemporaryFile('w', prefix='launch_params_', dir=folder,
                                                  delete=False) as handle:
-                    yaml.dump({'/**': {'ros__parameters': {
-                        param.get('name'): launch_value(substitute(param.get('value')))}}},
-                        handle, default_flow_style=False)
+                    yaml.dump({'/**': {'ros__parameters': {param.get('name'): value}}},
+                              handle, default_flow_style=False)
                 argv += ['--params-file', handle.name]
         commands.append(argv)
     assert not given, f'no such launch arguments: {given}'
@@ -286,3 +380,51 @@ def test_every_plant_has_a_launch_file_that_runs_as_written(workspace, tmp_path,
     assert len(run.time) == 500 and [name for _, name in run.switches] == ['rbf_smc']
     settings = recorded_settings(bag, system.executable)
     assert (settings['duration'], settings['controller']) == (0.5, 'rbf_smc')
+
+
+def params_given(argv):
+    """Return the parameters a node's ``--params-file`` files give it, the last one winning."""
+    given = {}
+    for i, arg in enumerate(argv):
+        if arg == '--params-file':
+            with open(argv[i + 1]) as handle:
+                for section in yaml.safe_load(handle).values():
+                    given.update(section['ros__parameters'])
+    return given
+
+
+@pytest.mark.ros
+def test_the_ur5e_launch_starts_robot_state_publisher_where_it_is_installed(
+        workspace, tmp_path, monkeypatch):
+    ws, _ = workspace
+    prefix = ws / 'install' / 'smc_control'
+    launch = prefix / 'share' / 'smc_control' / 'launch' / 'robot_sim.launch.xml'
+    alone = launch_commands(launch, prefix, tmp_path)
+    assert [os.path.basename(c[0]) for c in alone] == ['robot_sim']
+    assert params_given(alone[0])['publish_tf'] is True  # the plant gives /tf itself
+    # robot_state_publisher installed, as the ament index knows a package: its marker and
+    # its executable (not run: the package is not installable here)
+    other = tmp_path / 'rsp_install'
+    (other / 'share' / 'ament_index' / 'resource_index' / 'packages').mkdir(parents=True)
+    (other / 'share' / 'ament_index' / 'resource_index' / 'packages' /
+     'robot_state_publisher').write_text('')
+    executable = other / 'lib' / 'robot_state_publisher' / 'robot_state_publisher'
+    executable.parent.mkdir(parents=True)
+    executable.write_text('')
+    monkeypatch.setenv('AMENT_PREFIX_PATH',
+                       f'{other}{os.pathsep}{os.environ["AMENT_PREFIX_PATH"]}')
+    bag = tmp_path / 'run'
+    commands = launch_commands(launch, prefix, tmp_path, duration=0.5, bag=bag)
+    assert [c[0] for c in commands] == [alone[0][0], str(executable)]
+    urdf = prefix / 'share' / 'smc_control' / 'urdf' / 'ur5e.urdf'
+    assert params_given(commands[1]) == {'robot_description': urdf.read_text()}
+    assert params_given(commands[0])['publish_tf'] is False
+    # robot_state_publisher:=false leaves it out, and the plant gives /tf again
+    without = launch_commands(launch, prefix, tmp_path, robot_state_publisher='false')
+    assert len(without) == 1 and params_given(without[0])['publish_tf'] is True
+    # the plant as launched beside it leaves live /tf to it, and still records /tf
+    processes = launch_until_the_plant_ends(commands[:1], prefix, tmp_path)
+    assert 'publish_tf is false: robot_state_publisher gives them' in output(processes, 0)
+    with Reader(bag) as reader:
+        recorded = {c.topic: c.msgcount for c in reader.connections}
+    assert recorded['/tf'] == 500 and recorded['/robot_description'] == 1

@@ -103,6 +103,7 @@ class PlantNode(Node):
         switch = self.declared.declare(run_config.ros_run_params(), on_change=self._on_change,
                                        changeable=('switch_at', 'switch_strictness'))
         self.wait_for_recorder = switch['wait_for_recorder'] and run['mode'] == 'lockstep'
+        self.publish_tf = switch['publish_tf']
         reference = self.declared.declare(system.reference_params, prefix='reference.')
         model = system.build_model(plant)  # rejects a non-physical plant before anything runs
         self.config = run_config.RunConfig(system, run['controller'], run, plant, reference)
@@ -183,16 +184,18 @@ class PlantNode(Node):
         """
         Give every link's transform each step: recorded on /tf (and /tf_static) when recording.
 
-        Published live too where tf2_msgs is installed (a full ROS install);
-        one line says which.
+        Published live too where tf2_msgs is installed (a full ROS install) and
+        ``publish_tf`` is set; one line says which.
         """
-        try:
-            from tf2_msgs.msg import TFMessage
-        except ImportError:
-            TFMessage = None
+        TFMessage, why_not = None, 'publish_tf is false: robot_state_publisher gives them'
+        if self.publish_tf:
+            try:
+                from tf2_msgs.msg import TFMessage
+            except ImportError:
+                why_not = 'tf2_msgs, which a full ROS install has, is not installed'
         if self.bag is None and TFMessage is None:
             self.get_logger().info(f'{contract.TF}: not given (no bag to record it in, and '
-                                   'tf2_msgs, which a full ROS install has, is not installed)')
+                                   f'{why_not})')
             return
         from ..models.link_frames import LinkFrames
         self.frames = LinkFrames(description, self.names)
@@ -207,7 +210,7 @@ class PlantNode(Node):
             self._record_raw(contract.TF_STATIC, contract.TF_TYPE, static, 0)
         where = 'published live and recorded' if TFMessage is not None and self.bag else \
             'published live' if TFMessage is not None else \
-            'recorded in the bag (not published live: tf2_msgs is not installed)'
+            f'recorded in the bag (not published live: {why_not})'
         self.get_logger().info(f'{contract.TF} and {contract.TF_STATIC}: {where}')
 
     def _give_tf(self, t_ns: int) -> None:
