@@ -212,5 +212,6 @@ def test_unknown_codes_raise_and_never_run_another_law():
         # a non-finite command (law) or state (model) at the first period, nothing else
         status, k = kernels.run(model_code, law_code, plan.named, 0, steps, plant.state.copy(),
                                 plan.state[0], plan.plant[0], plan.nominal, plan.gains[0],
-                                *refs, cfg.dt, 1, 1e6, 1e6, *arrays, 1)
+                                *refs, cfg.dt, 1, 1e6, 1e6, *arrays, 1,
+                                np.empty((kernels.WORK_ROWS, 4)))
         assert (status, k) == ((1, 0) if law_code == 99 else (2, 0))

@@ -119,6 +119,11 @@ def _per_member(value, members: int, width: int) -> np.ndarray:
     return np.array(np.broadcast_to(array, (members, width)))
 
 
+def _work(rows, *widths) -> np.ndarray:
+    """Return the compiled loops' scratch: ``rows`` rows (a shape) as wide as the widest need."""
+    return np.empty((rows if isinstance(rows, tuple) else (rows,)) + (max(widths + (1,)),))
+
+
 def _blocks(steps: int, progress):
     """Yield (first, last) periods: the whole run, or a hundredth at a time with progress."""
     size = steps if progress is None else max(1, steps // 100)
@@ -139,11 +144,14 @@ def run(plan: Plan, plant, refs, steps: int, arrays, name: str, progress=None,
     registry.check(plan.model, plan.law)
     kernels.announce(kernels.run)
     x = plant.state.copy()
+    _, command, _, internals = arrays
+    work = _work(kernels.WORK_ROWS, x.size, command.shape[1], refs[0].shape[1], plan.named,
+                 internals.shape[1])
     for first, last in _blocks(steps, progress):
         status, k = kernels.run(plan.model, plan.law, plan.named, first, last, x, plan.state[0],
                                 plan.plant[0], plan.nominal, plan.gains[0], *refs, plant.dt,
                                 plant.substeps, plant.effort_limit, plant.state_limit, *arrays,
-                                stride)
+                                stride, work)
         if status == 1:
             raise SimulationDiverged.non_finite_effort(name, k * plant.dt)
         plant.state, plant.step_index = x.copy(), k + (status == 2)
@@ -180,6 +188,7 @@ def run_batch(plan: Plan, plant, refs, steps: int, n_inputs: int, metrics_first:
     states = np.empty((steps, members, n_states) if record else (0, 0, n_states))
     efforts = np.empty((steps, members, n_inputs) if record else (0, 0, n_inputs))
     previous = np.zeros((members, n_inputs))
+    work = _work((members, kernels.WORK_ROWS + 1), n_states, n_inputs, n_joints, plan.named)
     x = plant.state.copy()
     with _PARALLEL_LOOP:
         numba.set_num_threads(1 if serial else numba.config.NUMBA_NUM_THREADS)
@@ -189,7 +198,7 @@ def run_batch(plan: Plan, plant, refs, steps: int, n_inputs: int, metrics_first:
                               plant.substeps, plant.effort_limit, plant.state_limit,
                               metrics_first, divergence_error, envelope_every, plant.retired,
                               plant.retired_at, sums, previous, envelope, running, record,
-                              states, efforts)
+                              states, efforts, work)
             if progress:
                 progress(last / steps)
     plant.state, plant.step_index = x, steps

@@ -66,7 +66,10 @@ FOLDER = _cache_directory()
 # numba reads its cache folder when a function is decorated: this module's own, then back
 _numba_cache, numba.config.CACHE_DIR = numba.config.CACHE_DIR, FOLDER
 # numpy's error model: a division by zero gives inf or NaN, as in the numpy loop
-_jit = numba.njit(cache=bool(FOLDER), nogil=True, error_model='numpy')
+# the loops allocate nothing (their scratch is ``work``) and run without numba's reference
+# counting (``_nrt=False``, an option of numba's own tests; numba is pinned): each array an
+# inlined call binds otherwise costs an atomic increment and decrement, several times a period
+_loop = numba.njit(cache=bool(FOLDER), nogil=True, error_model='numpy', _nrt=False)
 _inline = numba.njit(cache=bool(FOLDER), nogil=True, error_model='numpy', inline='always')
 # inlined by numba's untyped inliner: the typed one (register_jitable's) grew the compile
 # time several times over when its functions call each other a few levels deep
@@ -95,10 +98,11 @@ def _hold(model, t0, x, effort, p, dt, substeps, k1, k2, k3, k4, stage):
 
 
 @_inline
-def _rate(model, law, named, t, x, p, nominal, gains, state, rp, rv, ra, dt, effort_limit, u,
-          effort, internals, acc, joint_gains, out):
-    """Write dx/dt at (t, x) with the law evaluated there (rp, rv, ra: the reference at t)."""
-    _law(law, x, rp, rv, ra, gains, named, nominal, state, dt, u, internals, acc, joint_gains)
+def _rate(model, law, named, t, x, p, nominal, gains, state, rp, rv, ra, row, dt, effort_limit,
+          u, effort, internals, acc, joint_gains, out):
+    """Write dx/dt at (t, x) with the law evaluated there (row ``row``: the reference at t)."""
+    _law(law, x, rp, rv, ra, row, gains, named, nominal, state, dt, u, internals, 0, acc,
+         joint_gains)
     for i in range(u.shape[0]):
         effort[i] = _saturated(u[i], effort_limit)
     _derivative(model, t, x, effort, p, out)
@@ -119,20 +123,20 @@ def _hold_evaluated(model, law, named, t0, x, p, nominal, gains, state, rp, rv, 
     half, sixth = 0.5 * h, h / 6.0
     for j in range(substeps):
         t, i = t0 + j * h, index + 2 * j
-        _rate(model, law, named, t, x, p, nominal, gains, state, rp[i], rv[i], ra[i], dt,
+        _rate(model, law, named, t, x, p, nominal, gains, state, rp, rv, ra, i, dt,
               effort_limit, u, effort, internals, acc, joint_gains, k1)
         for m in range(x.shape[0]):
             stage[m] = x[m] + half * k1[m]
-        _rate(model, law, named, t + half, stage, p, nominal, gains, state, rp[i + 1],
-              rv[i + 1], ra[i + 1], dt, effort_limit, u, effort, internals, acc, joint_gains, k2)
+        _rate(model, law, named, t + half, stage, p, nominal, gains, state, rp, rv, ra, i + 1,
+              dt, effort_limit, u, effort, internals, acc, joint_gains, k2)
         for m in range(x.shape[0]):
             stage[m] = x[m] + half * k2[m]
-        _rate(model, law, named, t + half, stage, p, nominal, gains, state, rp[i + 1],
-              rv[i + 1], ra[i + 1], dt, effort_limit, u, effort, internals, acc, joint_gains, k3)
+        _rate(model, law, named, t + half, stage, p, nominal, gains, state, rp, rv, ra, i + 1,
+              dt, effort_limit, u, effort, internals, acc, joint_gains, k3)
         for m in range(x.shape[0]):
             stage[m] = x[m] + h * k3[m]
-        _rate(model, law, named, t + h, stage, p, nominal, gains, state, rp[i + 2], rv[i + 2],
-              ra[i + 2], dt, effort_limit, u, effort, internals, acc, joint_gains, k4)
+        _rate(model, law, named, t + h, stage, p, nominal, gains, state, rp, rv, ra, i + 2, dt,
+              effort_limit, u, effort, internals, acc, joint_gains, k4)
         for m in range(x.shape[0]):
             x[m] = x[m] + sixth * (k1[m] + 2.0 * k2[m] + 2.0 * k3[m] + k4[m])
 
@@ -152,29 +156,41 @@ def _within(x, limit):
     return True
 
 
-@_jit
+#: rows of the ``work`` scratch array the loops take: u, effort, acc, joint gains, the four
+#: RK4 rates and the stage state, the internals of a continuous loop's stages
+WORK_ROWS = 10
+
+
+@_inline
+def _rows(work, n_states, n_inputs, n_joints, named, n_internals):
+    """Return the scratch rows of ``work`` (``WORK_ROWS`` rows, wide enough for each)."""
+    return (work[0, :n_inputs], work[1, :n_inputs], work[2, :n_joints], work[3, :max(named, 1)],
+            work[4, :n_states], work[5, :n_states], work[6, :n_states], work[7, :n_states],
+            work[8, :n_states], work[9:10, :n_internals])
+
+
+@_loop
 def run(model, law, named, first, last, x, state, plant, nominal, gains, rp, rv, ra, dt,
-        substeps, effort_limit, state_limit, states, commands, efforts, internals, stride):
+        substeps, effort_limit, state_limit, states, commands, efforts, internals, stride,
+        work):
     """
     Run control periods first..last-1 of one run, logging every period.
 
     ``stride`` 1 holds the law over each period; 2 ``substeps`` is the
-    continuous loop, whose reference rows are every half RK4 step.
+    continuous loop, whose reference rows are every half RK4 step.  ``work``
+    is scratch (``WORK_ROWS`` rows).
     Return (0, last), or (1, k) when the command of period k is not finite,
     or (2, k) when the state left the bounds after period k (x holds it).
     """
     n_states, n_inputs = x.shape[0], commands.shape[1]
-    u = np.empty(n_inputs)
-    effort = np.empty(n_inputs)
-    acc = np.empty(rp.shape[1])
-    joint_gains = np.empty(max(named, 1))
-    buffers = np.empty((5, n_states))
-    scratch = np.empty(internals.shape[1])
+    u, effort, acc, joint_gains, k1, k2, k3, k4, stage, scratch = _rows(
+        work, n_states, n_inputs, rp.shape[1], named, internals.shape[1])
     for k in range(first, last):
         t, row = k * dt, k * stride
-        states[k] = x
-        _law(law, x, rp[row], rv[row], ra[row], gains, named, nominal, state, dt, u, internals[k],
-             acc, joint_gains)
+        for i in range(n_states):
+            states[k, i] = x[i]
+        _law(law, x, rp, rv, ra, row, gains, named, nominal, state, dt, u, internals, k, acc,
+             joint_gains)
         total = 0.0
         for i in range(n_inputs):
             total += u[i]
@@ -185,13 +201,11 @@ def run(model, law, named, first, last, x, state, plant, nominal, gains, rp, rv,
             effort[i] = _saturated(u[i], effort_limit)
             efforts[k, i] = effort[i]
         if stride == 1:
-            _hold(model, t, x, effort, plant, dt, substeps, buffers[0], buffers[1], buffers[2],
-                  buffers[3], buffers[4])
+            _hold(model, t, x, effort, plant, dt, substeps, k1, k2, k3, k4, stage)
         else:
             _hold_evaluated(model, law, named, t, x, plant, nominal, gains, state, rp, rv, ra,
                             row, dt, substeps, effort_limit, u, effort, scratch, acc,
-                            joint_gains, buffers[0], buffers[1], buffers[2], buffers[3],
-                            buffers[4])
+                            joint_gains, k1, k2, k3, k4, stage)
         if not _within(x, state_limit):
             return 2, k
     return 0, last
@@ -200,7 +214,7 @@ def run(model, law, named, first, last, x, state, plant, nominal, gains, rp, rv,
 def _members(model, law, named, first, last, x, state, plant, nominal, gains, rp, rv, ra, dt,
              substeps, effort_limit, state_limit, metrics_first, divergence_error,
              envelope_every, retired, retired_at, sums, previous, envelope, running, record,
-             states, efforts):
+             states, efforts, work):
     """
     Run control periods first..last-1 of every member, as ``batch.simulate_batch`` does.
 
@@ -209,20 +223,17 @@ def _members(model, law, named, first, last, x, state, plant, nominal, gains, rp
     then the peak effort and the effort's variation (one row of n_inputs
     each); ``previous`` the last counted effort.  Periods k >= metrics_first
     count.  envelope[e, b] is the error at envelope sample e, running[e, b]
-    whether the member still ran.
+    whether the member still ran.  work[b] is member b's scratch
+    (``WORK_ROWS`` rows; the last holds its tracking error).
     """
     members, n_states = x.shape
     n_joints, n_inputs = rp.shape[1], previous.shape[1]
     t_first = metrics_first * dt
     for b in numba.prange(members):
-        xb = x[b].copy()
-        u = np.empty(n_inputs)
-        effort = np.empty(n_inputs)
-        acc = np.empty(n_joints)
-        error = np.empty(n_joints)
-        internals = np.empty(n_joints)
-        joint_gains = np.empty(max(named, 1))
-        buffers = np.empty((5, n_states))
+        xb, gb, sb, pb = x[b], gains[b], state[b], plant[b]  # a member's rows, taken once
+        u, effort, acc, joint_gains, k1, k2, k3, k4, stage, internals = _rows(
+            work[b], n_states, n_inputs, n_joints, named, n_joints)
+        error = work[b, WORK_ROWS, :n_joints]
         squared, weighted = sums[b, 0], sums[b, 1]
         first_sq, last_sq, last_weighted = sums[b, 2], sums[b, 3], sums[b, 4]
         peak, variation = sums[b, 5, :n_inputs], sums[b, 6, :n_inputs]
@@ -231,20 +242,23 @@ def _members(model, law, named, first, last, x, state, plant, nominal, gains, rp
             for i in range(n_joints):
                 error[i] = rp[k, i] - xb[i]
             if envelope_every > 0 and k % envelope_every == 0:
-                envelope[k // envelope_every, b] = error
+                for i in range(n_joints):  # element by element: an array copy needs NRT
+                    envelope[k // envelope_every, b, i] = error[i]
                 running[k // envelope_every, b] = not retired[b]
-            _law(law, xb, rp[k], rv[k], ra[k], gains[b], named, nominal, state[b], dt, u,
-                 internals, acc, joint_gains)
+            _law(law, xb, rp, rv, ra, k, gb, named, nominal, sb, dt, u, internals, 0, acc,
+                 joint_gains)
             for i in range(n_inputs):
                 effort[i] = 0.0 if retired[b] else _saturated(u[i], effort_limit)
             if record:
-                states[k, b] = xb
-                efforts[k, b] = effort
-            _hold(model, t, xb, effort, plant[b], dt, substeps, buffers[0], buffers[1],
-                  buffers[2], buffers[3], buffers[4])
+                for i in range(n_states):
+                    states[k, b, i] = xb[i]
+                for i in range(n_inputs):
+                    efforts[k, b, i] = effort[i]
+            _hold(model, t, xb, effort, pb, dt, substeps, k1, k2, k3, k4, stage)
             if not _within(xb, state_limit) and not retired[b]:
                 retired[b], retired_at[b] = True, t
-                xb[:] = 0.0
+                for i in range(n_states):
+                    xb[i] = 0.0
             if k >= metrics_first:
                 for i in range(n_joints):
                     last_sq[i] = error[i] * error[i]
@@ -262,19 +276,19 @@ def _members(model, law, named, first, last, x, state, plant, nominal, gains, rp
                 for i in range(n_joints):
                     if abs(error[i]) > divergence_error:
                         retired[b], retired_at[b] = True, t
-                        xb[:] = 0.0
+                        for m in range(n_states):
+                            xb[m] = 0.0
                         break
-        x[b] = xb
 
 
 #: the batch loop, members spread over numba's threads (``numba.set_num_threads``)
-run_batch = numba.njit(cache=bool(FOLDER), nogil=True, parallel=True,
-                       error_model='numpy')(_members)
+run_batch = numba.njit(cache=bool(FOLDER), nogil=True, parallel=True, error_model='numpy',
+                       _nrt=False)(_members)
 
 numba.config.CACHE_DIR = _numba_cache
 
 #: about how long compiling each loop takes on a 2-core machine [s] (``make install`` prints it)
-COMPILE_SECONDS = {'run': 30, '_members': 60}
+COMPILE_SECONDS = {'run': 25, '_members': 20}
 _announced = set()
 
 

@@ -60,10 +60,13 @@ def derivative(model, t, x, u, p, out):
         out[:] = math.nan
 
 
-def law(code, x, rp, rv, ra, g, named, nominal, state, dt, u, internals, acc, joint_gains):
+def law(code, x, rp, rv, ra, row, g, named, nominal, state, dt, u, internals, out, acc,
+        joint_gains):
     """
-    Write the command of law ``code`` into u and its sliding variables into internals.
+    Write the command of law ``code`` into u and its sliding variables into internals[out].
 
+    The reference is row ``row`` of rp, rv and ra (indices, not row views: a
+    view taken every period costs the compiled loop reference counting).
     g is one member's row of ``Plan.gains``: the ``named`` gains of the law,
     n values each (``GAINS`` order), then st_alpha and st_beta (n each), the
     boundary layer, the switching function's index and the index in ``GAINS``
@@ -73,7 +76,7 @@ def law(code, x, rp, rv, ra, g, named, nominal, state, dt, u, internals, acc, jo
     The arm's laws give a joint acceleration each, which the nominal arm's
     inverse dynamics turn into torque.  ``acc`` and ``joint_gains`` are scratch.
     """
-    n = rp.shape[0]
+    n = rp.shape[1]
     layer, kind = g[(named + 2) * n], int(g[(named + 2) * n + 1])
     switch_gain = int(g[(named + 2) * n + 2])
     for i in range(n):
@@ -85,18 +88,20 @@ def law(code, x, rp, rv, ra, g, named, nominal, state, dt, u, internals, acc, jo
             constants = (nominal[0], nominal[1], nominal[2], nominal[3])
             f = pendulum.drift(x[0], x[1], constants, math.cos, math.sin)
             b = pendulum.input_gain(x[0], constants, math.cos)
-            u[0], s = pendulum_smc.law(x[0], x[1], rp[0], rv[0], ra[0], joint_gains, switch, f, b)
+            u[0], s = pendulum_smc.law(x[0], x[1], rp[row, 0], rv[row, 0], ra[row, 0],
+                                       joint_gains, switch, f, b)
         elif code == ARM_SMC:
-            acc[i], s = arm_smc.law(x[i], x[n + i], rp[i], rv[i], ra[i], joint_gains, switch)
+            acc[i], s = arm_smc.law(x[i], x[n + i], rp[row, i], rv[row, i], ra[row, i],
+                                    joint_gains, switch)
         elif code == COMPUTED_TORQUE:
-            acc[i], s = computed_torque.law(x[i], x[n + i], rp[i], rv[i], ra[i], joint_gains,
-                                            switch)
+            acc[i], s = computed_torque.law(x[i], x[n + i], rp[row, i], rv[row, i],
+                                            ra[row, i], joint_gains, switch)
         elif code == ARM_BACKSTEPPING:
-            acc[i], s = arm_backstepping.law(x[i], x[n + i], rp[i], rv[i], ra[i], joint_gains,
-                                             switch)
+            acc[i], s = arm_backstepping.law(x[i], x[n + i], rp[row, i], rv[row, i],
+                                             ra[row, i], joint_gains, switch)
         else:
             acc[i], s = math.nan, math.nan
-        internals[i] = s
+        internals[out, i] = s
         if kind == switching.SUPER_TWISTING:
             state[i] = state[i] + dt * switching.integral_rate(s, g[(named + 1) * n + i])
         elif kind == switching.IMPLICIT_TDE:
