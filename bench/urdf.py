@@ -4,6 +4,11 @@ Benchmark (not a test): the closed loop through Pinocchio, and the UR5e's tracki
 1. Loop speed: the thesis arm (SMC, 1 kHz, 3 s) through the analytic model and
    through ``thesis_arm.urdf`` and Pinocchio, in alternating rounds; prints
    control steps per second of each and their ratio, plus the UR5e's rate.
+   Beside each URDF loop, in the same rounds, the floor its Pinocchio calls
+   set: the four ABA calls (one per RK4 stage) and the one RNEA call (the
+   controller's inverse dynamics) of a period and nothing else, on the same
+   models; the loop's share of that floor is the goal's measure (issue 23:
+   at least 0.5).
 2. The UR5e of ``config/ur5e.yaml`` (20 % heavier than the controllers' model,
    Coulomb friction) under SMC and RBF-SMC, 10 s offline: tracking RMSE over
    t >= 2 s, peak torque and chattering (total variation of the torque per
@@ -30,19 +35,49 @@ def rate(cfg, duration):
     return len(result.time) / (time.perf_counter() - start)
 
 
+def floor_rate(cfg, periods):
+    """Return periods/s of a period's Pinocchio calls alone: 4 ABA (plant), 1 RNEA (law)."""
+    import pinocchio
+    from smc_control.models.urdf_arm import UrdfArm
+    plant = UrdfArm.from_params(cfg.simulated_plant())
+    nominal = UrdfArm.from_params(cfg.plant, nominal=True)
+    n = plant.n_joints
+    q, dq, tau = np.full(n, 0.1), np.full(n, 0.2), np.full(n, 0.3)
+    model, data = plant.models[0], plant.datas[0]
+    nominal_model, nominal_data = nominal.models[0], nominal.datas[0]
+    aba, rnea = pinocchio.aba, pinocchio.rnea
+    start = time.perf_counter()
+    for _ in range(periods):
+        rnea(nominal_model, nominal_data, q, dq, tau)
+        aba(model, data, q, dq, tau)
+        aba(model, data, q, dq, tau)
+        aba(model, data, q, dq, tau)
+        aba(model, data, q, dq, tau)
+    return periods / (time.perf_counter() - start)
+
+
 def loop_speed():
     analytic = config.build('arm', 'smc')
     through_urdf = config.build('urdf', 'smc', overrides={'plant.urdf': 'thesis_arm'})
     ur5e = config.build('urdf', 'smc', params_files=[UR5E])
     rates = {'analytic arm': [], 'thesis_arm.urdf (Pinocchio)': [], 'ur5e.urdf (Pinocchio)': []}
+    floors = {'thesis_arm.urdf (Pinocchio)': [], 'ur5e.urdf (Pinocchio)': []}
     for _ in range(ROUNDS):
         for (name, values), cfg in zip(rates.items(), (analytic, through_urdf, ur5e)):
             values.append(rate(cfg, 3.0))
+            if name in floors:
+                floors[name].append(floor_rate(cfg, 3000))
     base = np.median(rates['analytic arm'])
     print(f'loop speed, SMC at 1 kHz, median of {ROUNDS} alternating rounds:')
     for name, values in rates.items():
         print(f'  {name:30s} {np.median(values):9,.0f} steps/s  ({np.median(values) / base:.2f}x '
               'the analytic arm)')
+    print('the URDF loops against the floor their Pinocchio calls set (4 ABA + 1 RNEA a '
+          'period, same rounds):')
+    for name, values in floors.items():
+        share = np.median(np.array(rates[name]) / np.array(values))
+        print(f'  {name:30s} floor {np.median(values):9,.0f} periods/s; the loop reaches '
+              f'{share:.2f} of it')
 
 
 def ur5e_figures():

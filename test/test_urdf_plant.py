@@ -220,6 +220,23 @@ def test_batch_members_of_a_urdf_arm_equal_single_runs():
     assert np.abs(batch.state[:, 0] - batch.state[:, 1]).max() > 1e-4  # members differ
 
 
+@pytest.mark.parametrize('params', [
+    {'urdf': 'thesis_arm'},
+    {'urdf': 'ur5e', 'friction': True, 'friction_coeff': 0.02, 'mass_scale': 1.2},
+    {'urdf': 'liu_arm', 'disturbance': True, 'disturbance_amplitude': 0.5},
+])
+def test_the_float_path_of_a_urdf_arm_is_its_array_path_bit_for_bit(params):
+    plant = dict(defaults(urdf_arm.PARAMS), **params)
+    model = urdf_arm.UrdfArm.from_params(plant)
+    rng = np.random.default_rng(3)
+    n = model.n_joints
+    for _ in range(20):
+        t, x, u = rng.uniform(0, 10), rng.normal(size=2 * n), rng.normal(size=n) * 5
+        x[n:][rng.random(n) < 0.3] = 0.0  # Coulomb friction's sign at rest
+        assert model.derivative_floats(t, x.tolist(), u.tolist()) == \
+            model.derivative(t, x, u).tolist()
+
+
 BAD = {
     'not xml': '<robot name="x"><link',
     'dtd': '<?xml version="1.0"?><!DOCTYPE r [<!ENTITY a "b">]><robot name="x"/>',

@@ -361,6 +361,17 @@ class UrdfArm:
             ddq = self._each(self._pinocchio.aba, q, dq, tau)
         return np.concatenate((dq, ddq), axis=-1)
 
+    def derivative_floats(self, t: float, x: list, u: list) -> list:
+        """Do what :meth:`derivative` does for one state and input held in lists of floats."""
+        n = self.n_joints
+        velocity = x[n:]
+        dq = np.array(velocity)
+        tau = np.array(u)
+        if self._has_damping or self._has_coulomb or self._has_disturbance:
+            tau = tau - self._resisting(t, dq)
+        ddq = self._pinocchio.aba(self.models[0], self.datas[0], np.array(x[:n]), dq, tau)
+        return velocity + ddq.tolist()
+
     def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """Return M ddq + C dq + g (RNEA) plus the damping the URDF declares (no Coulomb)."""
         q, dq, ddq = (np.asarray(v, dtype=float) for v in (q, dq, ddq))
