@@ -16,6 +16,7 @@ from concurrent.futures import as_completed, ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 import gc
 import math
+import multiprocessing
 import os
 import signal
 import sys
@@ -315,7 +316,9 @@ def reproduce(out: str, jobs: int = 2, duration: float = 10.0, progress=None) ->
     # nodes segfaulted collecting what it inherited)
     gc.collect()
     gc.freeze()
-    pool = ProcessPoolExecutor(max_workers=max(1, jobs), initializer=_ignore_interrupts)
+    context = _TrackedContext()
+    pool = ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=context,
+                               initializer=_ignore_interrupts)
     try:
         futures = {pool.submit(run_scenario, s, out, duration): s for s in scenarios}
         for done, future in enumerate(as_completed(futures), start=1):
@@ -324,7 +327,7 @@ def reproduce(out: str, jobs: int = 2, duration: float = 10.0, progress=None) ->
             if progress:
                 progress(done, len(scenarios), result['name'], result['seconds'])
     except BaseException:  # an error, SIGINT or SIGTERM: no worker outlives the command
-        _stop_workers(pool)
+        _stop_workers(pool, context.processes)
         raise
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
@@ -347,13 +350,31 @@ def _ignore_interrupts() -> None:
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
-def _stop_workers(pool: ProcessPoolExecutor) -> None:
+class _TrackedContext:
+    """A fork context that keeps the processes it starts, so that a stop can end them."""
+
+    def __init__(self):
+        """Fork, as the platform's default: the workers share the parent's imports."""
+        self.base = multiprocessing.get_context('fork')
+        self.processes = []
+
+    def Process(self, *args, **kwargs):  # noqa: N802 (the name the executor calls)
+        """Return a process of the fork context, kept."""
+        process = self.base.Process(*args, **kwargs)
+        self.processes.append(process)
+        return process
+
+    def __getattr__(self, name):
+        """Give everything else of the fork context (queues, locks, the start method)."""
+        return getattr(self.base, name)
+
+
+def _stop_workers(pool: ProcessPoolExecutor, workers) -> None:
     """Terminate the pool's worker processes and wait for them."""
-    # the executor offers no public handle on its processes before Python 3.14
-    workers = list((getattr(pool, '_processes', None) or {}).values())
     pool.shutdown(wait=False, cancel_futures=True)
     for worker in workers:
-        worker.terminate()
+        if worker.is_alive():
+            worker.terminate()
     for worker in workers:
         worker.join(timeout=10)
 
