@@ -183,6 +183,31 @@ def test_a_scheduler_without_workers_is_waited_for_then_given_up_in_one_line(tmp
     assert 'Traceback' not in err
 
 
+def test_a_study_whose_every_worker_dies_gives_up_in_one_line(tmp_path):
+    # issue 25: after "Lost all workers" a study used to wait forever
+    address, scheduler, workers = _scheduler(tmp_path, 1)
+    try:
+        run = subprocess.Popen(
+            [f'{BIN}/smc_control', 'robustness', '--controller', 'smc', '--samples', '1500',
+             '--duration', '1.0', '--scheduler', address, '--stall-timeout', '3'],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            env=dict(os.environ, PYTHONUNBUFFERED='1'))
+        lines = []
+        for line in run.stderr:  # the first progress line: the worker is at work
+            lines.append(line)
+            if line.startswith('monte carlo:'):
+                break
+        workers[0].kill()
+        out, err = run.communicate(timeout=120)
+    finally:
+        _stop(*workers, scheduler)
+    assert run.returncode == 1, ''.join(lines) + err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith('smc_control robustness: no chunk finished in 3 s '
+                           '(--stall-timeout); the cluster has 0 worker(s)'), err
+    assert 'Traceback' not in err
+
+
 def test_a_cluster_that_gains_a_worker_in_time_goes_on(tmp_path):
     address, scheduler, _ = _scheduler(tmp_path, 0)
     worker = None
