@@ -56,14 +56,14 @@ def rk4_step_floats(derivative: Callable, t: float, x: list, u, h: float,
     stage, i counting half steps from ``index`` (the continuous loop).
     """
     half = 0.5 * h
-    at = u if callable(u) else (lambda i, t, x: u)
-    k1 = derivative(t, x, at(index, t, x))
+    held = not callable(u)
+    k1 = derivative(t, x, u if held else u(index, t, x))
     x2 = [a + half * b for a, b in zip(x, k1)]
-    k2 = derivative(t + half, x2, at(index + 1, t + half, x2))
+    k2 = derivative(t + half, x2, u if held else u(index + 1, t + half, x2))
     x3 = [a + half * b for a, b in zip(x, k2)]
-    k3 = derivative(t + half, x3, at(index + 1, t + half, x3))
+    k3 = derivative(t + half, x3, u if held else u(index + 1, t + half, x3))
     x4 = [a + h * b for a, b in zip(x, k3)]
-    k4 = derivative(t + h, x4, at(index + 2, t + h, x4))
+    k4 = derivative(t + h, x4, u if held else u(index + 2, t + h, x4))
     sixth = h / 6.0
     return [a + sixth * (b + 2.0 * c + 2.0 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4)]
 
