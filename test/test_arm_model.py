@@ -1,7 +1,10 @@
 """Physics of the two-link arm model, checked against first principles."""
 
+import os
+
 import numpy as np
 import pytest
+from ros_helpers import ROOT
 
 from smc_control.loop.plant import PlantIntegrator
 from smc_control.models.two_link_arm import LIU_P, point_mass_p, TwoLinkArm
@@ -78,6 +81,24 @@ def test_hand_derived_state_matches_thesis_3_24_and_3_25():
     # tau2 = m2 a1 a2 dq1^2 sin(q2) = 1.
     tau = arm.inverse_dynamics(np.array([0.0, np.pi / 2]), np.array([1.0, 0.0]), np.zeros(2))
     assert np.allclose(tau, [19.6, 1.0], atol=1e-12)
+
+
+def test_the_coriolis_term_of_3_30_is_the_derived_one_and_the_docs_list_every_correction():
+    # the Lagrangian's velocity term in link 1's equation: -mu (2 dq1 dq2 + dq2^2) sin q2 with
+    # mu = m2 a1 a2; the thesis prints sin theta1, no minus sign and theta1 for dtheta1
+    arm = ARMS['point_mass']
+    mu = arm.p[2]
+    for x in STATES[:8]:
+        (q1, q2), (dq1, dq2) = x[:2], x[2:]
+        gravity = arm.inverse_dynamics(x[:2], np.zeros(2), np.zeros(2))
+        velocity = arm.inverse_dynamics(x[:2], x[2:], np.zeros(2)) - gravity
+        assert velocity[0] == pytest.approx(-mu * (2 * dq1 * dq2 + dq2 ** 2) * np.sin(q2),
+                                            abs=1e-12)
+    text = open(os.path.join(ROOT, 'docs', 'REPRODUCTION.md')).read()
+    entry = text.split('3.30 (')[1].split(', 3.82 (')[0]
+    for part in ('-mu (2 dq1 dq2 + dq2^2) sin q2', 'theta1 for sin theta2', 'minus',
+                 'dot on theta1'):
+        assert part in ' '.join(entry.split()), part
 
 
 def test_energy_conserved_without_input_friction_or_disturbance():

@@ -120,6 +120,13 @@ def test_chap6_1_gives_the_continuous_loops_figures_beside_the_sampled_ones(repr
     assert value(sampled, 2) == value(rows(section, '| pole |')[0], 4)
 
 
+def test_the_report_says_the_chap6_1_disturbance_is_assumed(reproduced):
+    report = (reproduced / 'REPORT.md').read_text()
+    section = report.split('### liu_chap6_1:')[1].split('###')[0]
+    assert "assumed: Liu's plant file for chap6_1 was not found" in section
+    assert 'disturbance 10 sin t' in section
+
+
 def test_implicit_tde_on_chap6_1_meets_the_continuous_loops_accuracy_without_chattering(
         reproduced):
     # issue 26's goal at 1 kHz, same gains: 100x less chattering than sign, and max |e| after
