@@ -89,7 +89,7 @@ def test_the_coriolis_term_of_3_30_is_the_derived_one_and_the_docs_list_every_co
     arm = ARMS['point_mass']
     mu = arm.p[2]
     for x in STATES[:8]:
-        (q1, q2), (dq1, dq2) = x[:2], x[2:]
+        q2, (dq1, dq2) = x[1], x[2:]
         gravity = arm.inverse_dynamics(x[:2], np.zeros(2), np.zeros(2))
         velocity = arm.inverse_dynamics(x[:2], x[2:], np.zeros(2)) - gravity
         assert velocity[0] == pytest.approx(-mu * (2 * dq1 * dq2 + dq2 ** 2) * np.sin(q2),
