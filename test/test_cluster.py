@@ -154,7 +154,8 @@ def test_bad_cluster_options_are_one_line_errors(capsys):
     assert main(study + ['--workers', '0']) == 2
     assert main(study + ['--workers', '2', '--scheduler', 'tcp://127.0.0.1:1']) == 2
     assert main(study + ['--scheduler', 'not an address']) == 1
-    assert main(study + ['--scheduler', 'tcp://127.0.0.1:9']) == 1  # nothing listens there
+    # nothing listens there: refused within --stall-timeout, which bounds the connection too
+    assert main(study + ['--scheduler', 'tcp://127.0.0.1:9', '--stall-timeout', '1']) == 1
     errors = capsys.readouterr().err.strip().splitlines()
     messages = [line for line in errors if line.startswith('smc_control robustness:')]
     assert len(messages) == 4, errors
@@ -254,7 +255,7 @@ class FakeScheduler:
 
 
 @pytest.mark.parametrize('reply, message', [
-    (None, 'accepted the connection but did not answer in 10 s'),
+    (None, 'accepted the connection but did not answer in 4 s'),
     (bytes(range(256)) * 40, 'answered as no Dask scheduler does'),
     # distributed's frame header: the number of frames, then each frame's length (2^62)
     ((1).to_bytes(8, 'little') + (2 ** 62).to_bytes(8, 'little') + b'x' * 64,
@@ -263,7 +264,7 @@ class FakeScheduler:
 def test_a_peer_that_is_no_scheduler_is_refused_in_one_line(reply, message):
     peer = FakeScheduler(reply)
     try:
-        run = _study('--scheduler', peer.address)
+        run = _study('--scheduler', peer.address, '--stall-timeout', '2')
         out, err = run.communicate(timeout=120)
     finally:
         peer.close()

@@ -91,7 +91,7 @@ class Engine:
             if not _ADDRESS.match(scheduler):
                 raise ClusterError(f'--scheduler {scheduler[:200]!r} is not a scheduler '
                                    'address (tcp://HOST:PORT, as dask scheduler prints it)')
-            self.client = _connect(Client, scheduler)
+            self.client = _connect(Client, scheduler, stall_timeout)
             self.workers = self.worker_count()
         else:
             # the workers' own log lines are silenced: a chunk that fails reaches the client
@@ -240,28 +240,31 @@ def _deferred_interrupts():
             signal.signal(sig, handler)
 
 
-def _connect(client_type, scheduler: str):
+def _connect(client_type, scheduler: str, stall_timeout: float = STALL_TIMEOUT):
     """
     Return a client of ``scheduler``, or raise ClusterError in one line.
 
-    The client is made in a thread of its own and waited for at most
-    CONNECT_TIMEOUT and a margin: a peer that accepts the connection and never
-    answers would hold ``Client()`` itself for ever.  A peer that answers with
-    what no scheduler sends (garbage, a frame of 2^62 bytes) is refused too.
+    The client is made in a thread of its own, with CONNECT_TIMEOUT (or
+    ``stall_timeout`` where that is shorter), and waited for at most that and
+    a margin: a peer that accepts the connection and never answers would hold
+    ``Client()`` itself for ever.  A peer that answers with what no scheduler
+    sends (garbage, a frame of 2^62 bytes) is refused too.
     """
     outcome = {}
+    timeout = min(CONNECT_TIMEOUT, stall_timeout)
+    wait = timeout + min(CONNECT_MARGIN, timeout)
 
     def attempt():
         try:
-            outcome['client'] = client_type(scheduler, timeout=CONNECT_TIMEOUT)
+            outcome['client'] = client_type(scheduler, timeout=timeout)
         except BaseException as error:  # reported below, whatever the peer made it raise
             outcome['error'] = error
     thread = threading.Thread(target=attempt, name='dask-connect', daemon=True)
     thread.start()
-    thread.join(CONNECT_TIMEOUT + CONNECT_MARGIN)
+    thread.join(wait)
     if thread.is_alive():
         raise ClusterError(f'the Dask scheduler at {scheduler} accepted the connection but '
-                           f'did not answer in {CONNECT_TIMEOUT + CONNECT_MARGIN:g} s')
+                           f'did not answer in {wait:g} s')
     error = outcome.get('error')
     if isinstance(error, (OSError, TimeoutError)):
         raise ClusterError(f'cannot reach the Dask scheduler at {scheduler}: {error}')
