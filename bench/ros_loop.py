@@ -2,11 +2,13 @@
 Benchmark (not a test): the ROS 2 loop over real DDS on localhost.
 
 Prints, in one run, for the default ``arm_sim`` (one process: plant,
-reference and all four arm controllers, what users get) beside the
+reference and all four arm controllers, what users get), the same recording
+a bag (``-p bag:=DIR``, the run users make to analyze afterwards), and the
 three-process layout (``arm_sim -p plant_only:=true`` with the ``smc``
 controller and the reference node in processes of their own):
 
-* lockstep steps per second;
+* lockstep steps per second, and what recording adds to a step (goal: at
+  most 10 % of the 1 ms period);
 * the round-trip rate of a bare rclpy ping-pong between two processes,
   measured the same way (Float64MultiArray, the loop's QoS, rclpy's
   SingleThreadedExecutor in each process), and the ratio of the two (goal:
@@ -31,6 +33,7 @@ import re
 import statistics
 import subprocess
 import sys
+import tempfile
 
 BIN = os.path.dirname(sys.executable)
 ENV = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
@@ -140,7 +143,7 @@ def late_wake_ups(priority: int) -> float:
     return float(done.stdout)
 
 
-LAYOUTS = ('default', 'three processes')
+LAYOUTS = ('default', 'default, recording', 'three processes')
 
 
 def loop(mode: str, duration: float, priority: int = 0, layout: str = 'three processes'):
@@ -148,25 +151,29 @@ def loop(mode: str, duration: float, priority: int = 0, layout: str = 'three pro
     Run the loop in ``layout``; return the plant's report and how often it skipped ahead.
 
     ``default``: ``arm_sim`` as users start it (all nodes in one process);
+    ``default, recording``: the same with ``-p bag:=`` (a bag in a temporary
+    folder, removed after), the run users make to analyze afterwards;
     ``three processes``: plant, ``smc`` controller and reference apart.
     """
     scheduling = ['-p', f'thread_priority:={priority}']
-    others = [] if layout == 'default' else [
+    others = [] if layout.startswith('default') else [
         subprocess.Popen([os.path.join(BIN, 'reference'), '--ros-args', '-p',
                           'system:=arm'] + scheduling, env=ENV, stderr=subprocess.DEVNULL),
         subprocess.Popen([os.path.join(BIN, 'controller'), '--ros-args', '-p',
                           'type:=smc'] + scheduling, env=ENV, stderr=subprocess.DEVNULL)]
     plant_only = ['-p', 'plant_only:=true'] if others else []
     rtf = '0.0' if mode == 'lockstep' else '1.0'
-    try:
-        done = subprocess.run([os.path.join(BIN, 'arm_sim'), '--ros-args'] + plant_only
-                              + ['-p', f'mode:={mode}', '-p', f'real_time_factor:={rtf}',
-                                 '-p', f'duration:={duration}'] + scheduling,
-                              env=ENV, capture_output=True, text=True, timeout=600)
-    finally:
-        for proc in others:
-            proc.terminate()
-            proc.wait()
+    with tempfile.TemporaryDirectory() as folder:
+        bag = ['-p', f'bag:={os.path.join(folder, "run")}'] if 'recording' in layout else []
+        try:
+            done = subprocess.run([os.path.join(BIN, 'arm_sim'), '--ros-args'] + plant_only
+                                  + ['-p', f'mode:={mode}', '-p', f'real_time_factor:={rtf}',
+                                     '-p', f'duration:={duration}'] + scheduling + bag,
+                                  env=ENV, capture_output=True, text=True, timeout=600)
+        finally:
+            for proc in others:
+                proc.terminate()
+                proc.wait()
     line = [x for x in done.stderr.splitlines() if 'steps in' in x]
     if done.returncode != 0 or not line:
         raise RuntimeError(done.stderr)
@@ -194,6 +201,12 @@ def main():
               file=sys.stderr)
     print(f'bare rclpy ping-pong between 2 processes: {statistics.median(stock_rates):,.0f} '
           f'round trips/s (tuned: {statistics.median(tuned_rates):,.0f})')
+    # what recording adds to a step, from the same rounds, against the 1 ms period at 1 kHz
+    costs = [1.0 / rec - 1.0 / plain for rec, plain in
+             zip(loop_rates['default, recording'], loop_rates['default'])]
+    print(f'recording, lockstep: {1e6 * statistics.median(costs):.0f} us a step (median of '
+          f'{ROUNDS} rounds, range {1e6 * min(costs):.0f} to {1e6 * max(costs):.0f}), '
+          f'{100 * statistics.median(costs) / 1e-3:.1f} % of the 1 ms period (goal <= 10 %)')
     for layout in LAYOUTS:
         rates = loop_rates[layout]
         ratios = [a / b for a, b in zip(rates, stock_rates)]
@@ -229,7 +242,7 @@ def main():
         for layout in LAYOUTS:
             values = shares[layout, priority]
             median = statistics.median(values)
-            goal = ' (goal >= 99 %, p99 < 1 ms)' if layout == 'default' else ''
+            goal = ' (goal >= 99 %, p99 < 1 ms)' if layout.startswith('default') else ''
             latency = latencies[layout, priority][values.index(median)]
             print(f'realtime at 1 kHz, {scheduling}, {layout}: {median:.2f} % of steps with a '
                   f'fresh command (median of {REALTIME_ROUNDS} runs, range {min(values):.2f} '

@@ -471,9 +471,11 @@ class PlantNode(Node):
                              self._state_bytes(joint_effort), self.step)
         if self.frames is not None:
             self._give_tf(self._t_ns(self.step))
-        if self.bag is not None or self.stats_pub.get_subscription_count() > 0:
+        listened = self.stats_pub.get_subscription_count() > 0
+        if self.bag is not None or listened:
             data = self.stats_wire.encode(None, stats)
-            self.stats_pub.publish(data)
+            if listened:  # a publication nobody reads still costs the middleware a write
+                self.stats_pub.publish(data)
             self._record_raw(self.stats_topic, contract.ARRAY_TYPE, data, self.step)
         return joint_effort
 
