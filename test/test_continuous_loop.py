@@ -1,5 +1,7 @@
 """The continuous loop: the law evaluated at every RK4 stage, the limit of the sampled loop."""
 
+import os
+
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -67,3 +69,47 @@ def test_a_law_with_a_state_is_refused_in_one_line(system, controller, overrides
     with pytest.raises(ValueError, match='keeps a state between periods') as error:
         single.simulate(cfg, duration=0.1, continuous=True)
     assert kept in str(error.value) and '\n' not in str(error.value)
+
+
+def test_simulate_continuous_records_and_says_so(tmp_path, capsys):
+    import json
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    import yaml
+    from smc_control.bag.reader import read_run
+    from smc_control.cli import main
+    bag = tmp_path / 'continuous'
+    argv = ['simulate', '--system', 'pendulum', '--set', 'plant.disturbance=true',
+            '--duration', '0.5', '--quiet']
+    assert main(argv + ['--continuous', '--bag', str(bag)]) == 0
+    assert 'continuous loop (the law at every RK4 stage)' in capsys.readouterr().out
+    # the bag holds what the continuous loop gives, and its /run_config says which loop
+    cfg = config.build('pendulum', overrides={'plant.disturbance': True, 'duration': 0.5})
+    expected = single.simulate(cfg, continuous=True)
+    run = read_run(str(bag))
+    assert np.array_equal(run.position, expected.position())
+    assert run.run_config['loop'] == 'continuous'
+    with open(next(bag.glob('*.mcap')), 'rb') as stream:  # as a standard decoder reads it
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        texts = [m.data for _, _, _, m in reader.iter_decoded_messages(topics=['/run_config'])]
+    assert yaml.safe_load(texts[0])['loop'] == 'continuous'
+    assert main(['analyze', str(bag), '--json', str(tmp_path / 'r.json')]) == 0
+    assert 'continuous loop: the law evaluated at every RK4 stage' in capsys.readouterr().out
+    assert json.loads((tmp_path / 'r.json').read_text())['evaluation'] == 'continuous'
+    # a sampled run's bag says nothing of a loop, as before, and analyzes as sampled
+    assert main(argv + ['--bag', str(tmp_path / 'sampled')]) == 0
+    sampled = read_run(str(tmp_path / 'sampled'))
+    assert 'loop' not in sampled.run_config
+    assert not np.array_equal(sampled.position, run.position)
+    assert main(['analyze', str(tmp_path / 'sampled'), '--json', str(tmp_path / 's.json')]) == 0
+    assert json.loads((tmp_path / 's.json').read_text())['evaluation'] == 'sampled'
+
+
+def test_simulate_continuous_refuses_a_law_with_a_state_in_one_line(tmp_path, capsys):
+    from smc_control.cli import main
+    bag = tmp_path / 'never'
+    assert main(['simulate', '--controller', 'rbf_smc', '--duration', '0.1', '--continuous',
+                 '--bag', str(bag)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and 'keeps a state between periods' in err[0]
+    assert not os.path.exists(bag) and os.listdir(tmp_path) == []

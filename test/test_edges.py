@@ -120,6 +120,7 @@ CASES = {
     'run config with wrong types': (['analyze', '{wrong_config}'],
                                     'is not a valid configuration'),
     'run config of no system': (['analyze', '{no_system}'], 'names no known system'),
+    'run config of an unknown loop': (['analyze', '{unknown_loop}'], 'names loop'),
     'recover onto an existing bag': (['recover', '{bag}', '--out', '{existing_dir}'],
                                      'exists already'),
     # every numeric flag: NaN, infinity, sign and range (issue 25)
@@ -169,6 +170,8 @@ def places(tmp_path_factory, bag):
                 'system: arm\nparams: {"/**": {ros__parameters: {rate: fast}}}\n'))]),
         'no_system': shaped_bag(tmp / 'nosystem', names, [0.1, 0.2], extra=[
             (contract.RUN_CONFIG, contract.string('system: [1, 2]\n'))]),
+        'unknown_loop': shaped_bag(tmp / 'loop', names, [0.1, 0.2], extra=[
+            (contract.RUN_CONFIG, contract.string('system: arm\nloop: faster\n'))]),
     }
 
 

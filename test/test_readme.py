@@ -71,6 +71,7 @@ def test_the_blocks_run_as_written(ran):
     for path in ('runs/rbf/metadata.yaml', 'runs/rbf.json', 'runs/rbf-plots/tracking_error.png',
                  'runs/rbf.gif',
                  'runs/compare', 'runs/reproduce/REPORT.md', 'runs/smc_tuned.yaml',
+                 'runs/continuous/metadata.yaml',
                  'runs/mc', 'runs/sampling/sampling.png', 'runs/ur5e/metadata.yaml'):
         assert (here / path).exists(), path
     assert 'recovered' in output

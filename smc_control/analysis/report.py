@@ -15,7 +15,8 @@ from ``/<plant>/loop_stats``.
 
 JSON layout (stable; ``schema`` is bumped on any change)::
 
-    {"schema": 2, "bag": str, "system": str|null, "joints": [str],
+    {"schema": 5, "bag": str, "system": str|null, "joints": [str],
+     "evaluation": "sampled"|"continuous",
      "definitions": {name: text},
      "segments": [{"controller": str, "t_start": s, "t_end": s,
                    "joints": {joint: {"tracking": {...}, "response":
@@ -38,6 +39,10 @@ any is missing the text report says that the segment's metrics were
 computed over holes.  It is null when the bag does not give the rate.
 Each input's effort metrics also hold ``effort_limit`` (the run's, or the
 input's rating from its description where lower) and ``time_at_limit`` [s].
+Schema 5 added ``evaluation``: ``sampled`` (the law held over each control
+period, every run but these) or ``continuous`` (evaluated at every RK4 stage,
+``simulate --continuous``; its effort samples are the law at each period's
+start).
 """
 
 import csv
@@ -50,10 +55,11 @@ import numpy as np
 
 from . import metrics, response
 from .units import effort_unit, input_names, joint_unit, metric_header
+from ..bag.contract import CONTINUOUS
 from ..bag.reader import RunData
 from ..outputs import json_safe
 
-SCHEMA = 4
+SCHEMA = 5
 DEFINITIONS = {
     'rmse': 'sqrt(1/T integral e^2 dt), e = desired - actual',
     'iae / ise / itae': 'integral of |e|, e^2, (t - t0)|e| over the segment',
@@ -269,7 +275,9 @@ def analyze(run: RunData, cutoff_hz: float = 50.0) -> dict:
                          'loop': _loop(run, a, b), 'holes': _holes(run, controller, mask)})
     units = {'joints': {joint: joint_unit(joint, run.descriptor) for joint in run.joint_names},
              'effort': effort_unit(run.descriptor)}
+    continuous = (run.run_config or {}).get('loop') == CONTINUOUS
     return json_safe({'schema': SCHEMA, 'bag': run.path, 'system': run.system,
+                      'evaluation': 'continuous' if continuous else 'sampled',
                       'joints': list(run.joint_names), 'units': units,
                       'definitions': DEFINITIONS, 'segments': segments})
 
@@ -301,6 +309,9 @@ def _table(header, rows) -> List[str]:
 def format_text(report: dict) -> str:
     """Render the report as readable tables, one block per segment."""
     lines = [f'bag: {report["bag"]}  system: {report["system"]}']
+    if report.get('evaluation') == 'continuous':
+        lines.append('continuous loop: the law evaluated at every RK4 stage, not held over '
+                     'the period (the efforts are its values at the start of each period)')
     units = report['units']
     for seg in report['segments']:
         lines.append('')

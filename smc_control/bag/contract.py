@@ -19,6 +19,8 @@ JOINT_STATES = '/joint_states'
 REFERENCE = '/reference'
 CLOCK = '/clock'
 RUN_CONFIG = '/run_config'
+#: /run_config's ``loop`` of a run whose law was evaluated at every RK4 stage (none: sampled)
+CONTINUOUS = 'continuous'
 DIAGNOSTICS = '/diagnostics'
 #: the plant's URDF, latched (robot_state_publisher's input); not recorded
 ROBOT_DESCRIPTION = '/robot_description'

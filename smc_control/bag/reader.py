@@ -179,7 +179,8 @@ def run_of(result, path: str = '') -> RunData:
                    commands={controller: Series(time, result.command)},
                    states={controller: Series(time, result.internals, labels)},
                    switches=[(0.0, controller)],
-                   run_config=safe_yaml.load(run_config_text(config), contract.RUN_CONFIG),
+                   run_config=safe_yaml.load(run_config_text(config, result.continuous),
+                                             contract.RUN_CONFIG),
                    descriptor=system)
 
 
@@ -324,6 +325,10 @@ def _run_config(path, raw) -> tuple:
     if not isinstance(system, str) or system not in SYSTEMS:
         raise BagError(f'{contract.RUN_CONFIG} of bag {path} names no known system '
                        f'({safe_yaml.shown(system)}; known: {", ".join(SYSTEMS)})')
+    loop = document.get('loop')
+    if loop is not None and loop != contract.CONTINUOUS:
+        raise BagError(f'{contract.RUN_CONFIG} of bag {path} names loop '
+                       f'{safe_yaml.shown(loop)}: only {contract.CONTINUOUS} (or none) is known')
     params = document.get('params', {})
     try:
         resolved = config.build(system, documents=[params])

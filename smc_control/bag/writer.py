@@ -139,10 +139,18 @@ class BagWriter:
             self.abort()
 
 
-def run_config_text(result_config) -> str:
-    """Return the YAML recorded on /run_config: system name plus the params file."""
-    return yaml.safe_dump({'system': result_config.system.name,
-                           'params': result_config.as_params_file()}, sort_keys=False)
+def run_config_text(result_config, continuous: bool = False) -> str:
+    """
+    Return the YAML recorded on /run_config: system name plus the params file.
+
+    A continuous run (the law at every RK4 stage) adds ``loop: continuous``
+    (``contract.CONTINUOUS``); a sampled run's text has no such key.
+    """
+    document = {'system': result_config.system.name,
+                'params': result_config.as_params_file()}
+    if continuous:
+        document['loop'] = contract.CONTINUOUS
+    return yaml.safe_dump(document, sort_keys=False)
 
 
 def write_result(result: SimulationResult, bag,
@@ -160,7 +168,8 @@ def write_result(result: SimulationResult, bag,
                result.ref_velocity.tolist(), result.ref_acceleration.tolist(),
                result.command.tolist(), result.internals.tolist())
     with (bag if isinstance(bag, BagWriter) else BagWriter(bag)) as bag:
-        bag.write(contract.RUN_CONFIG, 0, contract.string(run_config_text(config)))
+        bag.write(contract.RUN_CONFIG, 0,
+                  contract.string(run_config_text(config, result.continuous)))
         bag.write(contract.active_controller_topic(config.system.node_name), 0,
                   contract.string(config.controller))
         steps = len(result.time)

@@ -97,6 +97,10 @@ def _simulate_parser(sub):
     parser.add_argument('--duration', type=SECONDS, help='simulated seconds')
     parser.add_argument('--rate', type=number(1.0, 100000.0), help='control rate [Hz]')
     parser.add_argument('--bag', help='write the run to this new bag directory')
+    parser.add_argument('--continuous', action='store_true',
+                        help='evaluate the law at every RK4 stage instead of holding it over '
+                        'the period (the limit of the sampled loop; laws of the state alone: '
+                        'sign, saturation or tanh switching, no adaptation)')
     parser.add_argument('--list-keys', action='store_true',
                         help='print every key --set accepts and exit')
     parser.add_argument('--quiet', action='store_true', help='no progress output')
@@ -108,7 +112,7 @@ def cmd_simulate(args) -> int:
     from .. import config as run_config
     from .preflight import check_affordable
     from ..loop.plant import SimulationDiverged
-    from ..loop.single import simulate
+    from ..loop.single import check_continuous, simulate
     if args.list_keys:
         print(key_table(_system(args.system)))
         return 0
@@ -118,6 +122,11 @@ def cmd_simulate(args) -> int:
     if args.rate is not None:
         overrides['rate'] = args.rate
     config = run_config.build(args.system, args.controller, args.params, overrides)
+    if args.continuous:
+        try:
+            check_continuous(config.build_controller())
+        except ValueError as error:
+            raise UsageError(str(error)) from None
     if config.ros_run['switch_to']:
         print(f'note: switch_to {config.ros_run["switch_to"]} is a swap of a ROS run '
               f'(arm_sim and the like); this offline run keeps {config.controller}',
@@ -133,7 +142,8 @@ def cmd_simulate(args) -> int:
             raise UsageError(str(error)) from None
         steps = round(config.run['duration'] * config.run['rate'])
         result = simulate(config, progress=Progress('simulating', enabled=not args.quiet,
-                                                    total=steps, unit='steps'))
+                                                    total=steps, unit='steps'),
+                          continuous=args.continuous)
     except BaseException as error:
         if bag is not None:
             bag.abort()
@@ -203,8 +213,10 @@ def summary(result) -> str:
     start = max(time[0], time[-1] - 5.0) if len(time) else 0.0
     window = time >= start
     config = result.config
+    loop = ', continuous loop (the law at every RK4 stage)' if result.continuous else ''
     lines = [f'{config.system.name} / {config.controller}: {len(time)} steps at '
-             f'{config.run["rate"]:g} Hz, {time[-1] + config.dt if len(time) else 0:g} s']
+             f'{config.run["rate"]:g} Hz, {time[-1] + config.dt if len(time) else 0:g} s'
+             f'{loop}']
     error = result.ref_position - result.position()
     for j, name in enumerate(config.system.joint_names):
         lines.append(f'  {name:8s} RMS error (t >= {start:g} s): '

@@ -29,6 +29,8 @@ class SimulationResult:
     ref_acceleration: np.ndarray
     internals: np.ndarray
     labels: Tuple[str, ...]
+    #: whether the law was evaluated at every RK4 stage (``single.simulate(continuous=)``)
+    continuous: bool = False
 
     @property
     def n_joints(self) -> int:

@@ -19,6 +19,15 @@ from ..config import RunConfig
 from ..trajectories import ReferencePoint
 
 
+def check_continuous(controller) -> None:
+    """Raise ValueError, in one line, unless ``controller`` can run in a continuous loop."""
+    if not controller.stateless():
+        raise ValueError(f'a continuous loop evaluates the law at every RK4 stage: '
+                         f'{controller.name} with switching '
+                         f'{controller.params.get("switching", "none")} keeps a state between '
+                         'periods (only laws of the state alone run continuously)')
+
+
 def steps_of(config: RunConfig, duration: Optional[float]) -> int:
     duration = config.run['duration'] if duration is None else duration
     return int(round(duration * config.run['rate']))
@@ -39,11 +48,8 @@ def simulate(config: RunConfig, duration: Optional[float] = None,
                             config.run['initial_state'], config.run['effort_limit'],
                             config.run['state_limit'])
     controller = config.build_controller()
-    if continuous and not controller.stateless():
-        raise ValueError(f'a continuous loop evaluates the law at every RK4 stage: '
-                         f'{controller.name} with switching '
-                         f'{controller.params.get("switching", "none")} keeps a state between '
-                         'periods (only laws of the state alone run continuously)')
+    if continuous:
+        check_continuous(controller)
     trajectory = config.trajectory()
     steps = steps_of(config, duration)
     n_states, n_inputs = plant.state.size, system.n_inputs
@@ -75,4 +81,5 @@ def simulate(config: RunConfig, duration: Optional[float] = None,
             if progress and (k + 1) % report_every == 0:
                 progress((k + 1) / steps)
     controller.close()
-    return SimulationResult(config, time, state, command, effort, *refs, internals, labels)
+    return SimulationResult(config, time, state, command, effort, *refs, internals, labels,
+                            continuous)
