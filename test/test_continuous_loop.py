@@ -103,6 +103,8 @@ def test_simulate_continuous_records_and_says_so(tmp_path, capsys):
     assert not np.array_equal(sampled.position, run.position)
     assert main(['analyze', str(tmp_path / 'sampled'), '--json', str(tmp_path / 's.json')]) == 0
     assert json.loads((tmp_path / 's.json').read_text())['evaluation'] == 'sampled'
+    assert main(['compare', str(tmp_path / 'sampled'), str(bag)]) == 0
+    assert '| metric | sampled (smc) | continuous (smc, continuous) |' in capsys.readouterr().out
 
 
 def test_simulate_continuous_refuses_a_law_with_a_state_in_one_line(tmp_path, capsys):

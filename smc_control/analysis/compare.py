@@ -18,7 +18,8 @@ def key_metrics(runs: List[RunData]) -> dict:
         result = report.analyze(run)
         segment = result['segments'][-1]
         label = os.path.basename(os.path.normpath(run.path))
-        names.append(f'{label} ({segment["controller"]})')
+        loop = ', continuous' if result['evaluation'] == 'continuous' else ''
+        names.append(f'{label} ({segment["controller"]}{loop})')
         values = {}
         for joint, data in segment['joints'].items():
             tracking, actual = data['tracking'], data['response']['actual']
