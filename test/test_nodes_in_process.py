@@ -305,3 +305,77 @@ def test_the_recorder_keeps_the_first_of_a_repeated_state_or_point(graph, tmp_pa
             stamps.setdefault(channel.topic, []).append(decoded.header.stamp.nanosec)
     assert stamps[contract.JOINT_STATES] == [0, 1_000_000, 2_000_000]
     assert stamps[contract.REFERENCE] == [0, 1_000_000, 2_000_000]
+
+
+class SlowLifecycle:
+    """
+    A node serving the lifecycle services, whose first ChangeState answer comes too late.
+
+    A discovered service whose answer's path is still matching loses that
+    answer: to its client this is the same as an answer that never comes in
+    time.  ``applies_first``: whether that first request still takes effect.
+    """
+
+    def __init__(self, context, applies_first: bool):
+        """Serve /slow/change_state and /slow/get_state on their own threads."""
+        import threading
+        from lifecycle_msgs.srv import ChangeState, GetState
+        from rclpy.callback_groups import ReentrantCallbackGroup
+        from rclpy.executors import MultiThreadedExecutor
+        self.node = Node('slow', context=context)
+        self.state, self.requests, self.applies_first = 'inactive', 0, applies_first
+        self.release, self.answered = threading.Event(), threading.Event()
+        group = ReentrantCallbackGroup()
+        self.node.create_service(ChangeState, '/slow/change_state', self._change,
+                                 callback_group=group)
+        self.node.create_service(GetState, '/slow/get_state', self._get, callback_group=group)
+        self.executor = MultiThreadedExecutor(num_threads=3, context=context)
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+
+    def _change(self, request, response):
+        self.requests += 1
+        first = self.requests == 1
+        if not first or self.applies_first:
+            self.state = 'active'
+        if first:  # held past the client's whole timeout: to it, this answer is lost
+            self.release.wait(timeout=60.0)
+            self.answered.set()
+        response.success = True
+        return response
+
+    def _get(self, request, response):
+        response.current_state.label = self.state
+        return response
+
+    def close(self):
+        self.release.set()
+        self.answered.wait(timeout=10.0)  # the held answer goes out before the node goes
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+@pytest.mark.parametrize('applies_first, requests', [(True, 1), (False, 2)])
+def test_a_lost_lifecycle_answer_is_asked_again_or_found_done(applies_first, requests):
+    from smc_control.nodes import managed
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=new_domain())
+    slow = SlowLifecycle(context, applies_first)
+    plant = Node('plant', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(plant)
+    try:
+        manager = managed.ControllerManager(plant, own=['slow'])
+        spin_until(executor, lambda: manager.ready('slow'))
+        start = time.monotonic()
+        # the first answer never comes within the timeout: found done, or asked again
+        assert manager.change(executor, 'slow', 'activate', 10.0) == (True, '')
+        assert time.monotonic() - start < 3 * managed.ATTEMPT + 2.0
+        assert slow.state == 'active' and manager.active == {'slow'}
+        assert slow.requests == requests
+    finally:
+        slow.close()
+        executor.shutdown()
+        plant.destroy_node()
+        context.try_shutdown()

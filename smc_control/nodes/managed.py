@@ -19,6 +19,8 @@ from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 #: wall seconds between waits for a transition's answer
 _POLL = 0.01
+#: wall seconds a request waits for its answer before it is asked again
+ATTEMPT = 2.0
 
 
 def transition_event_topic(name: str) -> str:
@@ -74,17 +76,34 @@ class ControllerManager:
 
         Return (whether it is now in the goal state, why not).  A node already
         there counts as done, as the plant may not be the one that put it there.
+        A request not answered within ``ATTEMPT`` seconds is followed by a
+        question of the node's state, and asked again unless the node is there,
+        until ``timeout``.
         """
         goal = 'active' if label == 'activate' else 'inactive'
         client = self._client(name, ChangeState)
         if not client.service_is_ready() and not client.wait_for_service(timeout_sec=timeout):
             return False, f'{name} offers no lifecycle service'
-        answer = self._call(executor, client,
-                            ChangeState.Request(transition=Transition(label=label)), timeout)
-        if answer is None:
-            return False, f'{name} did not answer its {label} request in {timeout:g} s'
+        deadline = time.monotonic() + timeout
+        while True:
+            remaining = max(deadline - time.monotonic(), 0.0)
+            answer = self._call(executor, client,
+                                ChangeState.Request(transition=Transition(label=label)),
+                                min(ATTEMPT, remaining))
+            if answer is not None:
+                break
+            # a service that is discovered may still be matching its answer's path: the
+            # request, or its answer, is then lost. Done if the node got there; else ask again
+            if self.state(executor, name, min(ATTEMPT, remaining)) == goal:
+                return self._reached(name, goal)
+            if time.monotonic() >= deadline:
+                return False, f'{name} did not answer its {label} request in {timeout:g} s'
         if not answer.success and self.state(executor, name, timeout) != goal:
             return False, f'{name} refused to {label}'
+        return self._reached(name, goal)
+
+    def _reached(self, name: str, goal: str) -> Tuple[bool, str]:
+        """Note that ``name`` is in state ``goal``; return change()'s success."""
         if goal == 'active':
             self.active.add(name)
         else:
