@@ -115,3 +115,18 @@ def test_simulate_continuous_refuses_a_law_with_a_state_in_one_line(tmp_path, ca
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and 'keeps a state between periods' in err[0]
     assert not os.path.exists(bag) and os.listdir(tmp_path) == []
+
+
+def test_the_memory_check_counts_a_continuous_runs_reference(capsys):
+    from smc_control.cli import main
+    from smc_control.cli.preflight import check_affordable
+    # 2,000 s at 1 kHz: its sampled arrays take about 0.3 GB; its reference at every half
+    # RK4 step of 200 substeps, about 38 GB
+    cfg = config.build('arm', 'smc', overrides={'duration': 2000.0, 'substeps': 200})
+    check_affordable(cfg)
+    with pytest.raises(ValueError, match='GiB of memory'):
+        check_affordable(cfg, continuous=True)
+    assert main(['simulate', '--duration', '2000', '--set', 'substeps=200', '--continuous',
+                 '--quiet']) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and 'GiB of memory' in err[0]

@@ -137,7 +137,7 @@ def cmd_simulate(args) -> int:
         bag = BagWriter(args.bag)
     try:
         try:
-            check_affordable(config, args.bag)
+            check_affordable(config, args.bag, continuous=args.continuous)
         except ValueError as error:
             raise UsageError(str(error)) from None
         steps = round(config.run['duration'] * config.run['rate'])

@@ -42,13 +42,14 @@ def check_processes(count: int, flag: str) -> None:
 
 
 def check_affordable(config: RunConfig, bag: Optional[str] = None,
-                     duration: Optional[float] = None) -> None:
+                     duration: Optional[float] = None, continuous: bool = False) -> None:
     """
     Raise ValueError (one line) unless a run of ``config`` fits this machine.
 
     A run needs at least one control period, its arrays (one row of
     :class:`SimulationResult` per step) in memory, and, when recorded, room for
     its bag on the destination's file system (sized from one step's messages).
+    A continuous run also holds its reference at every half RK4 step.
     """
     steps = steps_of(config, duration)
     seconds = steps * config.dt
@@ -61,6 +62,8 @@ def check_affordable(config: RunConfig, bag: Optional[str] = None,
     labels = tuple(config.build_controller().labels)
     # time, state, command, effort, three reference arrays, internals: float64 each
     row = 8 * (1 + n_states + 2 * n_inputs + 3 * n_joints + len(labels))
+    if continuous:  # the reference's three arrays, 2 substeps rows a period (plant.stage_times)
+        row += 8 * 3 * n_joints * 2 * config.run['substeps']
     need, have = steps * row, _available_memory()
     if need > have // 2:
         raise ValueError(f'a {seconds:g} s run at {config.run["rate"]:g} Hz ({steps} steps) '
