@@ -114,3 +114,29 @@ def test_a_users_pd_node_is_swapped_in_under_realtime(procs, tmp_path):
     sim.send_signal(signal.SIGINT)
     assert procs.wait(sim, timeout=60) == 0, procs.output(sim)
     check_pd_took_over(bag, realtime=True)
+
+
+def test_the_pd_node_takes_sigint_back_when_started_with_it_ignored(procs):
+    import signal as signals
+    import sys
+    # a background job of a script starts with SIGINT ignored: the module takes it back
+    # before its imports, so that a kill -INT during them is not lost
+    ignored = lambda: signals.signal(signals.SIGINT, signals.SIG_IGN)  # noqa: E731
+    check = subprocess.run(
+        [sys.executable, '-c', 'import signal; import smc_control.examples.pd_controller; '
+         'print(signal.getsignal(signal.SIGINT) is signal.default_int_handler)'],
+        capture_output=True, text=True, preexec_fn=ignored, timeout=60)
+    assert check.stdout.strip() == 'True', check.stderr
+    pd = subprocess.Popen([f'{BIN}/pd_controller'], env=ros_env(procs.domain),
+                          preexec_fn=ignored, stdout=subprocess.DEVNULL,
+                          stderr=subprocess.DEVNULL)
+    try:
+        with Watcher(procs.domain) as watcher:
+            watcher.spin_until(lambda: watcher.node.count_publishers('/pd/commands') > 0, pd,
+                               what='the pd publisher')
+        pd.send_signal(signal.SIGINT)
+        assert pd.wait(timeout=20) == 0
+    finally:
+        if pd.poll() is None:
+            pd.kill()
+            pd.wait()

@@ -24,13 +24,19 @@ Run: ``pd_controller --ros-args -p kp:=[400.0,400.0] -p kd:=[40.0,40.0]``
 """
 
 import math
+import signal
 import sys
 
-import rclpy
-from rclpy.node import Node
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
-from trajectory_msgs.msg import JointTrajectory
+# a background job of a non-interactive shell (``pd_controller ... &`` in a script) starts
+# with SIGINT ignored, and Python keeps it so: take the default back first, before the
+# imports, so that Ctrl-C or ``kill -INT`` ends the node however and whenever it was started
+signal.signal(signal.SIGINT, signal.default_int_handler)
+
+import rclpy  # noqa: E402 (after the signal: a SIGINT during the imports must not be lost)
+from rclpy.node import Node  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 #: reference points kept while their state has not come yet
 KEEP = 100
