@@ -5,6 +5,7 @@ import shutil
 from typing import Optional
 
 from ..config import RunConfig
+from ..loop.plant import stage_stride
 from ..loop.single import steps_of
 
 
@@ -62,8 +63,8 @@ def check_affordable(config: RunConfig, bag: Optional[str] = None,
     labels = tuple(config.build_controller().labels)
     # time, state, command, effort, three reference arrays, internals: float64 each
     row = 8 * (1 + n_states + 2 * n_inputs + 3 * n_joints + len(labels))
-    if continuous:  # the reference's three arrays, 2 substeps rows a period (plant.stage_times)
-        row += 8 * 3 * n_joints * 2 * config.run['substeps']
+    if continuous:  # the reference's three arrays at every half RK4 step (plant.stage_times)
+        row += 8 * 3 * n_joints * stage_stride(config.run['substeps'])
     need, have = steps * row, _available_memory()
     if need > have // 2:
         raise ValueError(f'a {seconds:g} s run at {config.run["rate"]:g} Hz ({steps} steps) '

@@ -75,15 +75,22 @@ def float_derivative(model) -> Callable:
     return lambda t, x, u: model.derivative(t, np.array(x), np.array(u)).tolist()
 
 
+def stage_stride(substeps: int) -> int:
+    """Return the rows of :func:`stage_times` a control period spans: one a half RK4 step."""
+    return 2 * substeps
+
+
 def stage_times(steps: int, dt: float, substeps: int) -> np.ndarray:
     """
     Return the instants a continuous loop evaluates its law at: every half RK4 step.
 
-    Row 2 substeps k is period k's start, k dt exactly as the sampled loop has it.
+    Row ``stage_stride(substeps)`` k is period k's start, k dt exactly as the
+    sampled loop has it.
     """
-    halves = np.arange(2 * substeps) * (0.5 * dt / substeps)
+    stride = stage_stride(substeps)
+    halves = np.arange(stride) * (dt / stride)
     starts = np.arange(steps + 1) * dt
-    return np.add.outer(starts, halves).ravel()[:2 * substeps * steps + 1]
+    return np.add.outer(starts, halves).ravel()[:stride * steps + 1]
 
 
 def saturate(effort: np.ndarray, limit) -> np.ndarray:
@@ -231,5 +238,5 @@ def closed_loop_step(controller, plant: PlantIntegrator, reference: ReferencePoi
         point = ReferencePoint(stages.position[i], stages.velocity[i], stages.acceleration[i])
         return plant.saturate(controller.update(t, np.array(x), point)[0]).tolist()
     applied = plant.saturate(command)
-    plant.step(effort, 2 * plant.substeps * plant.step_index)
+    plant.step(effort, stage_stride(plant.substeps) * plant.step_index)
     return command, internals, applied

@@ -13,7 +13,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from . import compiled
-from .plant import closed_loop_step, PlantIntegrator, stage_times
+from .plant import closed_loop_step, PlantIntegrator, stage_stride, stage_times
 from .results import SimulationResult
 from ..config import RunConfig
 from ..trajectories import ReferencePoint
@@ -59,7 +59,7 @@ def simulate(config: RunConfig, duration: Optional[float] = None,
     command = np.empty((steps, n_inputs))
     effort = np.empty((steps, n_inputs))
     # the reference depends on time alone; a continuous loop's at every half RK4 step
-    stride = 2 * plant.substeps if continuous else 1
+    stride = stage_stride(plant.substeps) if continuous else 1
     stages = trajectory.sample(stage_times(steps, config.dt, plant.substeps)) \
         if continuous else None
     refs = ReferencePoint(*(a[::stride][:steps] for a in stages)) if continuous \
