@@ -119,7 +119,7 @@ def launch_value(text, type_name=None):
     return yaml.safe_load(text) if text else text
 
 
-def perform(name, args, values, share):
+def perform(name, args, values):
     """
     Perform one substitution of a launch file, as ros2/launch and launch_ros (jazzy) do.
 
@@ -134,8 +134,7 @@ def perform(name, args, values, share):
     if name == 'var':
         return values[args[0]]
     if name == 'find-pkg-share':
-        return str(share / args[0]) if args[0] == 'smc_control' else \
-            get_package_share_directory(args[0])
+        return get_package_share_directory(args[0])
     if name == 'command':
         result = subprocess.run(shlex.split(args[0]), stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, universal_newlines=True)
@@ -151,7 +150,7 @@ def perform(name, args, values, share):
     return str(eval(args[0], {}, names))
 
 
-def substitute(text, values, share):
+def substitute(text, values):
     """
     Expand every ``$(name args...)`` of ``text``, nested ones first, by launch's grammar.
 
@@ -186,7 +185,7 @@ def substitute(text, values, share):
                 arg, i = expand(i + 1, ' )\'"')
             args.append(arg)
         assert text[i] == ')', text
-        return perform(name, args, values, share), i + 1
+        return perform(name, args, values), i + 1
     expanded, end = expand(0, '')
     assert end == len(text)
     return expanded
@@ -202,7 +201,7 @@ def launch_commands(path, prefix, folder, **given):
     value=>`` is a parameter dict of its own (``Node.parse_nested_parameters``) that
     ``_create_params_file_from_dict`` dumps into a new file (here: in ``folder``) under
     the node's full name when it has a name and a namespace, else under ``/**``, and
-    passes as ``--params-file`` in document order.  A node of another package runs
+    passes as ``--params-file`` in document order.  A node runs
     from its prefix's ``lib/PKG`` (``ExecutableInPackage``).  Only what the package's
     files use is understood (arg, node, param, if, type="str"); anything else fails the
     test, so a file cannot say more than this reading checks.
@@ -218,7 +217,7 @@ def launch_commands(path, prefix, folder, **given):
             assert set(element.attrib) <= {'name', 'default', 'description'}
             name = element.get('name')
             args[name] = str(given.pop(name)) if name in given else \
-                substitute(element.get('default'), args, share)
+                substitute(element.get('default'), args)
             continue
         assert set(element.attrib) <= {'pkg', 'exec', 'name', 'output', 'if', 'on_exit'}
         # ExecuteProcess.parse (ros2/launch, execute_process.py): only 'shutdown' exists
@@ -226,13 +225,12 @@ def launch_commands(path, prefix, folder, **given):
         condition = element.get('if')
         # evaluate_condition_expression (ros2/launch, conditions): true/1, false/0, or fail
         if condition is not None:
-            value = substitute(condition, args, share).strip().lower()
+            value = substitute(condition, args).strip().lower()
             assert value in ('true', '1', 'false', '0'), value
             if value in ('false', '0'):
                 continue
         package = element.get('pkg')
-        executable = (prefix if package == 'smc_control' else
-                      Path(get_package_prefix(package))) / 'lib' / package / element.get('exec')
+        executable = Path(get_package_prefix(package)) / 'lib' / package / element.get('exec')
         assert executable.is_file(), executable
         argv = [str(executable), '--ros-args']
         if element.get('name'):  # launch names a node by remapping every node of the process
@@ -241,12 +239,12 @@ def launch_commands(path, prefix, folder, **given):
             assert param.tag == 'param' and set(param.attrib) in (
                 {'from'}, {'name', 'value'}, {'name', 'value', 'type'})
             if param.get('from'):
-                params_file = substitute(param.get('from'), args, share)
+                params_file = substitute(param.get('from'), args)
                 assert params_file.startswith(str(share / 'smc_control')), params_file
                 assert os.path.isfile(params_file), params_file
                 argv += ['--params-file', params_file]
             else:  # no namespace= in our files: the node's name is not fully specified
-                value = launch_value(substitute(param.get('value'), args, share),
+                value = launch_value(substitute(param.get('value'), args),
                                      param.get('type'))
                 with tempfile.NamedTemporaryFile('w', prefix='launch_params_', dir=folder,
                                                  delete=False) as handle:
