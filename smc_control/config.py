@@ -25,6 +25,7 @@ same keys with YAML values (``--set smc.k=[2,2] --set plant.friction=true``).
 """
 
 from dataclasses import dataclass, field
+import re
 from typing import Dict, Iterable, Optional
 
 from . import safe_yaml
@@ -59,7 +60,8 @@ def run_params(system: System) -> tuple:
     return (
         Param('controller', 'smc' if 'smc' in system.controllers else 'none',
               'active controller: ' + ', '.join(system.controllers) + '; on the ROS graph also '
-              'any node publishing std_msgs/Float64MultiArray efforts on /<name>/commands',
+              'any node publishing std_msgs/Float64MultiArray efforts on /<name>/commands '
+              'or stamped sensor_msgs/JointState ones on /<name>/joint_commands',
               pattern=CONTROLLER_NAME),
         Param('rate', 1000.0, 'control rate [Hz]', low=1.0, high=100000.0, read_only=True),
         Param('clock_rate', 100.0, 'lockstep: /clock publications per simulated second, at '
@@ -317,12 +319,13 @@ def valid_keys(system: System) -> list:
 
 def build(system_name: str, controller: Optional[str] = None,
           params_files: Iterable[str] = (), overrides: Optional[dict] = None,
-          documents: Iterable[dict] = ()) -> RunConfig:
+          documents: Iterable[dict] = (), outside: bool = False) -> RunConfig:
     """
     Resolve defaults, scenario defaults, params files and overrides into a RunConfig.
 
     ``documents`` are already loaded params-file documents (e.g. from a bag's
-    /run_config), applied after the files.
+    /run_config), applied after the files.  ``outside``: the controller may
+    be a node of the ROS graph, not the package's (a ROS run's /run_config).
     """
     try:
         system = get_system(system_name)
@@ -337,7 +340,9 @@ def build(system_name: str, controller: Optional[str] = None,
     if controller is None:
         controller = flat.get('controller', run_params(system)[0].default)
     flat['controller'] = controller
-    if not isinstance(controller, str) or controller not in system.controllers:
+    foreign = outside and isinstance(controller, str) and \
+        re.fullmatch(CONTROLLER_NAME, controller) is not None
+    if not isinstance(controller, str) or controller not in system.controllers and not foreign:
         raise ConfigError(f'unknown controller {safe_yaml.shown(controller)} for '
                           f'{system.name}; valid: '
                           f'{", ".join(system.controllers)}')

@@ -65,10 +65,14 @@ class System:
         return self.executable
 
     @property
+    def actuated_joints(self) -> Tuple[str, ...]:
+        """Name the joint each input acts on, in command order: the first ``n_inputs``."""
+        return tuple(self.joint_names[:self.n_inputs])
+
+    @property
     def inputs(self) -> Tuple[str, ...]:
         """Name each input, in command order: ``input_labels`` or 'torque <joint>'."""
-        return self.input_labels or tuple(f'torque {joint}'
-                                          for joint in self.joint_names[:self.n_inputs])
+        return self.input_labels or tuple(f'torque {joint}' for joint in self.actuated_joints)
 
     @property
     def units(self) -> Dict[str, str]:

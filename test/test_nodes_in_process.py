@@ -307,6 +307,45 @@ def test_the_recorder_keeps_the_first_of_a_repeated_state_or_point(graph, tmp_pa
     assert stamps[contract.REFERENCE] == [0, 1_000_000, 2_000_000]
 
 
+def test_the_recorder_writes_a_stamped_command_once_its_state_is_in(graph, tmp_path):
+    # a recorder behind the loop receives a controller's answers before the states they
+    # answer (one queue a topic); each is recorded on */commands, at its state's stamp, in
+    # the state's joint order, once; one whose state never comes, or with strange joints,
+    # is rejected
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    from sensor_msgs.msg import JointState
+    from smc_control.bag import contract, fixed
+    recorder = recorder_in(graph, tmp_path / 'bag')
+    peer, executor = graph.add(Node('peer', context=graph.context)), graph.executor
+    states = publisher(peer, JointState, contract.JOINT_STATES)
+    answers = publisher(peer, JointState, contract.joint_commands_topic('mine'))
+    names = ['joint1', 'joint2']
+    state, command = fixed.joint_states(names), fixed.joint_commands(names[::-1])
+    topics = {contract.JOINT_STATES, contract.joint_commands_topic('mine')}
+    spin_until(executor, lambda: topics <= set(recorder.subscribed))
+    spin_until(executor, lambda: states.get_subscription_count()
+               and answers.get_subscription_count())
+    stranger = JointState(name=['joint1', 'elbow'], effort=[1.0, 1.0])
+    for k in (0, 1, 1, 2, 3):  # step 1 resent; step 3's state never comes
+        answers.publish(command.encode(contract.step_ns(k, 1e-3), [-float(k), float(k)]))
+    answers.publish(stranger)
+    spin_until(executor, lambda: len(recorder.early) == 6)
+    for k in (0, 1, 2):
+        states.publish(state.encode(contract.step_ns(k, 1e-3), [0.0] * 2, [0.0] * 2, [0.0] * 2))
+    spin_until(executor, lambda: len(recorder.early) == 1)  # step 3's: still waiting
+    recorder.close()
+    assert recorder.rejects.counts == {contract.joint_commands_topic('mine'): 2}
+    recorded = []
+    (name,) = [n.name for n in (tmp_path / 'bag').iterdir() if n.suffix == '.mcap']
+    with open(tmp_path / 'bag' / name, 'rb') as stream:  # an independent reader
+        for _, channel, message, decoded in make_reader(
+                stream, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+            if channel.topic == '/mine/commands':
+                recorded.append((message.log_time, list(decoded.data)))
+    assert recorded == [(contract.step_ns(k, 1e-3), [float(k), -float(k)]) for k in (0, 1, 2)]
+
+
 class SlowLifecycle:
     """
     A node serving the lifecycle services, whose first ChangeState answer comes too late.

@@ -54,6 +54,19 @@ def nan_array(labels=()):
     return msg
 
 
+def bad_joint_commands():
+    """Stamped commands the plant must refuse: NaN, strange joints, stamps of no state."""
+    def command(names, effort, sec=0, nanosec=0):
+        msg = JointState(name=names, effort=effort)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
+        return msg
+    return [command(['joint1', 'joint2'], [math.nan, 0.0]),
+            command(['joint1', 'elbow'], [1.0, 1.0]),
+            command(['joint1'], [1.0]),
+            command(['joint1', 'joint2'], [1.0, 1.0], sec=1000),  # no state published yet
+            command(['joint1', 'joint2'], [1.0, 1.0], nanosec=500_000)]  # between two steps
+
+
 def malformed_labels():
     """Finite commands whose dim labels rclpy decodes and rosbags refuses (issue 25)."""
     msg = Float64MultiArray(data=[0.5, -0.5])
@@ -73,6 +86,7 @@ HOSTILE = {
     '/smc/commands': (Float64MultiArray, STEP_QOS,
                       [nan_array(), Float64MultiArray(data=[1.0, 2.0, 3.0])]
                       + malformed_labels()),
+    '/smc/joint_commands': (JointState, STEP_QOS, bad_joint_commands()),
     '/smc/state': (Float64MultiArray, STEP_QOS, [nan_array(['s1', 's2']),
                                                  nan_array(['only one'])]),
     '/rbf_smc/state': (Float64MultiArray, STEP_QOS, [nan_array()]),
@@ -164,6 +178,8 @@ def test_hostile_publisher_on_every_topic_neither_crashes_nor_lands_in_a_bag(pro
     output = procs.output(sim)
     assert rounds > 50 and min(hostile.sent.get(topic, 0) for topic in HOSTILE) >= rounds
     assert 'rejected a message on /reference' in output
+    assert 'rejected a message on /smc/joint_commands' in output
+    assert 'rejected a message on /smc/commands' in output  # smc's commands are stamped
     assert 'rejected a message on /joint_states' in output  # by the controller nodes
     assert 'rejected a message on /clock' in output  # by the reference node
     assert 'publishers on the active command topic' in output
@@ -212,6 +228,7 @@ def test_lockstep_runs_stay_bit_identical_under_a_flood_of_invalid_messages(proc
             flooder.join()
             assert code == 0, procs.output(sim)
             assert rounds[0] > 20 and 'rejected a message on /smc/commands' in procs.output(sim)
+            assert 'rejected a message on /smc/joint_commands' in procs.output(sim)
             assert '0 late, 0 missing' in procs.output(sim)
             runs.append(read_run(str(bag)))
     finally:

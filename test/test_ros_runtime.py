@@ -165,7 +165,7 @@ def test_runtime_swap_is_applied_recorded_and_validated(procs, tmp_path):
         # states by over a second on a loaded host, and its times with it
         clock = watcher.watch(Clock, '/clock')
         active = watcher.watch(String, '/arm_sim/active_controller', LATCHED_QOS)
-        answers = watcher.watch(Float64MultiArray, '/rbf_smc/commands')
+        answers = watcher.watch(JointState, '/rbf_smc/joint_commands')
         refused = subprocess.run(switch + ['bogus'], capture_output=True, text=True,
                                  env=procs_env(procs), timeout=60)
         assert refused.returncode == 1
@@ -386,7 +386,7 @@ def test_killed_controller_trips_the_watchdog(procs, tmp_path):
     procs.start('reference', '--ros-args', '-p', 'system:=arm')
     controller = procs.start('controller', '--ros-args', '-p', 'type:=smc')
     with Watcher(procs.domain) as watcher:
-        seen = watcher.watch(Float64MultiArray, '/smc/commands')
+        seen = watcher.watch(JointState, '/smc/joint_commands')
         stats = watcher.watch(Float64MultiArray, '/arm_sim/loop_stats')
         watcher.spin_until(lambda: len(seen) > 200, sim, what='controller commands')
         controller.kill()
@@ -451,6 +451,11 @@ def test_standalone_recorder_writes_the_contract(procs, tmp_path):
     assert np.array_equal(run.effort[both][:-1], reference.effort[index][:-1])
     assert np.array_equal(run.position[both], reference.position[index])
     assert set(run.commands) == {'smc'}  # the others are inactive: they answer nothing
+    # smc's stamped commands, recorded as the contract has them, at their states' stamps
+    mine, theirs = run.commands['smc'], reference.commands['smc']
+    common = np.intersect1d(mine.time, theirs.time)
+    assert common.size > 500
+    assert np.array_equal(mine.sample_at(common), theirs.sample_at(common))
     # both bags keep the QoS their topics were offered with, as rosbag2 Jazzy does
     for bag in (own, recorded):
         topics = check_format(bag)
@@ -533,8 +538,8 @@ def test_controllers_are_managed_nodes_the_swap_activates_and_deactivates(procs)
                       '-p', 'real_time_factor:=0.25')
     with Watcher(procs.domain) as watcher:
         states = watcher.watch(JointState, '/joint_states')
-        smc = watcher.watch(Float64MultiArray, '/smc/commands')
-        rbf = watcher.watch(Float64MultiArray, '/rbf_smc/commands')
+        smc = watcher.watch(JointState, '/smc/joint_commands')
+        rbf = watcher.watch(JointState, '/rbf_smc/joint_commands')
         active = watcher.watch(String, '/arm_sim/active_controller', LATCHED_QOS)
         watcher.spin_until(lambda: len(smc) > 500, sim, what='500 smc commands')
         assert rbf == []  # inactive: it holds the states instead of answering them
@@ -562,3 +567,54 @@ def test_controllers_are_managed_nodes_the_swap_activates_and_deactivates(procs)
         assert len(rbf) - rbf_after >= 150 and len(smc) == smc_after
     sim.send_signal(signal.SIGINT)
     assert procs.wait(sim, timeout=60) == 0, procs.output(sim)
+
+
+def answer_of(step):
+    """Return the effort a stamped test controller answers step ``step`` with [N m]."""
+    return [10.0 * math.sin(0.01 * step), -5.0 + 0.01 * step]
+
+
+def test_stamped_commands_answer_the_state_of_their_stamp_wherever_they_arrive(procs, tmp_path):
+    # issue 24: commands used to be credited to the step in which they arrive, so an answer
+    # resent by a nudge that arrived after the next state answered that state too
+    bag = tmp_path / 'stamped'
+    sim = procs.start('arm_sim', '--ros-args', '-p', 'plant_only:=true', '-p', 'controller:=mine',
+                      '-p', 'duration:=0.2',
+                      '-p', 'real_time_factor:=0.0', '-p', f'bag:={bag}')
+    procs.start('reference', '--ros-args', '-p', 'system:=arm')
+    with Watcher(procs.domain) as watcher:
+        node = watcher.node
+        stamped = node.create_publisher(JointState, '/mine/joint_commands', 100)
+        plain = node.create_publisher(Float64MultiArray, '/mine/commands', 100)
+        dt_ns = 1_000_000
+
+        def command(step, effort):
+            msg = JointState(name=['joint1', 'joint2'], effort=effort)
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(step * dt_ns, 10**9)
+            return msg
+
+        def answer(state):
+            step = round((state.header.stamp.sec * 10**9 + state.header.stamp.nanosec) / dt_ns)
+            if step >= 2:
+                stamped.publish(command(step - 1, answer_of(step - 1)))  # a resent answer
+                stamped.publish(command(step - 2, [99.0, 99.0]))  # older than the one held
+            stamped.publish(command(step + 1, [77.0, 77.0]))  # a state not published yet
+            plain.publish(Float64MultiArray(data=[55.0, 55.0]))  # refused: stamped ones came
+            # the answer, in the order of the plant's inputs reversed: names say which is which
+            msg = command(step, answer_of(step)[::-1])
+            msg.name = ['joint2', 'joint1']
+            stamped.publish(msg)
+        node.create_subscription(JointState, '/joint_states', answer, 100)
+        watcher.spin_until(lambda: sim.poll() is not None, timeout=180, what='the run')
+    output = procs.output(sim)
+    assert sim.returncode == 0, output
+    assert '200 fresh commands, 0 late, 0 missing' in output
+    assert 'stale (answers older than the one held)' in output
+    assert 'rejected a message on /mine/joint_commands' in output  # the future stamp
+    assert 'rejected a message on /mine/commands' in output
+    run = read_run(str(bag), require_reference=False)
+    expected = np.array([answer_of(step) for step in range(200)])
+    assert np.array_equal(run.effort, expected)
+    commands = run.commands['mine']
+    assert np.array_equal(commands.time, run.time)  # one answer a step, at its state's stamp
+    assert np.array_equal(commands.values, expected)

@@ -43,6 +43,19 @@ def commands_topic(controller: str) -> str:
     return f'/{controller}/commands'
 
 
+def joint_commands_topic(controller: str) -> str:
+    """
+    Topic of a controller's stamped effort commands (sensor_msgs/JointState).
+
+    ``header.stamp`` is the stamp of the state the command answers, so the
+    plant credits it to that step wherever it arrives; ``name`` lists the
+    actuated joints and ``effort`` their efforts (position and velocity
+    empty), the command convention of topic-based ros2_control hardware.
+    Not a bag topic: bags keep every command on ``commands_topic``.
+    """
+    return f'/{controller}/joint_commands'
+
+
 def state_topic(controller: str) -> str:
     """Topic of a controller's internals."""
     return f'/{controller}/state'
@@ -114,6 +127,11 @@ def joint_state(t_ns: int, names: Sequence[str], position, velocity, effort):
                                 position=np.ascontiguousarray(position, dtype=float),
                                 velocity=np.ascontiguousarray(velocity, dtype=float),
                                 effort=np.ascontiguousarray(effort, dtype=float))
+
+
+def joint_command(t_ns: int, names: Sequence[str], effort):
+    """Build a stamped command: the efforts of joints ``names`` for the state at ``t_ns``."""
+    return joint_state(t_ns, names, (), (), effort)
 
 
 def trajectory(t_ns: int, names: Sequence[str], position, velocity, acceleration):
@@ -239,6 +257,11 @@ def stamp_problem(stamp) -> Optional[str]:
     if stamp.sec < 0 or not 0 <= stamp.nanosec < NS_PER_S:
         return f'stamp {stamp.sec} s {stamp.nanosec} ns is not a simulation time'
     return None
+
+
+def joint_command_problem(names, effort) -> Optional[str]:
+    """Check a stamped command: a finite effort per named joint (position, velocity unused)."""
+    return joint_values_problem(names, effort=effort)
 
 
 def same_joints_problem(names: Sequence[str], expected: Sequence[str]) -> Optional[str]:

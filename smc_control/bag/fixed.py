@@ -78,6 +78,11 @@ def joint_states(names: Sequence[str]) -> FixedMessage:
                         ('position', 'velocity', 'effort'))
 
 
+def joint_commands(names: Sequence[str]) -> FixedMessage:
+    """Return the stamped command layout of these actuated joints (effort only)."""
+    return FixedMessage(contract.joint_command(0, names, [0.0] * len(names)), ('effort',))
+
+
 def reference(names: Sequence[str]) -> FixedMessage:
     """Return the /reference layout of these joints (one point, no effort)."""
     zeros = [0.0] * len(names)

@@ -331,7 +331,7 @@ def _run_config(path, raw) -> tuple:
                        f'{safe_yaml.shown(loop)}: only {contract.CONTINUOUS} (or none) is known')
     params = document.get('params', {})
     try:
-        resolved = config.build(system, documents=[params])
+        resolved = config.build(system, documents=[params], outside=True)
     except config.ConfigError as error:
         raise BagError(f'{contract.RUN_CONFIG} of bag {path} is not a valid configuration: '
                        f'{error}') from None

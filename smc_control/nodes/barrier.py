@@ -179,12 +179,13 @@ class StepBarrier:
             missing.append(f'the recorder matched to the loop ({RECORDER_PROGRESS})')
         return missing
 
-    def wait_for_discovery(self, executor, active: str, activatable, stopped,
+    def wait_for_discovery(self, executor, active: str, commanded, activatable, stopped,
                            recorder_topics=None) -> None:
         """
         Wait until the active controller and the reference are discovered.
 
-        ``activatable()`` says whether the active controller's lifecycle
+        ``commanded()`` says whether the active controller's commands, plain
+        or stamped, have a publisher; ``activatable()`` whether its lifecycle
         service is discovered (true for a plain node, which has none);
         ``recorder_topics``, when given, must each have the recorder as a subscriber.
         """
@@ -192,8 +193,9 @@ class StepBarrier:
         start = time.monotonic()
         while not stopped():
             missing = [what for what, ready in (
-                (f'a publisher of {contract.commands_topic(active)}',
-                 node.count_publishers(contract.commands_topic(active)) > 0),
+                (f'a publisher of {contract.commands_topic(active)} or '
+                 f'{contract.joint_commands_topic(active)}',
+                 commanded()),
                 (f'the lifecycle service of {active}', activatable()),
                 (f'a publisher of {contract.REFERENCE}',
                  node.count_publishers(contract.REFERENCE) > 0),

@@ -2,9 +2,10 @@
 Controller node: one controller of the numpy core between /joint_states and its commands.
 
 Subscribes ``/joint_states`` and ``/reference``, pairs them by stamp, calls the
-controller once per state and publishes ``/<name>/commands`` (the effort, in
-joint order: the ros2_control forward_command_controller convention) and
-``/<name>/state`` (the internals, labelled in layout.dim).  Gains are
+controller once per state and publishes ``/<name>/joint_commands`` (the effort
+of each actuated joint, stamped with the state it answers:
+``contract.joint_commands_topic``) and ``/<name>/state`` (the internals,
+labelled in layout.dim).  Gains are
 parameters, validated on every change; structural ones are read-only.
 
 A managed node (``rclpy.lifecycle``): configured at start, it is inactive until
@@ -81,12 +82,12 @@ class ControllerNode(LifecycleNode):
         self._held_references = collections.deque(maxlen=HELD)
         self.state_wire = fixed.joint_states(self.names)
         self.reference_wire = fixed.reference(self.names)
-        self.command_wire = fixed.float_array(system.n_inputs)
+        self.command_wire = fixed.joint_commands(system.actuated_joints)
         labels = self.controller.labels
         self.internals_wire = fixed.float_array(len(labels), labels)
         self.rejects = wire.Rejects(self.get_logger())
         name = self.get_name()
-        self.commands_pub = publisher(self, Float64MultiArray, contract.commands_topic(name))
+        self.commands_pub = publisher(self, JointState, contract.joint_commands_topic(name))
         self.state_pub = publisher(self, Float64MultiArray, contract.state_topic(name))
         subscription(self, JointState, contract.JOINT_STATES, self._on_state, raw=True)
         subscription(self, JointTrajectory, contract.REFERENCE, self._on_reference, raw=True)
@@ -236,7 +237,7 @@ class ControllerNode(LifecycleNode):
             x = self.states[t_ns]
             effort, internals = self.controller.update(contract.seconds(t_ns), x,
                                                        self.references[t_ns])
-            command = self.command_wire.encode(None, effort.tolist())
+            command = self.command_wire.encode(t_ns, effort.tolist())
             self.commands_pub.publish(command)
             state = None
             if self.state_pub.get_subscription_count() > 0:  # a publish costs a step's worth

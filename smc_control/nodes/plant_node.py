@@ -27,6 +27,15 @@ clock times ``real_time_factor`` and apply the latest valid command
 (``smc_control.nodes.supervisor`` counts fresh, late and missing commands, and
 zeroes the effort when the watchdog trips).
 
+Crediting.  A controller answers with stamped commands (sensor_msgs/JointState
+on ``/<controller>/joint_commands``, ``contract.joint_commands_topic``: the
+package's controllers) or plain ones (Float64MultiArray on
+``/<controller>/commands``).  A stamped command answers the step of its stamp
+wherever it arrives: a resent answer that arrives a step late answers nothing
+new, and a stamp of no published state is rejected.  A plain command answers
+the step during which it arrives.  Once a controller has stamped commands,
+plain ones on its topic are rejected.
+
 Effort field.  When /joint_states of step k is published, the effort of step
 k is not decided yet, so the live message carries the effort applied over the
 previous step.  Bags (``-p bag:=DIR`` here, or the ``recorder``) store the
@@ -118,6 +127,10 @@ class PlantNode(Node):
         self.n_joints = len(self.names)
         self.state_wire = fixed.joint_states(self.names)
         self.command_wire = fixed.float_array(system.n_inputs)
+        self.actuated = list(system.actuated_joints)
+        self.joint_command_wire = fixed.joint_commands(self.actuated)
+        #: the controllers whose commands are stamped: their plain ones are not taken
+        self.stamped = set()
         self.reference_wire = fixed.reference(self.names)
         self.stats_wire = fixed.float_array(len(STAT_LABELS), STAT_LABELS)
         self.internals_wires = {}  # per controller, learnt from its first valid message
@@ -233,6 +246,8 @@ class PlantNode(Node):
         self.controller_names.append(name)
         subscription(self, Float64MultiArray, contract.commands_topic(name),
                      lambda data: self._on_command(name, data), raw=True)
+        subscription(self, JointState, contract.joint_commands_topic(name),
+                     lambda data: self._on_joint_command(name, data), raw=True)
         if self.bag is not None:
             subscription(self, Float64MultiArray, contract.state_topic(name),
                          lambda data: self._on_controller_state(name, data), raw=True)
@@ -274,12 +289,20 @@ class PlantNode(Node):
                              f'(t = {self._t_ns(max(self.step, 0)) * 1e-9:.4f} s)')
         return step
 
+    def _command_publishers(self, name: str) -> int:
+        """Count the publishers of ``name``'s commands, plain and stamped; note the stamped."""
+        stamped = self.count_publishers(contract.joint_commands_topic(name))
+        if stamped:
+            self.stamped.add(name)
+        return stamped + self.count_publishers(contract.commands_topic(name))
+
     def _missing(self, name: str):
         """Return why controller ``name`` cannot be swapped in now, or None."""
-        topic = contract.commands_topic(name)
-        if name != 'none' and self.count_publishers(topic) == 0:
-            return (f'no publisher on {topic}: start the controller {name!r} first (it '
-                    'publishes std_msgs/Float64MultiArray efforts there)')
+        if name != 'none' and self._command_publishers(name) == 0:
+            return (f'no publisher on {contract.commands_topic(name)} nor on '
+                    f'{contract.joint_commands_topic(name)}: start the controller {name!r} '
+                    'first (it publishes std_msgs/Float64MultiArray or stamped '
+                    'sensor_msgs/JointState efforts there)')
         return None
 
     def _apply_switch(self, executor):
@@ -364,22 +387,63 @@ class PlantNode(Node):
 
     # incoming -----------------------------------------------------------------------------
     def _on_command(self, name, data):
+        """Take a plain command: it answers the step during which it arrives."""
         self.callbacks_served += 1
         arrival = time.monotonic()
-        fast = self.command_wire.decode(data)  # our controllers' layout
+        topic = contract.commands_topic(name)
+        if name in self.stamped:
+            return self.rejects(topic, f'{name} answers with stamped commands on '
+                                f'{contract.joint_commands_topic(name)}: a plain one is not taken')
+        fast = self.command_wire.decode(data)  # the bag's layout
         if fast is not None:
             values = fast[1][0]
         else:  # another publisher's: the full deserializer, None for malformed bytes
             msg, data = wire.take(data, Float64MultiArray)  # data: as decoders read it
             values = None if msg is None else msg.data
-        reason = self.supervisor.offer(name, values, self.step, arrival)
+        self._take_command(name, topic, values, self.step, arrival, data)
+
+    def _on_joint_command(self, name, data):
+        """Take a stamped command: it answers the step of its stamp."""
+        self.callbacks_served += 1
+        arrival = time.monotonic()
+        topic = contract.joint_commands_topic(name)
+        fast = self.joint_command_wire.decode(data)  # the package's controllers' layout
+        if fast is not None:
+            t_ns, (values,) = fast
+            problem = contract.joint_command_problem(self.actuated, values)
+        else:
+            msg = wire.deserialize(data, JointState)
+            if msg is None:
+                return self.rejects(topic, 'not a JointState')
+            problem = (contract.joint_command_problem(msg.name, msg.effort)
+                       or contract.same_joints_problem(msg.name, self.actuated)
+                       or contract.stamp_problem(msg.header.stamp))
+            t_ns, names = contract.stamp_ns(msg.header.stamp), list(msg.name)
+            if problem is None:
+                values = [float(msg.effort[names.index(joint)]) for joint in self.actuated]
+        if problem:
+            return self.rejects(topic, problem)
+        step = contract.step_of(t_ns, self.config.dt)
+        if self._t_ns(step) != t_ns or step > self.step:
+            return self.rejects(topic, f'stamp {t_ns * 1e-9:.9f} s is no published state '
+                                f'(the newest is step {self.step})')
+        self.stamped.add(name)
+        if self.supervisor.outdated(name, step):  # counted: a newer answer is held
+            return
+        self._take_command(name, topic, values, step, arrival,
+                           self.command_wire.encode(None, values))
+
+    def _take_command(self, name, topic, values, step, arrival, recorded):
+        """Offer a decoded command that answers ``step``; record it (bag layout: ``recorded``)."""
+        reason = self.supervisor.offer(name, values, step, arrival)
         if reason:  # a rejected command answers no step: lockstep waits for a valid one
-            return self.rejects(contract.commands_topic(name), reason)
-        self.barrier.heard(name, 'commands')
-        if self.tick_due and name == self.active:
-            self._tick()  # the step's answer is in: the loop is idle until the next step
-        # only valid commands reach the bag, as the integrator
-        self._record_answer(name, contract.commands_topic(name), data)
+            return self.rejects(topic, reason)
+        if step == self.step:
+            self.barrier.heard(name, 'commands')
+            if self.tick_due and name == self.active:
+                self._tick()  # the step's answer is in: the loop is idle until the next step
+        # only valid commands reach the bag, as the integrator, at the step they answer
+        self._record_answer(contract.commands_topic(name), recorded, step)
 
     def _on_controller_state(self, name, data):
         self.callbacks_served += 1
@@ -399,14 +463,14 @@ class PlantNode(Node):
         if problem:
             return self.rejects(topic, problem)
         self.barrier.heard(name, 'state')
-        self._record_answer(name, topic, data)
+        self._record_answer(topic, data, self.step)
 
-    def _record_answer(self, name, topic, data):
-        """Record controller ``name``'s answer on ``topic``, once: a nudge may bring it again."""
-        answer = (self.step, bytes(data))
+    def _record_answer(self, topic, data, step):
+        """Record an answer to ``step`` on ``topic``, once: a nudge may bring it again."""
+        answer = (step, bytes(data))
         if self.recorded_answers.get(topic) != answer:
             self.recorded_answers[topic] = answer
-            self._record_raw(topic, contract.ARRAY_TYPE, data, self.step)
+            self._record_raw(topic, contract.ARRAY_TYPE, data, step)
 
     def _on_reference(self, data):
         self.callbacks_served += 1
@@ -493,11 +557,14 @@ class PlantNode(Node):
         if not self.lockstep:
             self._activate_first(executor, wait=False)
         self._check_namesakes()
-        count = self.count_publishers(contract.commands_topic(self.active))
+        count = self._command_publishers(self.active)
         if self.supervisor.observe_publishers(count):
-            self.get_logger().warn(f'{count} publishers on '
-                                   f'{contract.commands_topic(self.active)}: commands from '
-                                   'all of them are applied', throttle_duration_sec=10.0)
+            taken = ('its plain commands are rejected' if self.active in self.stamped
+                     else 'commands from all of them are applied')
+            self.get_logger().warn(f'{count} publishers on the active command topics '
+                                   f'({contract.commands_topic(self.active)}, '
+                                   f'{contract.joint_commands_topic(self.active)}): {taken}',
+                                   throttle_duration_sec=10.0)
 
     def _check_namesakes(self):
         """Count the nodes of this plant's name and namespace; say loudly when not alone."""
@@ -562,9 +629,9 @@ class PlantNode(Node):
         if self.lockstep and self.active != 'none':
             name = self.active
             topics = [contract.JOINT_STATES, contract.REFERENCE, contract.CLOCK,
-                      contract.commands_topic(name)]
+                      contract.commands_topic(name), contract.joint_commands_topic(name)]
             self.barrier.wait_for_discovery(
-                executor, name,
+                executor, name, lambda: self._command_publishers(name) > 0,
                 lambda: not self.manager.managed(name) or self.manager.ready(name),
                 self._stopped, topics if self.wait_for_recorder else None)
         if not self._stopped():
@@ -660,6 +727,8 @@ class PlantNode(Node):
             p50, p90, p99 = (1e3 * latencies.quantile(q) for q in (0.5, 0.9, 0.99))
             text += (f'; command latency p50 {p50:.3f} ms, p90 {p90:.3f} ms, p99 {p99:.3f} ms,'
                      f' max {1e3 * latencies.maximum:.3f} ms')
+        if s.stale:
+            text += f'; {s.stale} stale (answers older than the one held)'
         if s.most_publishers > 1:
             text += f'; up to {s.most_publishers} publishers on the active command topic'
         others = self.rejects.summary()

@@ -7,10 +7,14 @@ appear (``/joint_states``, ``/reference``, ``/clock``, ``/run_config``,
 every ``*/commands``, ``*/state``, ``*/active_controller``, ``*/loop_stats``),
 stores their serialized bytes with log time = simulation time (the header
 stamp where there is one, else the latest /clock), and closes the bag on
-SIGINT or SIGTERM.  The live /joint_states carries the effort of the previous
-step (see ``plant_node``); the recorder writes each JointState when the next
-one arrives, with the effort that message reports, so the bag follows the
-contract: the effort applied over the step starting at the stamp.
+SIGINT or SIGTERM.  A controller's stamped commands (``*/joint_commands``,
+``contract.joint_commands_topic``) are recorded as the bag contract has
+every command: a Float64MultiArray on ``*/commands``, in the joint order of
+/joint_states, at the stamp of the state they answer.  The live
+/joint_states carries the effort of the previous step (see ``plant_node``);
+the recorder writes each JointState when the next one arrives, with the
+effort that message reports, so the bag follows the contract: the effort
+applied over the step starting at the stamp.
 
 Every message is decoded and checked against the contract's rules before it
 is recorded; a topic is recorded only with the type the contract gives it.
@@ -58,6 +62,10 @@ TYPES = {contract.JOINT_STATE_TYPE: JointState, contract.TRAJECTORY_TYPE: JointT
          contract.ARRAY_TYPE: Float64MultiArray, contract.CLOCK_TYPE: Clock,
          contract.STRING_TYPE: String, contract.DIAGNOSTICS_TYPE: DiagnosticArray}
 SUFFIXES = ('/commands', '/state', '/active_controller', '/loop_stats')
+#: stamped commands: recorded on the ``*/commands`` of the same controller
+STAMPED = '/joint_commands'
+#: stamped commands held until their state arrives (a recorder behind the loop)
+MAX_EARLY = 1000
 #: the topics a lockstep plant needs recorded from its first step, besides every controller's
 LOOP = (contract.JOINT_STATES, contract.REFERENCE, contract.CLOCK)
 #: /tf is left to rosbag2 on a full ROS install: tf2_msgs, which a subscription needs, is not
@@ -86,6 +94,8 @@ class RecorderNode(Node):
         #: per stamped topic: states or points kept, lost in transit, repeated, the last stamp
         self.kept, self.lost, self.repeated, self.last_stamp = {}, {}, {}, {}
         self.progress_pub = None  # created once ready()
+        #: stamped commands received before their state: (stamp, topic, bag topic, message)
+        self.early = []
         self.progress_wire = fixed.clock()  # a message a step: the template's bytes, restamped
         self.subscribed, self.mistyped = {}, set()
         self._discover()
@@ -100,10 +110,10 @@ class RecorderNode(Node):
         may have none: the plant subscribes to every controller's commands).
         """
         matched = {topic: sub.get_publisher_count() for topic, sub in self.subscribed.items()
-                   if topic in LOOP or topic.endswith(('/commands', '/state'))}
+                   if topic in LOOP or topic.endswith(('/commands', '/state', STAMPED))}
         return (all(matched.get(topic, 0) > 0 for topic in LOOP)
                 and any(count > 0 for topic, count in matched.items()
-                        if topic.endswith('/commands'))
+                        if topic.endswith(('/commands', STAMPED)))
                 and all(count >= self.count_publishers(topic)
                         for topic, count in matched.items()))
 
@@ -114,9 +124,11 @@ class RecorderNode(Node):
 
     def _discover(self):
         for topic, types in self.get_topic_names_and_types():
-            if topic in self.subscribed or not (topic in FIXED or topic.endswith(SUFFIXES)):
+            if topic in self.subscribed or not (topic in FIXED
+                                                or topic.endswith(SUFFIXES + (STAMPED,))):
                 continue
-            msgtype = contract.topic_type(topic)
+            stamped = topic.endswith(STAMPED)
+            msgtype = contract.JOINT_STATE_TYPE if stamped else contract.topic_type(topic)
             if msgtype not in types:
                 if topic not in self.mistyped:
                     self.mistyped.add(topic)
@@ -125,11 +137,16 @@ class RecorderNode(Node):
                 continue
             offers = self.get_publishers_info_by_topic(topic)
             qos = LATCHED_QOS if contract.latched(topic) else STEP_QOS
-            self.subscribed[topic] = subscription(
-                self, TYPES[msgtype], topic,
-                lambda data, t=topic, m=msgtype: self._on(t, m, data), qos, raw=True)
+            if stamped:
+                recorded = topic[:-len(STAMPED)] + '/commands'
+                callback = (lambda data, t=topic, r=recorded: self._on_stamped(t, r, data))
+            else:
+                recorded = topic
+                callback = (lambda data, t=topic, m=msgtype: self._on(t, m, data))
+            self.subscribed[topic] = subscription(self, TYPES[msgtype], topic, callback, qos,
+                                                  raw=True)
             # as rosbag2 does: the bag keeps the QoS each publisher offers
-            self.bag.offer(topic, [bag_qos(info.qos_profile) for info in offers])
+            self.bag.offer(recorded, [bag_qos(info.qos_profile) for info in offers])
 
     def _on(self, topic, msgtype, data):
         if self.bag is None:
@@ -155,6 +172,8 @@ class RecorderNode(Node):
                 else:  # the state in between was lost: the effort of the held one is unknown
                     self.unattributed += 1
             self.held = msg
+            if self.early:
+                self._write_answered()
         elif msgtype == contract.TRAJECTORY_TYPE:
             t_ns = contract.stamp_ns(msg.header.stamp)
             if self._keep(topic, t_ns):
@@ -163,6 +182,48 @@ class RecorderNode(Node):
             if topic == contract.RUN_CONFIG:
                 self.period_ns = _period_ns(msg.data) or self.period_ns
             self.bag.write_raw(topic, msgtype, self.clock_ns, data)
+
+    def _on_stamped(self, topic, recorded, data):
+        """Record a stamped command on ``recorded`` (``*/commands``) at its state's stamp."""
+        if self.bag is None:
+            return
+        msg = wire.deserialize(data, JointState)
+        problem = 'not a JointState' if msg is None else (
+            contract.joint_command_problem(msg.name, msg.effort)
+            or contract.stamp_problem(msg.header.stamp))
+        if problem:
+            return self.rejects(topic, problem)
+        self.early.append((contract.stamp_ns(msg.header.stamp), topic, recorded, msg))
+        if len(self.early) > MAX_EARLY:  # answers to states that never come: not kept
+            t_ns, topic, _, _ = self.early.pop(0)
+            self.rejects(topic, f'stamp {t_ns * 1e-9:.9f} s: no such state received')
+        self._write_answered()
+
+    def _write_answered(self):
+        """
+        Record the stamped commands whose state has been received, in its joint order.
+
+        A command answers a state, so it waits here for that state, which a
+        recorder behind the loop receives after it; one that names other
+        joints than the state is rejected.
+        """
+        newest = self.last_stamp.get(contract.JOINT_STATES)
+        if newest is None or self.held is None:
+            return
+        waiting = []
+        for entry in self.early:
+            t_ns, topic, recorded, msg = entry
+            if t_ns > newest:
+                waiting.append(entry)
+                continue
+            names = list(msg.name)
+            joints = [joint for joint in self.held.name if joint in names]
+            if len(joints) != len(names):
+                self.rejects(topic, f"joints {names[:20]} are not all the state's")
+            elif self._keep(topic, t_ns):  # a resent answer is recorded once
+                effort = [float(msg.effort[names.index(joint)]) for joint in joints]
+                self.bag.write(recorded, t_ns, Float64MultiArray(data=effort))
+        self.early = waiting
 
     def _keep(self, topic, t_ns) -> bool:
         """
@@ -210,6 +271,8 @@ class RecorderNode(Node):
         bag, self.bag = self.bag, None
         if bag is None:
             return
+        for t_ns, topic, _, _ in self.early:
+            self.rejects(topic, f'stamp {t_ns * 1e-9:.9f} s: no such state received')
         held, self.held = self.held, None
         self.get_logger().info(f'recorded {self.counts()}')
         if self.unattributed:

@@ -3,10 +3,13 @@ Which effort the plant applies each step, and how the commands behaved (no ROS).
 
 The plant node offers every command it receives here.  A command with the
 wrong length or a non-finite value is rejected and never reaches the
-integrator.  A valid command is *fresh* for step k when it arrives after the
-state of step k was published (in lockstep the plant waits for it); otherwise
-the latest valid command of the active controller is held and the step counts
-as *late*, or as *missing* when that controller has sent nothing yet.  After
+integrator.  A valid command answers a step: a stamped one the step of its
+stamp, a plain one the step during which it arrives (the state of step k is
+out, that of k+1 is not).  It is *fresh* for step k when it answers k (in
+lockstep the plant waits for it); otherwise the latest valid command of the
+active controller is held and the step counts as *late*, or as *missing* when
+that controller has sent nothing yet.  A stamped command older than the one
+held (a resent answer that arrived after the next) is *stale*: counted, not held.  After
 ``watchdog_periods`` steps without a command the watchdog applies zero effort
 until commands return.  Command latencies are kept in a fixed-size
 histogram (:class:`LatencyHistogram`), so an endless run uses bounded memory.
@@ -79,6 +82,7 @@ class EffortSupervisor:
     extra: int = 0
     namesakes: int = 1
     watchdog_trips: int = 0
+    stale: int = 0
     publishers: int = 0
     most_publishers: int = 0
     latencies: LatencyHistogram = field(default_factory=LatencyHistogram)
@@ -95,9 +99,17 @@ class EffortSupervisor:
         self.most_publishers = max(self.most_publishers, count)
         return count > 1
 
+    def outdated(self, controller: str, step: int) -> bool:
+        """Say (and count) whether a command answering ``step`` is older than the one held."""
+        held = self.latest.get(controller)
+        if held is not None and step < held.step:
+            self.stale += 1
+            return True
+        return False
+
     def offer(self, controller: str, data, step: int, arrival: float) -> Optional[str]:
         """
-        Store a command received during ``step``; return the reason if it is rejected.
+        Store a command that answers ``step``; return the reason if it is rejected.
 
         ``data`` is the command's values, or None for bytes that decode to no command.
         """
