@@ -60,8 +60,10 @@ def one_round(way: str, directory: str, index: int, domain: int):
             ask_at = T if way == 'asked at T' else T - 0.5
             while now[0] < ask_at and plant.poll() is None:
                 executor.spin_once(timeout_sec=0.01)
-            set_controller(node, '/arm_sim', 'rbf_smc', executor=executor,
-                           at=T if way == '--at T' else -1.0)
+            ok, reason = set_controller(node, '/arm_sim', 'rbf_smc', executor=executor,
+                                        at=T if way == '--at T' else -1.0)
+            if not ok:
+                print(f'{way}, round {index + 1}: refused: {reason}', file=sys.stderr)
         plant.wait(timeout=300)
     finally:
         node.destroy_node()

@@ -218,11 +218,11 @@ def test_lockstep_runs_stay_bit_identical_under_a_flood_of_invalid_messages(proc
             flooding.set()
             flooder = threading.Thread(target=flood)
             flooder.start()
-            # lockstep paced to 10 s of wall time: the flood has matched the plant well before
-            # the run ends (a loaded host took over 2 s), and the pace changes nothing of what
-            # lockstep computes
+            # lockstep paced to 5 s of wall time: the flood has matched the plant before the
+            # run ends (a loaded host took over 2 s; the output checked below says it did),
+            # and the pace changes nothing of what lockstep computes
             sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=0.5',
-                              '-p', 'real_time_factor:=0.05', '-p', f'bag:={bag}')
+                              '-p', 'real_time_factor:=0.1', '-p', f'bag:={bag}')
             code = procs.wait(sim, timeout=180)
             flooding.clear()
             flooder.join()

@@ -171,10 +171,17 @@ class StepBarrier:
                                   f'for {waited:.1f} s (peer_timeout)')
 
     def recorder_missing(self, topics) -> list:
-        """Say what the recorder lacks: subscriptions to ``topics``, or its readiness."""
+        """
+        Say what the recorder lacks: subscriptions to ``topics``, or its readiness.
+
+        A topic without a publisher has nothing to record (a controller's
+        plain or stamped commands: it sends one of them).
+        """
         node = self.node
-        missing = [f'the recorder on {topic}' for topic in topics if not any(
-            info.node_name == RECORDER for info in node.get_subscriptions_info_by_topic(topic))]
+        missing = [f'the recorder on {topic}' for topic in topics
+                   if node.count_publishers(topic) and not any(
+                       info.node_name == RECORDER
+                       for info in node.get_subscriptions_info_by_topic(topic))]
         if node.count_publishers(RECORDER_PROGRESS) == 0:  # published once all are matched
             missing.append(f'the recorder matched to the loop ({RECORDER_PROGRESS})')
         return missing

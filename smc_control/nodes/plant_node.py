@@ -131,6 +131,8 @@ class PlantNode(Node):
         self.joint_command_wire = fixed.joint_commands(self.actuated)
         #: the controllers whose commands are stamped: their plain ones are not taken
         self.stamped = set()
+        #: the controllers whose plain commands are subscribed to
+        self.plain = set()
         self.reference_wire = fixed.reference(self.names)
         self.stats_wire = fixed.float_array(len(STAT_LABELS), STAT_LABELS)
         self.internals_wires = {}  # per controller, learnt from its first valid message
@@ -240,12 +242,15 @@ class PlantNode(Node):
         return f'/{self.get_name()}/loop_stats'
 
     def _subscribe(self, name):
-        """Subscribe to controller ``name``'s commands (and internals, when recording)."""
+        """
+        Subscribe to controller ``name``'s stamped commands (and internals, when recording).
+
+        Its plain commands are subscribed to once they have a publisher
+        (``_command_publishers``): each subscription costs the loop's every wait.
+        """
         if name in ('none', '') or name in self.controller_names:
             return
         self.controller_names.append(name)
-        subscription(self, Float64MultiArray, contract.commands_topic(name),
-                     lambda data: self._on_command(name, data), raw=True)
         subscription(self, JointState, contract.joint_commands_topic(name),
                      lambda data: self._on_joint_command(name, data), raw=True)
         if self.bag is not None:
@@ -290,11 +295,21 @@ class PlantNode(Node):
         return step
 
     def _command_publishers(self, name: str) -> int:
-        """Count the publishers of ``name``'s commands, plain and stamped; note the stamped."""
+        """
+        Count the publishers of ``name``'s commands, plain and stamped.
+
+        Note a controller that has stamped ones; subscribe to its plain ones
+        once they have a publisher.
+        """
         stamped = self.count_publishers(contract.joint_commands_topic(name))
         if stamped:
             self.stamped.add(name)
-        return stamped + self.count_publishers(contract.commands_topic(name))
+        plain = self.count_publishers(contract.commands_topic(name))
+        if plain and name not in self.plain:
+            self.plain.add(name)
+            subscription(self, Float64MultiArray, contract.commands_topic(name),
+                         lambda data: self._on_command(name, data), raw=True)
+        return stamped + plain
 
     def _missing(self, name: str):
         """Return why controller ``name`` cannot be swapped in now, or None."""
@@ -408,9 +423,9 @@ class PlantNode(Node):
         arrival = time.monotonic()
         topic = contract.joint_commands_topic(name)
         fast = self.joint_command_wire.decode(data)  # the package's controllers' layout
-        if fast is not None:
+        problem = None  # the fast path's joints are the template's; the values are checked
+        if fast is not None:  # with every command's (``EffortSupervisor.offer``)
             t_ns, (values,) = fast
-            problem = contract.joint_command_problem(self.actuated, values)
         else:
             msg = wire.deserialize(data, JointState)
             if msg is None:
@@ -430,11 +445,14 @@ class PlantNode(Node):
         self.stamped.add(name)
         if self.supervisor.outdated(name, step):  # counted: a newer answer is held
             return
-        self._take_command(name, topic, values, step, arrival,
-                           self.command_wire.encode(None, values))
+        self._take_command(name, topic, values, step, arrival, None)
 
     def _take_command(self, name, topic, values, step, arrival, recorded):
-        """Offer a decoded command that answers ``step``; record it (bag layout: ``recorded``)."""
+        """
+        Offer a decoded command that answers ``step``; record it.
+
+        ``recorded``: its bytes in the bag's layout (None: encoded from ``values``).
+        """
         reason = self.supervisor.offer(name, values, step, arrival)
         if reason:  # a rejected command answers no step: lockstep waits for a valid one
             return self.rejects(topic, reason)
@@ -443,7 +461,10 @@ class PlantNode(Node):
             if self.tick_due and name == self.active:
                 self._tick()  # the step's answer is in: the loop is idle until the next step
         # only valid commands reach the bag, as the integrator, at the step they answer
-        self._record_answer(contract.commands_topic(name), recorded, step)
+        if self.bag is not None:
+            if recorded is None:
+                recorded = self.command_wire.encode(None, values)
+            self._record_answer(contract.commands_topic(name), recorded, step)
 
     def _on_controller_state(self, name, data):
         self.callbacks_served += 1
