@@ -117,6 +117,28 @@ def test_segments_split_at_switches(tmp_path, bags):
     assert 'segment rbf_smc: t = 1.500 .. 2.999 s' in done.stdout
 
 
+def test_a_command_recorded_late_is_read_at_the_step_it_answers(tmp_path, bags):
+    # a live recording writes a stamped answer that arrived a step late at the step it
+    # answers, after the next step's messages: the bag's commands are out of log-time order,
+    # and the reader (rosbags, which merges by log time) puts it back in place
+    run = read_run(str(bags['smc']))
+    commands = run.commands['smc']
+    order = list(range(len(commands.time)))
+    order[10], order[11] = 11, 10
+    path = tmp_path / 'late'
+    with BagWriter(str(path)) as bag:
+        for k, t in enumerate(run.time):
+            t_ns = int(round(t * 1e9))
+            bag.write(contract.JOINT_STATES, t_ns, contract.joint_state(
+                t_ns, run.joint_names, run.position[k], run.velocity[k], run.effort[k]))
+        for k in order:
+            bag.write('/smc/commands', int(round(commands.time[k] * 1e9)),
+                      contract.float_array(commands.values[k]))
+    late = read_run(str(path), require_reference=False).commands['smc']
+    assert np.array_equal(late.time, commands.time)
+    assert np.array_equal(late.values, commands.values)
+
+
 def test_steps_missing_from_a_bag_are_counted_per_topic_and_said(tmp_path, bags):
     # a recording that lost states and commands in transit (a realtime recorder under load)
     import yaml
