@@ -296,7 +296,9 @@ def test_recording_killed_by_sigkill_is_recovered(procs, tmp_path):
 def test_two_plants_of_one_name_say_so_and_their_bags_report_it(procs, tmp_path):
     # issue 25: they applied each other's commands, exited 0 and analyzed as healthy
     first, second = tmp_path / 'first', tmp_path / 'second'
-    sims = [procs.start('arm_sim', '--ros-args', '-p', 'mode:=realtime', '-p', 'duration:=2.0',
+    # 4 s: each checks its namesakes once a second, and discovery between two processes
+    # took over 2 s on a loaded host (a fresh-clone run's 2 s plants never saw each other)
+    sims = [procs.start('arm_sim', '--ros-args', '-p', 'mode:=realtime', '-p', 'duration:=4.0',
                         '-p', f'bag:={bag}') for bag in (first, second)]
     for sim in sims:
         procs.wait(sim, timeout=120)
