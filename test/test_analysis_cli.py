@@ -97,15 +97,21 @@ def test_time_window(bags):
     assert run.time[0] == pytest.approx(1.0) and run.time[-1] == pytest.approx(2.0)
 
 
+def write_state(bag, run, k):
+    """Write step ``k`` of ``run``'s states to ``bag``; return its stamp [ns]."""
+    t_ns = int(round(run.time[k] * 1e9))
+    bag.write(contract.JOINT_STATES, t_ns, contract.joint_state(
+        t_ns, run.joint_names, run.position[k], run.velocity[k], run.effort[k]))
+    return t_ns
+
+
 def test_segments_split_at_switches(tmp_path, bags):
     # a recording with a switch: splice the smc run, then announce rbf_smc at t = 1.5 s
     run = read_run(str(bags['smc']))
     path = tmp_path / 'switched'
     with BagWriter(str(path)) as bag:
-        for k, t in enumerate(run.time):
-            t_ns = int(round(t * 1e9))
-            bag.write(contract.JOINT_STATES, t_ns, contract.joint_state(
-                t_ns, run.joint_names, run.position[k], run.velocity[k], run.effort[k]))
+        for k in range(len(run.time)):
+            t_ns = write_state(bag, run, k)
             bag.write(contract.REFERENCE, t_ns, contract.trajectory(
                 t_ns, run.joint_names, run.ref_position[k], run.ref_velocity[k],
                 run.ref_acceleration[k]))
@@ -127,10 +133,8 @@ def test_a_command_recorded_late_is_read_at_the_step_it_answers(tmp_path, bags):
     order[10], order[11] = 11, 10
     path = tmp_path / 'late'
     with BagWriter(str(path)) as bag:
-        for k, t in enumerate(run.time):
-            t_ns = int(round(t * 1e9))
-            bag.write(contract.JOINT_STATES, t_ns, contract.joint_state(
-                t_ns, run.joint_names, run.position[k], run.velocity[k], run.effort[k]))
+        for k in range(len(run.time)):
+            write_state(bag, run, k)
         for k in order:
             bag.write('/smc/commands', int(round(commands.time[k] * 1e9)),
                       contract.float_array(commands.values[k]))
@@ -152,8 +156,7 @@ def test_steps_missing_from_a_bag_are_counted_per_topic_and_said(tmp_path, bags)
         for k, t in enumerate(run.time):
             t_ns = int(round(t * 1e9))
             if k not in lost_states:
-                bag.write(contract.JOINT_STATES, t_ns, contract.joint_state(
-                    t_ns, run.joint_names, run.position[k], run.velocity[k], run.effort[k]))
+                write_state(bag, run, k)
             bag.write(contract.REFERENCE, t_ns, contract.trajectory(
                 t_ns, run.joint_names, run.ref_position[k], run.ref_velocity[k],
                 run.ref_acceleration[k]))
