@@ -354,8 +354,8 @@ def test_multi_process_launch_file_runs_as_written(workspace, tmp_path):
     # the plant waited for the recorder and never ran ahead of it: nothing was lost
     assert len(run.time) == 2000 and np.all(np.diff(run.time) == pytest.approx(1e-3))
     assert len(run.commands['computed_torque'].time) == 2000
-    assert np.isfinite(run.ref_position).all()
     recorder = output(processes, len(processes) - 1)
+    assert np.isfinite(run.ref_position).all(), output(processes, 1) + recorder
     assert '/joint_states: 2000 kept, 0 lost in transit' in recorder, recorder
     settings = recorded_settings(tmp_path / 'multi')
     assert (settings['duration'], settings['plant_only']) == (2.0, True)

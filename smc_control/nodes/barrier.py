@@ -34,8 +34,10 @@ RECORDER = 'recorder'
 RECORDER_PROGRESS = f'/{RECORDER}/progress'
 #: steps a lockstep plant may run ahead of its recorder: below the topics' depth of 100
 RECORDER_WINDOW = 50
-#: wall seconds a peer's writer waits, before its first message, to reach the recorder
-DELIVERY_WAIT = 2.0
+#: wall seconds a peer's writer waits, before its first message, to reach the recorder (its
+#: side of a match can come seconds after the recorder's on a loaded host; a lockstep plant
+#: waits for the peer meanwhile)
+DELIVERY_WAIT = 5.0
 
 
 def reaches_recorder(node, publisher) -> bool:
