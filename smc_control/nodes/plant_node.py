@@ -423,21 +423,18 @@ class PlantNode(Node):
         arrival = time.monotonic()
         topic = contract.joint_commands_topic(name)
         fast = self.joint_command_wire.decode(data)  # the package's controllers' layout
-        problem = None  # the fast path's joints are the template's; the values are checked
-        if fast is not None:  # with every command's (``EffortSupervisor.offer``)
+        if fast is not None:  # the template's joints; the values are checked by ``offer``
             t_ns, (values,) = fast
         else:
             msg = wire.deserialize(data, JointState)
-            if msg is None:
-                return self.rejects(topic, 'not a JointState')
-            problem = (contract.joint_command_problem(msg.name, msg.effort)
-                       or contract.same_joints_problem(msg.name, self.actuated)
-                       or contract.stamp_problem(msg.header.stamp))
+            problem = 'not a JointState' if msg is None else (
+                contract.joint_command_problem(msg.name, msg.effort)
+                or contract.same_joints_problem(msg.name, self.actuated)
+                or contract.stamp_problem(msg.header.stamp))
+            if problem:
+                return self.rejects(topic, problem)
             t_ns, names = contract.stamp_ns(msg.header.stamp), list(msg.name)
-            if problem is None:
-                values = [float(msg.effort[names.index(joint)]) for joint in self.actuated]
-        if problem:
-            return self.rejects(topic, problem)
+            values = [float(msg.effort[names.index(joint)]) for joint in self.actuated]
         step = contract.step_of(t_ns, self.config.dt)
         if self._t_ns(step) != t_ns or step > self.step:
             return self.rejects(topic, f'stamp {t_ns * 1e-9:.9f} s is no published state '

@@ -195,9 +195,12 @@ class RecorderNode(Node):
             return self.rejects(topic, problem)
         self.early.append((contract.stamp_ns(msg.header.stamp), topic, recorded, msg))
         if len(self.early) > MAX_EARLY:  # answers to states that never come: not kept
-            t_ns, topic, _, _ = self.early.pop(0)
-            self.rejects(topic, f'stamp {t_ns * 1e-9:.9f} s: no such state received')
+            self._unanswered(*self.early.pop(0)[:2])
         self._write_answered()
+
+    def _unanswered(self, t_ns, topic):
+        """Reject a stamped command whose state never came."""
+        self.rejects(topic, f'stamp {t_ns * 1e-9:.9f} s: no such state received')
 
     def _write_answered(self):
         """
@@ -272,7 +275,7 @@ class RecorderNode(Node):
         if bag is None:
             return
         for t_ns, topic, _, _ in self.early:
-            self.rejects(topic, f'stamp {t_ns * 1e-9:.9f} s: no such state received')
+            self._unanswered(t_ns, topic)
         held, self.held = self.held, None
         self.get_logger().info(f'recorded {self.counts()}')
         if self.unattributed:

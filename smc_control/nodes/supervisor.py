@@ -9,9 +9,9 @@ out, that of k+1 is not).  It is *fresh* for step k when it answers k (in
 lockstep the plant waits for it); otherwise the latest valid command of the
 active controller is held and the step counts as *late*, or as *missing* when
 that controller has sent nothing yet.  A stamped command older than the one
-held (a resent answer that arrived after the next) is *stale*: counted, not held.  After
-``watchdog_periods`` steps without a command the watchdog applies zero effort
-until commands return.  Command latencies are kept in a fixed-size
+held (a resent answer that arrived after the next) is *stale*: counted, not
+held.  After ``watchdog_periods`` steps without a command the watchdog
+applies zero effort until commands return.  Command latencies are kept in a fixed-size
 histogram (:class:`LatencyHistogram`), so an endless run uses bounded memory.
 """
 
