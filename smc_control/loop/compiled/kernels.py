@@ -74,6 +74,9 @@ _inline = numba.njit(cache=bool(FOLDER), nogil=True, error_model='numpy', inline
 # inlined by numba's untyped inliner: the typed one (register_jitable's) grew the compile
 # time several times over when its functions call each other a few levels deep
 _derivative, _law = (_inline(function) for function in registry.DISPATCH)
+# a function of its own, called: the continuous loop's four stages would otherwise each
+# inline every law and model, and compiling the single-run loop took about twice as long
+_called = numba.njit(cache=bool(FOLDER), nogil=True, error_model='numpy', _nrt=False)
 
 
 @_inline
@@ -97,7 +100,7 @@ def _hold(model, t0, x, effort, p, dt, substeps, k1, k2, k3, k4, stage):
             x[i] = x[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
-@_inline
+@_called
 def _rate(model, law, named, t, x, p, nominal, gains, state, rp, rv, ra, row, dt, effort_limit,
           u, effort, internals, acc, joint_gains, out):
     """Write dx/dt at (t, x) with the law evaluated there (row ``row``: the reference at t)."""
@@ -211,6 +214,65 @@ def run(model, law, named, first, last, x, state, plant, nominal, gains, rp, rv,
     return 0, last
 
 
+@_called
+def _member(b, model, law, named, first, last, x, state, plant, nominal, gains, rp, rv, ra, dt,
+            substeps, effort_limit, state_limit, metrics_first, divergence_error,
+            envelope_every, retired, retired_at, sums, previous, envelope, running, record,
+            states, efforts, work):
+    """Run control periods first..last-1 of member b, as ``_members`` describes."""
+    n_states, n_joints, n_inputs = x.shape[1], rp.shape[1], previous.shape[1]
+    t_first = metrics_first * dt
+    xb, gb, sb, pb = x[b], gains[b], state[b], plant[b]  # a member's rows, taken once
+    u, effort, acc, joint_gains, k1, k2, k3, k4, stage, internals = _rows(
+        work[b], n_states, n_inputs, n_joints, named, n_joints)
+    error = work[b, WORK_ROWS, :n_joints]
+    squared, weighted = sums[b, 0], sums[b, 1]
+    first_sq, last_sq, last_weighted = sums[b, 2], sums[b, 3], sums[b, 4]
+    peak, variation = sums[b, 5, :n_inputs], sums[b, 6, :n_inputs]
+    for k in range(first, last):
+        t = k * dt
+        for i in range(n_joints):
+            error[i] = rp[k, i] - xb[i]
+        if envelope_every > 0 and k % envelope_every == 0:
+            for i in range(n_joints):  # element by element: an array copy needs NRT
+                envelope[k // envelope_every, b, i] = error[i]
+            running[k // envelope_every, b] = not retired[b]
+        _law(law, xb, rp, rv, ra, k, gb, named, nominal, sb, dt, u, internals, 0, acc,
+             joint_gains)
+        for i in range(n_inputs):
+            effort[i] = 0.0 if retired[b] else _saturated(u[i], effort_limit)
+        if record:
+            for i in range(n_states):
+                states[k, b, i] = xb[i]
+            for i in range(n_inputs):
+                efforts[k, b, i] = effort[i]
+        _hold(model, t, xb, effort, pb, dt, substeps, k1, k2, k3, k4, stage)
+        if not _within(xb, state_limit) and not retired[b]:
+            retired[b], retired_at[b] = True, t
+            for i in range(n_states):
+                xb[i] = 0.0
+        if k >= metrics_first:
+            for i in range(n_joints):
+                last_sq[i] = error[i] * error[i]
+                last_weighted[i] = (t - t_first) * abs(error[i])
+                if k == metrics_first:
+                    first_sq[i] = last_sq[i]
+                squared[i] += last_sq[i]
+                weighted[i] += last_weighted[i] * dt
+            for i in range(n_inputs):
+                peak[i] = np.maximum(peak[i], abs(effort[i]))
+                if k > metrics_first:
+                    variation[i] += abs(effort[i] - previous[b, i])
+                previous[b, i] = effort[i]
+        if not retired[b]:
+            for i in range(n_joints):
+                if abs(error[i]) > divergence_error:
+                    retired[b], retired_at[b] = True, t
+                    for m in range(n_states):
+                        xb[m] = 0.0
+                    break
+
+
 def _members(model, law, named, first, last, x, state, plant, nominal, gains, rp, rv, ra, dt,
              substeps, effort_limit, state_limit, metrics_first, divergence_error,
              envelope_every, retired, retired_at, sums, previous, envelope, running, record,
@@ -224,61 +286,17 @@ def _members(model, law, named, first, last, x, state, plant, nominal, gains, rp
     each); ``previous`` the last counted effort.  Periods k >= metrics_first
     count.  envelope[e, b] is the error at envelope sample e, running[e, b]
     whether the member still ran.  work[b] is member b's scratch
-    (``WORK_ROWS`` rows; the last holds its tracking error).
+    (``WORK_ROWS`` rows; the last holds its tracking error).  Each member's
+    periods are a function of their own (``_member``), called: the parallel
+    loop around them compiles the faster for it.
     """
-    members, n_states = x.shape
-    n_joints, n_inputs = rp.shape[1], previous.shape[1]
-    t_first = metrics_first * dt
-    for b in numba.prange(members):
-        xb, gb, sb, pb = x[b], gains[b], state[b], plant[b]  # a member's rows, taken once
-        u, effort, acc, joint_gains, k1, k2, k3, k4, stage, internals = _rows(
-            work[b], n_states, n_inputs, n_joints, named, n_joints)
-        error = work[b, WORK_ROWS, :n_joints]
-        squared, weighted = sums[b, 0], sums[b, 1]
-        first_sq, last_sq, last_weighted = sums[b, 2], sums[b, 3], sums[b, 4]
-        peak, variation = sums[b, 5, :n_inputs], sums[b, 6, :n_inputs]
-        for k in range(first, last):
-            t = k * dt
-            for i in range(n_joints):
-                error[i] = rp[k, i] - xb[i]
-            if envelope_every > 0 and k % envelope_every == 0:
-                for i in range(n_joints):  # element by element: an array copy needs NRT
-                    envelope[k // envelope_every, b, i] = error[i]
-                running[k // envelope_every, b] = not retired[b]
-            _law(law, xb, rp, rv, ra, k, gb, named, nominal, sb, dt, u, internals, 0, acc,
-                 joint_gains)
-            for i in range(n_inputs):
-                effort[i] = 0.0 if retired[b] else _saturated(u[i], effort_limit)
-            if record:
-                for i in range(n_states):
-                    states[k, b, i] = xb[i]
-                for i in range(n_inputs):
-                    efforts[k, b, i] = effort[i]
-            _hold(model, t, xb, effort, pb, dt, substeps, k1, k2, k3, k4, stage)
-            if not _within(xb, state_limit) and not retired[b]:
-                retired[b], retired_at[b] = True, t
-                for i in range(n_states):
-                    xb[i] = 0.0
-            if k >= metrics_first:
-                for i in range(n_joints):
-                    last_sq[i] = error[i] * error[i]
-                    last_weighted[i] = (t - t_first) * abs(error[i])
-                    if k == metrics_first:
-                        first_sq[i] = last_sq[i]
-                    squared[i] += last_sq[i]
-                    weighted[i] += last_weighted[i] * dt
-                for i in range(n_inputs):
-                    peak[i] = np.maximum(peak[i], abs(effort[i]))
-                    if k > metrics_first:
-                        variation[i] += abs(effort[i] - previous[b, i])
-                    previous[b, i] = effort[i]
-            if not retired[b]:
-                for i in range(n_joints):
-                    if abs(error[i]) > divergence_error:
-                        retired[b], retired_at[b] = True, t
-                        for m in range(n_states):
-                            xb[m] = 0.0
-                        break
+    for b in numba.prange(x.shape[0]):
+        # the index as one type: prange's is int64 where typed and uint64 where run, and
+        # each would compile a ``_member`` of its own
+        _member(np.int64(b), model, law, named, first, last, x, state, plant, nominal, gains, rp, rv, ra,
+                dt, substeps, effort_limit, state_limit, metrics_first, divergence_error,
+                envelope_every, retired, retired_at, sums, previous, envelope, running, record,
+                states, efforts, work)
 
 
 #: the batch loop, members spread over numba's threads (``numba.set_num_threads``)
@@ -288,7 +306,7 @@ run_batch = numba.njit(cache=bool(FOLDER), nogil=True, parallel=True, error_mode
 numba.config.CACHE_DIR = _numba_cache
 
 #: about how long compiling each loop takes on a 2-core machine [s] (``make install`` prints it)
-COMPILE_SECONDS = {'run': 25, '_members': 20}
+COMPILE_SECONDS = {'run': 20, '_members': 20}
 _announced = set()
 
 
