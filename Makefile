@@ -7,6 +7,8 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+#: what ``python -m smc_control.loop.compiled`` imports: installed first, so that it can start
+COMPILE_NEEDS := numpy|scipy|pyyaml|numba|llvmlite
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
 .PHONY: install test demo bench config clean
@@ -17,10 +19,13 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml smc_control/systems.py
 		$(wildcard smc_control/loop/compiled/*.py smc_control/models/*.py smc_control/controllers/*.py)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -r requirements.txt
+	$(BIN)/python -m pip install --quiet $$(grep -E '^($(COMPILE_NEEDS))==' requirements.txt)
 	$(BIN)/python -m pip install --quiet --no-deps --editable .
-	$(BIN)/python -m smc_control.loop.compiled
-	cd test/js && npm ci --no-audit --no-fund --loglevel=error  # Foxglove's readers, for the tests
+	# the compiled loops fill numba's cache while the rest installs (a wait either way)
+	$(BIN)/python -m smc_control.loop.compiled & compiling=$$!; \
+		$(BIN)/python -m pip install --quiet -r requirements.txt \
+		&& (cd test/js && npm ci --no-audit --no-fund --loglevel=error); \
+		installed=$$?; wait $$compiling && exit $$installed  # npm: Foxglove's readers, for tests
 	touch $(STAMP)
 
 test: install

@@ -293,10 +293,10 @@ def _members(model, law, named, first, last, x, state, plant, nominal, gains, rp
     for b in numba.prange(x.shape[0]):
         # the index as one type: prange's is int64 where typed and uint64 where run, and
         # each would compile a ``_member`` of its own
-        _member(np.int64(b), model, law, named, first, last, x, state, plant, nominal, gains, rp, rv, ra,
-                dt, substeps, effort_limit, state_limit, metrics_first, divergence_error,
-                envelope_every, retired, retired_at, sums, previous, envelope, running, record,
-                states, efforts, work)
+        _member(np.int64(b), model, law, named, first, last, x, state, plant, nominal, gains,
+                rp, rv, ra, dt, substeps, effort_limit, state_limit, metrics_first,
+                divergence_error, envelope_every, retired, retired_at, sums, previous,
+                envelope, running, record, states, efforts, work)
 
 
 #: the batch loop, members spread over numba's threads (``numba.set_num_threads``)
