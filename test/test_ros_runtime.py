@@ -334,8 +334,10 @@ def test_bad_commands_are_rejected_and_the_watchdog_zeroes_effort(procs, tmp_pat
     sender = CommandSender(procs.domain)
     try:
         wait_until(lambda: sender.pub.get_subscription_count() >= 1, what='the recorder')
+        # until stopped: the plant subscribes to plain commands once it has seen their
+        # publisher, which can take it seconds of its realtime run on a loaded host
         sim = procs.start('arm_sim', '--ros-args', '-p', 'plant_only:=true',
-                          '-p', 'mode:=realtime', '-p', 'duration:=4.0',
+                          '-p', 'mode:=realtime', '-p', 'duration:=0.0',
                           '-p', 'watchdog_periods:=50', '-p', f'bag:={bag}',
                           '-p', 'plant.g:=0.0')
         wait_until(lambda: sender.pub.get_subscription_count() >= 2, what='plant subscription')
@@ -349,6 +351,7 @@ def test_bad_commands_are_rejected_and_the_watchdog_zeroes_effort(procs, tmp_pat
         sender.send([1.0, 0.5], 300)
     finally:
         sender.close()
+    sim.send_signal(signal.SIGINT)
     assert procs.wait(sim, timeout=60) == 0, procs.output(sim)
     recorder.send_signal(signal.SIGINT)
     assert procs.wait(recorder, timeout=60) == 0, procs.output(recorder)
@@ -363,7 +366,7 @@ def test_bad_commands_are_rejected_and_the_watchdog_zeroes_effort(procs, tmp_pat
     run = read_run(str(bag), require_reference=False)
     assert np.all(np.isfinite(run.position)) and np.all(np.isfinite(run.effort))
     topic_counts = counts(bag)
-    assert topic_counts['/clock'] == topic_counts['/joint_states'] == 4000  # realtime: every step
+    assert topic_counts['/clock'] == topic_counts['/joint_states'] > 1000  # realtime: every step
     assert set(np.unique(run.effort[:, 0])) <= {0.0, 1.0}
     stats = run.loop_stats
     rejected = stats.column('rejected')

@@ -12,6 +12,7 @@ CDR channels with ``offered_qos_profiles`` and ``topic_type_hash`` metadata,
 and a ``rosbag2`` metadata record holding the serialized metadata.
 """
 
+from itertools import chain
 from pathlib import Path
 import struct
 
@@ -45,6 +46,19 @@ def final_name(directory: Path) -> str:
 #: an MCAP Message record's opcode, length, channel id, sequence, log time and publish time
 _MESSAGE = struct.Struct('<BQHIQQ')
 _MESSAGE_OPCODE, _MESSAGE_FIELDS = 0x05, 22
+#: a MessageIndex record's opcode, length, channel id and the length of its entries
+_INDEX = struct.Struct('<BQHI')
+_INDEX_OPCODE = 0x07
+
+
+class LeanMessageIndex(MessageIndex):
+    """``mcap``'s MessageIndex record, its entries packed at once (two calls an entry there)."""
+
+    def write(self, stream) -> None:
+        """Write the record as ``MessageIndex.write`` does, byte for byte."""
+        size = 16 * len(self.records)
+        stream.write(_INDEX.pack(_INDEX_OPCODE, 6 + size, self.channel_id, size))
+        stream.write(struct.pack(f'<{2 * len(self.records)}Q', *chain.from_iterable(self.records)))
 
 
 class LeanMcapWriter(McapFileWriter):
@@ -55,7 +69,8 @@ class LeanMcapWriter(McapFileWriter):
     own call, which made a recorded message cost several times what the
     recorder spends on it otherwise.  This one updates the same statistics,
     chunk and message index (the writer's own, mcap 1.6.0) and writes the
-    record in one piece; a test compares its files with the library's, byte
+    record in one piece, and each chunk's message index records likewise
+    (``LeanMessageIndex``); a test compares its files with the library's, byte
     for byte.
     """
 
@@ -75,8 +90,8 @@ class LeanMcapWriter(McapFileWriter):
             chunk.message_end_time = log_time
         index = chunk.message_indices.get(channel_id)
         if index is None:
-            index = chunk.message_indices[channel_id] = MessageIndex(channel_id=channel_id,
-                                                                     records=[])
+            index = chunk.message_indices[channel_id] = LeanMessageIndex(channel_id=channel_id,
+                                                                         records=[])
         buffer = chunk.record_writer._buffer
         index.records.append((log_time, buffer.tell()))
         chunk.num_messages += 1
@@ -150,9 +165,11 @@ class CrcWriter(Writer):
 
         rosbags checks that the connection is one of the bag's by comparing it
         with each, field by field, on every message; ours come from
-        ``add_connection`` of this writer.  No per-message compression here.
+        ``add_connection`` of this writer.  No per-message compression here, and
+        the message goes straight to the MCAP writer (``data``: bytes).
         """
-        self.storage.write(connection, timestamp, data)
+        storage = self.storage
+        storage.writer.add_message(storage.channels[connection.id], timestamp, data, timestamp)
         self.counts[connection.id] += 1
         if timestamp < self.min_timestamp:
             self.min_timestamp = timestamp

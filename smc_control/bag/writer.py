@@ -63,10 +63,13 @@ class BagWriter:
         try:
             return action(*args)
         except OSError as error:
-            self.abort()
-            raise BagWriteError(f'writing bag {self.path} failed: '
-                                f'{error.strerror or error}; the partial bag was '
-                                'removed') from None
+            self._failed(error)
+
+    def _failed(self, error: OSError):
+        """Remove the partial bag after a failed write and raise BagWriteError."""
+        self.abort()
+        raise BagWriteError(f'writing bag {self.path} failed: {error.strerror or error}; the '
+                            'partial bag was removed') from None
 
     def offer(self, topic: str, profiles) -> None:
         """Record ``topic`` with these offered QoS profiles (its publishers') from now on."""
@@ -88,13 +91,16 @@ class BagWriter:
         if writer is None:
             raise BagWriteError(f'bag {self.path} is closed')
         connection = self._connections.get(topic) or self.connection(topic, msgtype)
-        self._guard(writer.write, connection, int(t_ns), data)
+        try:  # ``_guard`` written out: a call less on every message of a live recording
+            writer.write(connection, int(t_ns), data)
+            if self.flush_interval is not None:
+                now = time.monotonic()
+                if now - self._flushed_at >= self.flush_interval:
+                    self._flushed_at = now
+                    writer.storage.flush()
+        except OSError as error:
+            self._failed(error)
         self.counts[topic] += 1
-        if self.flush_interval is not None:
-            now = time.monotonic()
-            if now - self._flushed_at >= self.flush_interval:
-                self._flushed_at = now
-                self._guard(self._writer.storage.flush)
 
     def write(self, topic: str, t_ns: int, message) -> None:
         """Serialize and write a typestore message."""

@@ -31,10 +31,11 @@ class LinkFrames:
         self.order = [list(joint_names).index(name) for name in names]
         robot = ElementTree.fromstring(urdf_text)
         self.moving, self.fixed = [], []
+        placements = self.data.oMf  # each element, held, follows the placements as they move
         for joint in robot.findall('joint'):
             pair = (joint.find('parent').get('link'), joint.find('child').get('link'))
-            ids = tuple(self.model.getFrameId(link) for link in pair)
-            (self.fixed if joint.get('type') == 'fixed' else self.moving).append((pair, ids))
+            frames = tuple(placements[self.model.getFrameId(link)] for link in pair)
+            (self.fixed if joint.get('type') == 'fixed' else self.moving).append((pair, frames))
 
     @property
     def pairs(self) -> List[Tuple[str, str]]:
@@ -51,22 +52,17 @@ class LinkFrames:
         q = np.asarray(position, dtype=float)[self.order]
         self._pinocchio.framesForwardKinematics(self.model, self.data, q)
 
-    def _relative(self, joints) -> List[np.ndarray]:
+    def _relative(self, joints) -> List[List[float]]:
         """Return translation and quaternion (7 numbers) of each joint's child in its parent."""
-        out = []
-        placements = self.data.oMf
-        for _, (parent, child) in joints:
-            relative = placements[parent].actInv(placements[child])
-            quaternion = self._pinocchio.Quaternion(relative.rotation).coeffs()  # x, y, z, w
-            out.append(np.concatenate((relative.translation, quaternion)))
-        return out
+        as_numbers = self._pinocchio.SE3ToXYZQUAT  # x, y, z; quaternion x, y, z, w
+        return [as_numbers(parent.actInv(child)).tolist() for _, (parent, child) in joints]
 
-    def transforms(self, position) -> List[np.ndarray]:
+    def transforms(self, position) -> List[List[float]]:
         """Return each movable joint's transform at ``position`` (the caller's joint order)."""
         self.place(position)
         return self._relative(self.moving)
 
-    def static(self) -> List[np.ndarray]:
+    def static(self) -> List[List[float]]:
         """Return each fixed joint's transform (they do not depend on the joint positions)."""
         self.place(np.zeros(self.model.nq))
         return self._relative(self.fixed)

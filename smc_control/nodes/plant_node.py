@@ -167,6 +167,7 @@ class PlantNode(Node):
         self._restoring = False
         #: a controller's command or state topic -> (step, bytes) of the last answer recorded
         self.recorded_answers = {}
+        self._stamped = (None, None)  #: the step whose stamp ``_t_ns`` gave last, and it
         self.barrier = StepBarrier(self, self.builtin_names, recording=self.bag is not None,
                                    run=run)
         if switch['switch_to']:
@@ -525,7 +526,9 @@ class PlantNode(Node):
 
     # recording ----------------------------------------------------------------------------
     def _t_ns(self, step):
-        return contract.step_ns(step, self.config.dt)
+        if step != self._stamped[0]:  # a step's stamp is asked for several times
+            self._stamped = (step, contract.step_ns(step, self.config.dt))
+        return self._stamped[1]
 
     def _clock_message(self, step) -> Clock:
         return Clock(clock=stamp_of(self._t_ns(step)))
