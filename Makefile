@@ -21,15 +21,16 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml smc_control/systems.py
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet $$(grep -E '^($(COMPILE_NEEDS))==' requirements.txt)
 	$(BIN)/python -m pip install --quiet --no-deps --editable .
-	# the compiled loops fill numba's cache while the rest installs (a wait either way)
+	# numba's cache is filled while the rest installs: both take about as long
 	$(BIN)/python -m smc_control.loop.compiled & compiling=$$!; \
 		$(BIN)/python -m pip install --quiet -r requirements.txt \
 		&& (cd test/js && npm ci --no-audit --no-fund --loglevel=error); \
 		installed=$$?; wait $$compiling && exit $$installed  # npm: Foxglove's readers, for tests
 	touch $(STAMP)
 
+# three workers on two cores: most ROS tests wait on discovery, the clock or another process
 test: install
-	$(BIN)/python -m pytest -q -n 2 --dist loadfile --durations=15 test
+	$(BIN)/python -m pytest -q -n 3 --dist loadfile --durations=15 test
 
 demo: install
 	$(BIN)/python -m smc_control.demo

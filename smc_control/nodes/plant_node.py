@@ -167,7 +167,7 @@ class PlantNode(Node):
         self._restoring = False
         #: a controller's command or state topic -> (step, bytes) of the last answer recorded
         self.recorded_answers = {}
-        self._stamped = (None, None)  #: the step whose stamp ``_t_ns`` gave last, and it
+        self._stamped = (None, None)  #: the (step, stamp) ``_t_ns`` computed last
         self.barrier = StepBarrier(self, self.builtin_names, recording=self.bag is not None,
                                    run=run)
         if switch['switch_to']:

@@ -45,8 +45,8 @@ def main(argv=None) -> int:
         for name in names:
             print(compile_one(name), flush=True)
         return 0
-    print(f'compiling the closed loops ({", ".join(names)}) side by side, about half a '
-          'minute', flush=True)
+    print(f'compiling the closed loops ({", ".join(names)}) side by side, about 20 s',
+          flush=True)
     workers = [subprocess.Popen([sys.executable, '-m', __spec__.name.rsplit('.', 1)[0], name])
                for name in names]
     return max(worker.wait() for worker in workers)
