@@ -168,6 +168,8 @@ class PlantNode(Node):
         #: a controller's command or state topic -> (step, bytes) of the last answer recorded
         self.recorded_answers = {}
         self._stamped = (None, None)  #: the (step, stamp) ``_t_ns`` computed last
+        #: a stamped controller -> the step its latest command answered (a copy: an old one)
+        self.last_stamp_step = {}
         self.barrier = StepBarrier(self, self.builtin_names, recording=self.bag is not None,
                                    run=run)
         if switch['switch_to']:
@@ -441,6 +443,7 @@ class PlantNode(Node):
             return self.rejects(topic, f'stamp {t_ns * 1e-9:.9f} s is no published state '
                                 f'(the newest is step {self.step})')
         self.stamped.add(name)
+        self.last_stamp_step[name] = step
         if self.supervisor.outdated(name, step):  # counted: a newer answer is held
             return
         self._take_command(name, topic, values, step, arrival, None)
@@ -481,6 +484,11 @@ class PlantNode(Node):
                 self.internals_wires[name] = fixed.float_array(len(msg.data), labels)
         if problem:
             return self.rejects(topic, problem)
+        # the internals follow their command; after a copy of an older answer (a nudge's) come
+        # the copied internals, already recorded at that answer's step: not this step's
+        answered = self.last_stamp_step.get(name, self.step)
+        if answered < self.step and self.recorded_answers.get(topic) == (answered, bytes(data)):
+            return
         self.barrier.heard(name, 'state')
         self._record_answer(topic, data, self.step)
 
