@@ -418,3 +418,34 @@ def test_a_lost_lifecycle_answer_is_asked_again_or_found_done(applies_first, req
         executor.shutdown()
         plant.destroy_node()
         context.try_shutdown()
+
+
+def test_a_nudges_copied_internals_are_not_recorded_at_the_next_step(graph, tmp_path):
+    # a controller answers a state the plant sent again (a nudge) with copies of its command
+    # and its internals; the internals have no stamp, and a fresh-clone run recorded the copy
+    # at the step in which it arrived, beside that step's own
+    from rosbags.highlevel import AnyReader
+    from smc_control.bag import fixed
+    from smc_control.nodes.plant_node import PlantNode
+    bag = tmp_path / 'nudged'
+    plant = graph.add(PlantNode('arm', context=graph.context, parameter_overrides=[
+        Parameter('bag', value=str(bag)), Parameter('mode', value='lockstep')]))
+    commands = fixed.joint_commands(plant.actuated)
+    internals = fixed.float_array(2)
+
+    def answer(step, values):
+        plant._on_joint_command('smc', commands.encode(step * 1_000_000, values))
+        plant._on_controller_state('smc', internals.encode(None, values))
+
+    plant.step = 0
+    answer(0, [1.0, 2.0])
+    plant.step = 1
+    answer(0, [1.0, 2.0])  # the copies, after the plant went on to step 1
+    answer(1, [3.0, 4.0])
+    plant.step = 2
+    answer(2, [3.0, 4.0])  # the same internals as the step before, legitimately: kept
+    plant.close()
+    with AnyReader([bag]) as reader:
+        recorded = [(t, list(reader.deserialize(raw, c.msgtype).data))
+                    for c, t, raw in reader.messages() if c.topic == '/smc/state']
+    assert recorded == [(0, [1.0, 2.0]), (1_000_000, [3.0, 4.0]), (2_000_000, [3.0, 4.0])]
