@@ -89,10 +89,13 @@ def _follow(domain: int, plant, duration: float) -> None:
     try:
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
+        print("simulated time: waiting for the run's /clock (arm_sim starts its nodes, and "
+              'they and this process discover each other)', file=sys.stderr, flush=True)
         progress = Progress('simulated time', total=duration, unit='sim s')
         while plant.poll() is None:
             executor.spin_once(timeout_sec=0.1)
-            progress(min(now[0] / duration, 0.999))
+            if now[0] > 0.0:  # not 0.0 % until then: the rate is measured from the first line
+                progress(min(now[0] / duration, 0.999))
         progress(1.0)
     finally:
         node.destroy_node()
