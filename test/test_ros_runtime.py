@@ -432,13 +432,14 @@ def test_standalone_recorder_writes_the_contract(procs, tmp_path):
     recorder = procs.start('recorder', '--ros-args', '-p', f'bag:={recorded}')
     # paced until stopped, and stopped once the recorder has had a second of it: DDS
     # discovery between two processes started together took over 2 s at times, and a 1 s
-    # run was over before the recorder saw it
+    # run was over before the recorder saw it (a second from the first state it reports:
+    # on a loaded host that was 2.7 s into the run)
     sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=0.0',
                       '-p', 'real_time_factor:=1.0', '-p', f'bag:={own}')
     with Watcher(procs.domain) as watcher:
         progress = watcher.watch(Clock, '/recorder/progress')
-        watcher.spin_until(lambda: progress and seconds_of(progress[-1].clock) > 1.0, sim,
-                           what='a second recorded')
+        watcher.spin_until(lambda: progress and seconds_of(progress[-1].clock)
+                           - seconds_of(progress[0].clock) > 1.0, sim, what='a second recorded')
     sim.send_signal(signal.SIGINT)
     assert procs.wait(sim, timeout=120) == 0, procs.output(sim)
     recorder.send_signal(signal.SIGINT)  # what is still in flight is simply not compared
