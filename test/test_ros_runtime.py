@@ -333,22 +333,39 @@ def test_bad_commands_are_rejected_and_the_watchdog_zeroes_effort(procs, tmp_pat
     recorder = procs.start('recorder', '--ros-args', '-p', f'bag:={recorded}')
     sender = CommandSender(procs.domain)
     try:
-        wait_until(lambda: sender.pub.get_subscription_count() >= 1, what='the recorder')
-        # until stopped: the plant subscribes to plain commands once it has seen their
-        # publisher, which can take it seconds of its realtime run on a loaded host
-        sim = procs.start('arm_sim', '--ros-args', '-p', 'plant_only:=true',
-                          '-p', 'mode:=realtime', '-p', 'duration:=0.0',
-                          '-p', 'watchdog_periods:=50', '-p', f'bag:={bag}',
-                          '-p', 'plant.g:=0.0')
-        wait_until(lambda: sender.pub.get_subscription_count() >= 2, what='plant subscription')
-        sender.send([1.0, 0.5], 200)
-        sender.send([math.nan, 0.0], 3)
-        sender.send([1.0, 0.5, 2.0], 2)
-        sender.send([math.inf, 0.0], 2)
-        for _ in range(2):  # bytes that are no Float64MultiArray at all
-            sender.pub.publish(b'\x00\x01\x00\x00\x05\x00\x00\x00')
-        time.sleep(0.5)  # silence: the watchdog trips after 50 periods
-        sender.send([1.0, 0.5], 300)
+        with Watcher(procs.domain) as watcher:
+            stats = watcher.watch(Float64MultiArray, '/arm_sim/loop_stats')
+            wait_until(lambda: sender.pub.get_subscription_count() >= 1, what='the recorder')
+            # until stopped: the plant subscribes to plain commands once it has seen their
+            # publisher, which can take it seconds of its realtime run on a loaded host
+            sim = procs.start('arm_sim', '--ros-args', '-p', 'plant_only:=true',
+                              '-p', 'mode:=realtime', '-p', 'duration:=0.0',
+                              '-p', 'watchdog_periods:=50', '-p', f'bag:={bag}',
+                              '-p', 'plant.g:=0.0')
+            wait_until(lambda: sender.pub.get_subscription_count() >= 2,
+                       what='plant subscription')
+            sender.send([1.0, 0.5], 200)
+            sender.send([math.nan, 0.0], 3)
+            sender.send([1.0, 0.5, 2.0], 2)
+            sender.send([math.inf, 0.0], 2)
+            for _ in range(2):  # bytes that are no Float64MultiArray at all
+                sender.pub.publish(b'\x00\x01\x00\x00\x05\x00\x00\x00')
+            # silence until the watchdog has tripped after the 9 rejects (50 periods without a
+            # valid command: steps, not wall time, which a loaded host stretches), then
+            # commands again until it has released (stats: ... rejected, watchdog, ...)
+
+            def after_the_rejects(watchdog, since=0):
+                return next((i for i, m in enumerate(stats) if i >= since
+                             and m.data[4] == 9.0 and m.data[5] == watchdog), None)
+            watcher.spin_until(lambda: after_the_rejects(1.0) is not None, sim, timeout=60,
+                               what='the watchdog to trip')
+            good, deadline = 200, time.monotonic() + 60
+            while after_the_rejects(0.0, after_the_rejects(1.0)) is None:
+                assert time.monotonic() < deadline, 'the watchdog did not release'
+                sender.send([1.0, 0.5], 10)
+                good += 10
+                for _ in range(200):
+                    watcher.executor.spin_once(timeout_sec=0.0)
     finally:
         sender.close()
     sim.send_signal(signal.SIGINT)
@@ -359,7 +376,7 @@ def test_bad_commands_are_rejected_and_the_watchdog_zeroes_effort(procs, tmp_pat
     recorded_run = read_run(str(recorded), require_reference=False)
     # (a generic recorder does not know the plant's input count: the two 3-value
     # commands are well-formed for it)
-    assert 0 < len(recorded_run.commands['smc'].time) <= 502
+    assert 0 < len(recorded_run.commands['smc'].time) <= good + 2
     assert 'rejected a message on /smc/commands' in procs.output(recorder)
     output = procs.output(sim)
     assert '9 rejected' in output and 'watchdog' in output
@@ -376,8 +393,9 @@ def test_bad_commands_are_rejected_and_the_watchdog_zeroes_effort(procs, tmp_pat
     tripped = np.flatnonzero(watchdog == 1.0)
     assert tripped.size > 0
     assert np.all(run.effort[np.isin(run.time, stats.time[tripped])] == 0.0)
-    # commands came back: the watchdog released and the effort returned
-    first_trip = stats.time[tripped[0]]
+    # commands came back after the trip that followed the rejects: the watchdog released
+    # and the effort returned
+    first_trip = stats.time[np.flatnonzero((watchdog == 1.0) & (rejected == 9))[0]]
     released = (stats.time > first_trip) & (watchdog == 0.0)
     assert released.any()
     assert np.any(run.effort[np.isin(run.time, stats.time[released]), 0] == 1.0)
