@@ -131,8 +131,8 @@ class CrcMcapStorage:
              'topic_type_hash': connection.digest})
 
     def write(self, connection, timestamp: int, data) -> None:
-        """Add one message (log time = publish time = ``timestamp``)."""
-        self.writer.add_message(self.channels[connection.id], timestamp, bytes(data), timestamp)
+        """Add one message (log time = publish time = ``timestamp``; ``data``: bytes-like)."""
+        self.writer.add_message(self.channels[connection.id], timestamp, data, timestamp)
 
     def flush(self) -> None:
         """Write the chunk in progress to the file now (what a killed recorder keeps)."""
@@ -165,11 +165,9 @@ class CrcWriter(Writer):
 
         rosbags checks that the connection is one of the bag's by comparing it
         with each, field by field, on every message; ours come from
-        ``add_connection`` of this writer.  No per-message compression here, and
-        the message goes straight to the MCAP writer (``data``: bytes).
+        ``add_connection`` of this writer.  No per-message compression here.
         """
-        storage = self.storage
-        storage.writer.add_message(storage.channels[connection.id], timestamp, data, timestamp)
+        self.storage.write(connection, timestamp, data)
         self.counts[connection.id] += 1
         if timestamp < self.min_timestamp:
             self.min_timestamp = timestamp

@@ -167,7 +167,7 @@ class PlantNode(Node):
         self._restoring = False
         #: a controller's command or state topic -> (step, bytes) of the last answer recorded
         self.recorded_answers = {}
-        self._stamped = (None, None)  #: the (step, stamp) ``_t_ns`` computed last
+        self._last_stamp = (None, None)  #: the (step, stamp) ``_t_ns`` computed last
         #: a stamped controller -> the step its latest command answered (a copy: an old one)
         self.last_stamp_step = {}
         self.barrier = StepBarrier(self, self.builtin_names, recording=self.bag is not None,
@@ -487,16 +487,19 @@ class PlantNode(Node):
         # the internals follow their command; after a copy of an older answer (a nudge's) come
         # the copied internals, already recorded at that answer's step: not this step's
         answered = self.last_stamp_step.get(name, self.step)
-        if answered < self.step and self.recorded_answers.get(topic) == (answered, bytes(data)):
+        if answered < self.step and self._recorded(topic, answered, data):
             return
         self.barrier.heard(name, 'state')
         self._record_answer(topic, data, self.step)
 
+    def _recorded(self, topic, step, data) -> bool:
+        """Whether ``data`` is the answer to ``step`` recorded last on ``topic``."""
+        return self.recorded_answers.get(topic) == (step, bytes(data))
+
     def _record_answer(self, topic, data, step):
         """Record an answer to ``step`` on ``topic``, once: a nudge may bring it again."""
-        answer = (step, bytes(data))
-        if self.recorded_answers.get(topic) != answer:
-            self.recorded_answers[topic] = answer
+        if not self._recorded(topic, step, data):
+            self.recorded_answers[topic] = (step, bytes(data))
             self._record_raw(topic, contract.ARRAY_TYPE, data, step)
 
     def _on_reference(self, data):
@@ -534,9 +537,9 @@ class PlantNode(Node):
 
     # recording ----------------------------------------------------------------------------
     def _t_ns(self, step):
-        if step != self._stamped[0]:  # a step's stamp is asked for several times
-            self._stamped = (step, contract.step_ns(step, self.config.dt))
-        return self._stamped[1]
+        if step != self._last_stamp[0]:  # a step's stamp is asked for several times
+            self._last_stamp = (step, contract.step_ns(step, self.config.dt))
+        return self._last_stamp[1]
 
     def _clock_message(self, step) -> Clock:
         return Clock(clock=stamp_of(self._t_ns(step)))

@@ -74,9 +74,6 @@ _inline = numba.njit(cache=bool(FOLDER), nogil=True, error_model='numpy', inline
 # inlined by numba's untyped inliner: the typed one (register_jitable's) grew the compile
 # time several times over when its functions call each other a few levels deep
 _derivative, _law = (_inline(function) for function in registry.DISPATCH)
-# a function of its own, called: the continuous loop's four stages would otherwise each
-# inline every law and model, and compiling the single-run loop took about twice as long
-_called = numba.njit(cache=bool(FOLDER), nogil=True, error_model='numpy', _nrt=False)
 
 
 @_inline
@@ -100,7 +97,9 @@ def _hold(model, t0, x, effort, p, dt, substeps, k1, k2, k3, k4, stage):
             x[i] = x[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
-@_called
+# a function of its own, called: the continuous loop's four stages would otherwise each
+# inline every law and model, and compiling the single-run loop took about twice as long
+@_loop
 def _rate(model, law, named, t, x, p, nominal, gains, state, rp, rv, ra, row, dt, effort_limit,
           u, effort, internals, acc, joint_gains, out):
     """Write dx/dt at (t, x) with the law evaluated there (row ``row``: the reference at t)."""
@@ -214,7 +213,7 @@ def run(model, law, named, first, last, x, state, plant, nominal, gains, rp, rv,
     return 0, last
 
 
-@_called
+@_loop  # called, not inlined, by the parallel loop ``_members``: see its docstring
 def _member(b, model, law, named, first, last, x, state, plant, nominal, gains, rp, rv, ra, dt,
             substeps, effort_limit, state_limit, metrics_first, divergence_error,
             envelope_every, retired, retired_at, sums, previous, envelope, running, record,
