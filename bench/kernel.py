@@ -7,8 +7,9 @@ layer, 1 kHz, RK4.  Single runs of 10 s, logging every period; a batch of
 other: the hand-written numba loop of ``compiled_reference.py`` (the limit),
 ``simulate`` and ``simulate_batch`` on the compiled loop, and both on the
 numpy loop (``SMC_CONTROL_COMPILED=0``).  Prints the median of the rounds and
-each figure as a share of the limit measured in the same rounds (goals: the
-batch at least 50 %, single runs at least 10 %).
+each figure as a share of the limit measured in the same rounds, of wall time
+and of the process's CPU time (issue 23's goals: ``simulate`` end to end at
+least 0.8 of the limit, the batch at least 0.9).
 """
 
 import os
@@ -28,9 +29,10 @@ ROUNDS = 5
 
 
 def timed(function):
-    start = time.perf_counter()
+    """Return the wall and the CPU seconds (all threads) that one call takes."""
+    wall, cpu = time.perf_counter(), time.process_time()
     function()
-    return time.perf_counter() - start
+    return np.array([time.perf_counter() - wall, time.process_time() - cpu])
 
 
 def with_numpy(function):
@@ -86,16 +88,17 @@ def main():
         if round_ < 2:  # the numpy batch takes seconds a round
             rates['numpy batch'].append(batch_steps / with_numpy(lambda: timed(ours_batch)))
     print(f'arm SMC (saturation), 1 kHz RK4; {numba.get_num_threads()} numba threads; '
-          f'median of {ROUNDS} alternating rounds')
+          f'median of {ROUNDS} alternating rounds; shares of wall and of CPU time')
     for kind, unit in (('single', 'steps/s (10 s runs, every period logged)'),
                        ('batch', f'trajectory-steps/s (batch of {BATCH}, 2 s)')):
         limit_rates = np.array(rates[f'limit {kind}'])
         print(f'{kind}: {unit}')
         for name in ('limit', 'compiled', 'numpy'):
             values = np.array(rates[f'{name} {kind}'])
-            share = np.median(values / limit_rates[:len(values)])
-            print(f'  {name:9s} {np.median(values):>13,.0f}  {100 * share:6.1f} % of the limit')
-    print('goals: compiled batch >= 50 %, compiled single >= 10 % of the limit')
+            wall, cpu = np.median(values / limit_rates[:len(values)], axis=0)
+            print(f'  {name:9s} {np.median(values[:, 0]):>13,.0f}  {100 * wall:6.1f} % wall  '
+                  f'{100 * cpu:6.1f} % CPU')
+    print('goals: compiled single >= 80 %, compiled batch >= 90 % of the limit')
 
 
 if __name__ == '__main__':

@@ -8,7 +8,9 @@ Benchmark (not a test): the closed loop through Pinocchio, and the UR5e's tracki
    set: the four ABA calls (one per RK4 stage) and the one RNEA call (the
    controller's inverse dynamics) of a period and nothing else, on the same
    models; the loop's share of that floor is the goal's measure (issue 23:
-   at least 0.5).
+   at least 0.5).  Also in the same rounds, the least Python any loop can put
+   around those calls: the law and the RK4 stage sums written out in numpy,
+   with nothing logged, checked or saturated per joint rating, and no friction.
 2. The UR5e of ``config/ur5e.yaml`` (20 % heavier than the controllers' model,
    Coulomb friction) under SMC and RBF-SMC, 10 s offline: tracking RMSE over
    t >= 2 s, peak torque and chattering (total variation of the torque per
@@ -56,17 +58,52 @@ def floor_rate(cfg, periods):
     return periods / (time.perf_counter() - start)
 
 
+def least_python_rate(cfg, periods):
+    """Return periods/s of SMC (boundary layer) and RK4 around the same calls, nothing else."""
+    import pinocchio
+    from smc_control.models.urdf_arm import UrdfArm
+    plant = UrdfArm.from_params(cfg.simulated_plant())
+    nominal = UrdfArm.from_params(cfg.plant, nominal=True)
+    model, data = plant.models[0], plant.datas[0]
+    nominal_model, nominal_data = nominal.models[0], nominal.datas[0]
+    aba, rnea = pinocchio.aba, pinocchio.rnea
+    gains = cfg.build_controller().params
+    lam, k = np.array(gains['lambda']), np.array(gains['k'])
+    layer, limit = gains['boundary_layer'], cfg.run['effort_limit']
+    h = cfg.dt
+    half, sixth = 0.5 * h, h / 6.0
+    rp, rv, ra = cfg.trajectory().sample(np.arange(periods) * h)
+    q, dq = np.zeros(plant.n_joints), np.zeros(plant.n_joints)
+    start = time.perf_counter()
+    for j in range(periods):
+        de = rv[j] - dq
+        acc = ra[j] + lam * de + k * np.clip((lam * (rp[j] - q) + de) / layer, -1.0, 1.0)
+        u = np.clip(rnea(nominal_model, nominal_data, q, dq, acc), -limit, limit)
+        a1 = aba(model, data, q, dq, u)
+        v2 = dq + half * a1
+        a2 = aba(model, data, q + half * dq, v2, u)
+        v3 = dq + half * a2
+        a3 = aba(model, data, q + half * v2, v3, u)
+        v4 = dq + h * a3
+        a4 = aba(model, data, q + h * v3, v4, u)
+        q = q + sixth * (dq + 2.0 * v2 + 2.0 * v3 + v4)
+        dq = dq + sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+    return periods / (time.perf_counter() - start)
+
+
 def loop_speed():
     analytic = config.build('arm', 'smc')
     through_urdf = config.build('urdf', 'smc', overrides={'plant.urdf': 'thesis_arm'})
     ur5e = config.build('urdf', 'smc', params_files=[UR5E])
     rates = {'analytic arm': [], 'thesis_arm.urdf (Pinocchio)': [], 'ur5e.urdf (Pinocchio)': []}
     floors = {'thesis_arm.urdf (Pinocchio)': [], 'ur5e.urdf (Pinocchio)': []}
+    least = {name: [] for name in floors}
     for _ in range(ROUNDS):
         for (name, values), cfg in zip(rates.items(), (analytic, through_urdf, ur5e)):
             values.append(rate(cfg, 3.0))
             if name in floors:
                 floors[name].append(floor_rate(cfg, 3000))
+                least[name].append(least_python_rate(cfg, 3000))
     base = np.median(rates['analytic arm'])
     print(f'loop speed, SMC at 1 kHz, median of {ROUNDS} alternating rounds:')
     for name, values in rates.items():
@@ -78,6 +115,12 @@ def loop_speed():
         share = np.median(np.array(rates[name]) / np.array(values))
         print(f'  {name:30s} floor {np.median(values):9,.0f} periods/s; the loop reaches '
               f'{share:.2f} of it')
+    print('the least Python around the same calls (the law and RK4 in numpy, nothing else):')
+    for name, values in least.items():
+        share = np.median(np.array(values) / np.array(floors[name]))
+        ours = np.median(np.array(rates[name]) / np.array(values))
+        print(f'  {name:30s} {np.median(values):9,.0f} periods/s, {share:.2f} of the floor; '
+              f'the loop reaches {ours:.2f} of it')
 
 
 def ur5e_figures():

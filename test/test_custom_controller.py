@@ -89,8 +89,10 @@ def check_pd_took_over(bag, realtime=False):
 def test_a_users_pd_node_is_swapped_in_under_lockstep_and_its_silence_ends_the_run(
         procs, tmp_path):
     bag = tmp_path / 'pd'
+    # paced at twice real time: a run until stopped that raced would keep both cores busy for
+    # the seconds pd takes to start and be swapped in
     sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=0.0', '-p', 'mode:=lockstep',
-                      '-p', 'real_time_factor:=0.0', '-p', 'peer_timeout:=3.0',
+                      '-p', 'real_time_factor:=2.0', '-p', 'peer_timeout:=3.0',
                       '-p', f'bag:={bag}')
     with Watcher(procs.domain) as watcher:
         pd = swap_in_pd(procs, watcher, sim, 1500)
