@@ -7,8 +7,10 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-#: what ``python -m smc_control.loop.compiled`` imports: installed first, so that it can start
-COMPILE_NEEDS := numpy|scipy|pyyaml|numba|llvmlite
+#: uv installs the pinned wheels in seconds where pip takes half a minute; pip installs them
+#: wherever uv cannot (its own index unreachable, a failed download)
+UV := $(BIN)/python -m uv pip install --quiet --python $(BIN)/python
+PIP := $(BIN)/python -m pip install --quiet
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
 .PHONY: install test demo bench config clean
@@ -18,14 +20,13 @@ install: $(STAMP)
 $(STAMP): requirements.txt setup.py setup.cfg package.xml smc_control/systems.py test/js/package-lock.json \
 		$(wildcard smc_control/loop/compiled/*.py smc_control/models/*.py smc_control/controllers/*.py)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet $$(grep -E '^($(COMPILE_NEEDS))==' requirements.txt)
-	$(BIN)/python -m pip install --quiet --no-deps --editable .
-	# numba's cache is filled while the rest installs: both take about as long
+	$(PIP) $$(grep -E '^uv==' requirements.txt) || echo 'uv not installed: pip installs instead'
+	$(UV) -r requirements.txt || $(PIP) -r requirements.txt
+	$(UV) --no-deps --editable . || $(PIP) --no-deps --editable .
+	# numba's cache is filled while npm installs Foxglove's readers (for the tests)
 	$(BIN)/python -m smc_control.loop.compiled & compiling=$$!; \
-		$(BIN)/python -m pip install --quiet -r requirements.txt \
-		&& (cd test/js && npm ci --no-audit --no-fund --loglevel=error); \
-		installed=$$?; wait $$compiling && exit $$installed  # npm: Foxglove's readers, for tests
+		(cd test/js && npm ci --no-audit --no-fund --loglevel=error); \
+		installed=$$?; wait $$compiling && exit $$installed
 	touch $(STAMP)
 
 # three workers on two cores: most ROS tests wait on discovery, the clock or another process
