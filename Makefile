@@ -8,9 +8,13 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 #: uv installs the pinned wheels in seconds where pip takes half a minute; pip installs them
-#: wherever uv cannot (its own index unreachable, a failed download)
-UV := $(BIN)/python -m uv pip install --quiet --python $(BIN)/python
+#: wherever uv cannot (its own index unreachable, a failed download).  Both write the
+#: wheels' bytecode: under PYTHONDONTWRITEBYTECODE (set in many containers) Python never
+#: caches it, and every process would compile numpy, rclpy and matplotlib again
+UV := $(BIN)/python -m uv pip install --quiet --compile-bytecode --python $(BIN)/python
 PIP := $(BIN)/python -m pip install --quiet
+#: this package's own bytecode, for the same reason: an editable install writes none
+BYTECODE := $(BIN)/python -m compileall -q smc_control
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
 .PHONY: install test demo bench config clean
@@ -31,9 +35,11 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml smc_control/systems.py
 
 # three workers on two cores: most ROS tests wait on discovery, the clock or another process
 test: install
+	$(BYTECODE)
 	$(BIN)/python -m pytest -q -n 3 --dist loadfile --durations=15 test
 
 demo: install
+	$(BYTECODE)
 	$(BIN)/python -m smc_control.demo
 
 config: install
