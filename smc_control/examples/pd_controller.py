@@ -26,6 +26,7 @@ Run: ``pd_controller --ros-args -p kp:=[400.0,400.0] -p kd:=[40.0,40.0]``
 import math
 import signal
 import sys
+import time
 
 # a background job of a non-interactive shell (``pd_controller ... &`` in a script) starts
 # with SIGINT ignored, and Python keeps it so: take the default back first, before the
@@ -64,16 +65,22 @@ class PDController(Node):
         self.kd = self.declare_parameter('kd', [40.0, 40.0]).value
         self.references = {}  # stamp [ns] -> {joint: (position, velocity)}
         self.rejected = 0
+        self.warned_at = {}  # topic -> when a malformed message on it was last reported
         self.commands = self.create_publisher(Float64MultiArray,
                                               f'/{self.get_name()}/commands', 10)
         self.create_subscription(JointTrajectory, '/reference', self.on_reference, 10)
         self.create_subscription(JointState, '/joint_states', self.on_state, 10)
 
     def reject(self, topic):
-        """Count a malformed message and leave it unused."""
+        """Count a malformed message and leave it unused; say so at most once a second."""
         self.rejected += 1
-        self.get_logger().warn(f'ignored a malformed message on {topic} ({self.rejected} so '
-                               'far)', throttle_duration_sec=1.0)
+        now = time.monotonic()
+        # throttled here: rclpy's throttle_duration_sec inspects the caller's stack on every
+        # call, even one it suppresses, and a flood of bad messages would take the node's time
+        if now - self.warned_at.get(topic, -math.inf) >= 1.0:
+            self.warned_at[topic] = now
+            self.get_logger().warn(f'ignored a malformed message on {topic} ({self.rejected} '
+                                   'so far)')
 
     def on_reference(self, msg: JointTrajectory):
         """Keep the reference point for its stamp (any node may publish: check it first)."""

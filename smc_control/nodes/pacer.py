@@ -7,7 +7,11 @@ wall clock; no step is skipped); a lockstep run with ``real_time_factor`` > 0 is
 that pace once each step is answered.
 """
 
+import math
 import time
+
+#: wall seconds between two warnings that the run fell behind
+WARN_PERIOD = 5.0
 
 
 class Pacer:
@@ -19,6 +23,7 @@ class Pacer:
         self.logger = logger
         self.skip_ahead = skip_ahead
         self.deadline = time.monotonic()
+        self._warned_at = -math.inf
 
     def start(self) -> float:
         """Start the clock now; return the wall time it started at."""
@@ -30,11 +35,15 @@ class Pacer:
         self.deadline += self.period
         now = time.monotonic()
         if self.skip_ahead and now > self.deadline + 10 * self.period:
-            self.logger.warn(f'falling behind real time ({now - self.deadline:.3f} s late): a '
-                             f'step takes longer than {self.period * 1e3:g} ms here, so '
-                             'simulated time now runs slower than the wall clock (no step '
-                             'is skipped; the pace restarts from now)',
-                             throttle_duration_sec=5.0)
+            # throttled here, not by rclpy: its throttle_duration_sec inspects the caller's
+            # stack on every call, even one it suppresses, and a loop that is behind cannot
+            # spare that
+            if now - self._warned_at >= WARN_PERIOD:
+                self._warned_at = now
+                self.logger.warn(f'falling behind real time ({now - self.deadline:.3f} s '
+                                 f'late): a step takes longer than {self.period * 1e3:g} ms '
+                                 'here, so simulated time now runs slower than the wall clock '
+                                 '(no step is skipped; the pace restarts from now)')
             self.deadline = now + self.period
 
     def spin_until_deadline(self, executor, stopped, served) -> None:
