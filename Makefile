@@ -7,13 +7,11 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-#: uv installs the pinned wheels in seconds where pip takes half a minute; pip installs them
-#: wherever uv cannot (its own index unreachable, a failed download).  Both write the
-#: wheels' bytecode: under PYTHONDONTWRITEBYTECODE (set in many containers) Python never
-#: caches it, and every process would compile numpy, rclpy and matplotlib again
-UV := $(BIN)/python -m uv pip install --quiet --compile-bytecode --python $(BIN)/python
-PIP := $(BIN)/python -m pip install --quiet
-#: this package's own bytecode, for the same reason: an editable install writes none
+#: what ``python -m smc_control.loop.compiled`` imports: installed first, so that it can start
+COMPILE_NEEDS := numpy|scipy|pyyaml|numba|llvmlite
+#: the package's own bytecode: an editable install writes none, and under
+#: PYTHONDONTWRITEBYTECODE (set in many containers) Python caches none either, so every
+#: process would compile the package's modules again (pip writes the wheels')
 BYTECODE := $(BIN)/python -m compileall -q smc_control
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
@@ -24,13 +22,14 @@ install: $(STAMP)
 $(STAMP): requirements.txt setup.py setup.cfg package.xml smc_control/systems.py test/js/package-lock.json \
 		$(wildcard smc_control/loop/compiled/*.py smc_control/models/*.py smc_control/controllers/*.py)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(PIP) $$(grep -E '^uv==' requirements.txt) || echo 'uv not installed: pip installs instead'
-	$(UV) -r requirements.txt || $(PIP) -r requirements.txt
-	$(UV) --no-deps --editable . || $(PIP) --no-deps --editable .
-	# numba's cache is filled while npm installs Foxglove's readers (for the tests)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet $$(grep -E '^($(COMPILE_NEEDS))==' requirements.txt)
+	$(BIN)/python -m pip install --quiet --no-deps --editable .
+	# numba's cache is filled while the rest installs: both take about as long
 	$(BIN)/python -m smc_control.loop.compiled & compiling=$$!; \
-		(cd test/js && npm ci --no-audit --no-fund --loglevel=error); \
-		installed=$$?; wait $$compiling && exit $$installed
+		$(BIN)/python -m pip install --quiet -r requirements.txt \
+		&& (cd test/js && npm ci --no-audit --no-fund --loglevel=error); \
+		installed=$$?; wait $$compiling && exit $$installed  # npm: Foxglove's readers, for tests
 	touch $(STAMP)
 
 # three workers on two cores: most ROS tests wait on discovery, the clock or another process
