@@ -18,6 +18,7 @@ from rosbags.rosbag2 import Reader
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from smc_control import config
+from smc_control.bag import contract
 from smc_control.bag.reader import read_run
 from smc_control.loop import single
 from smc_control.nodes.endpoints import LATCHED_QOS
@@ -344,6 +345,10 @@ def test_bad_commands_are_rejected_and_the_watchdog_zeroes_effort(procs, tmp_pat
                               '-p', 'plant.g:=0.0')
             wait_until(lambda: sender.pub.get_subscription_count() >= 2,
                        what='plant subscription')
+            # and the recorder subscribed to the plant's states: it finds topics on its own
+            # time, and a loaded host's recorder had none of this run's states recorded
+            watcher.spin_until(lambda: watcher.node.count_subscribers(contract.JOINT_STATES),
+                               sim, what="the recorder's subscription to the states")
             sender.send([1.0, 0.5], 200)
             sender.send([math.nan, 0.0], 3)
             sender.send([1.0, 0.5, 2.0], 2)
@@ -366,6 +371,8 @@ def test_bad_commands_are_rejected_and_the_watchdog_zeroes_effort(procs, tmp_pat
                 good += 10
                 for _ in range(200):
                     watcher.executor.spin_once(timeout_sec=0.0)
+            released = len(stats)  # 200 steps more: the recorder has matched the states by then
+            watcher.spin_until(lambda: len(stats) > released + 200, sim, what='200 more steps')
     finally:
         sender.close()
     sim.send_signal(signal.SIGINT)
