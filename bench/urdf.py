@@ -37,16 +37,20 @@ def rate(cfg, duration):
     return len(result.time) / (time.perf_counter() - start)
 
 
-def floor_rate(cfg, periods):
-    """Return periods/s of a period's Pinocchio calls alone: 4 ABA (plant), 1 RNEA (law)."""
-    import pinocchio
+def pinocchio_pair(cfg):
+    """Return Pinocchio's (model, data) of the simulated plant and of the nominal one, and n."""
     from smc_control.models.urdf_arm import UrdfArm
     plant = UrdfArm.from_params(cfg.simulated_plant())
     nominal = UrdfArm.from_params(cfg.plant, nominal=True)
-    n = plant.n_joints
+    return (plant.models[0], plant.datas[0]), (nominal.models[0], nominal.datas[0]), \
+        plant.n_joints
+
+
+def floor_rate(cfg, periods):
+    """Return periods/s of a period's Pinocchio calls alone: 4 ABA (plant), 1 RNEA (law)."""
+    import pinocchio
+    (model, data), (nominal_model, nominal_data), n = pinocchio_pair(cfg)
     q, dq, tau = np.full(n, 0.1), np.full(n, 0.2), np.full(n, 0.3)
-    model, data = plant.models[0], plant.datas[0]
-    nominal_model, nominal_data = nominal.models[0], nominal.datas[0]
     aba, rnea = pinocchio.aba, pinocchio.rnea
     start = time.perf_counter()
     for _ in range(periods):
@@ -61,11 +65,7 @@ def floor_rate(cfg, periods):
 def least_python_rate(cfg, periods):
     """Return periods/s of SMC (boundary layer) and RK4 around the same calls, nothing else."""
     import pinocchio
-    from smc_control.models.urdf_arm import UrdfArm
-    plant = UrdfArm.from_params(cfg.simulated_plant())
-    nominal = UrdfArm.from_params(cfg.plant, nominal=True)
-    model, data = plant.models[0], plant.datas[0]
-    nominal_model, nominal_data = nominal.models[0], nominal.datas[0]
+    (model, data), (nominal_model, nominal_data), n = pinocchio_pair(cfg)
     aba, rnea = pinocchio.aba, pinocchio.rnea
     gains = cfg.build_controller().params
     lam, k = np.array(gains['lambda']), np.array(gains['k'])
@@ -73,7 +73,7 @@ def least_python_rate(cfg, periods):
     h = cfg.dt
     half, sixth = 0.5 * h, h / 6.0
     rp, rv, ra = cfg.trajectory().sample(np.arange(periods) * h)
-    q, dq = np.zeros(plant.n_joints), np.zeros(plant.n_joints)
+    q, dq = np.zeros(n), np.zeros(n)
     start = time.perf_counter()
     for j in range(periods):
         de = rv[j] - dq

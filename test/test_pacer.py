@@ -16,7 +16,7 @@ class Said:
         self.warnings.append((text, options))
 
 
-def test_a_run_far_behind_restarts_its_pace_and_says_so_once_per_warn_period():
+def test_a_run_far_behind_restarts_its_pace_and_says_so_once_per_warn_period(monkeypatch):
     said = Said()
     paced = Pacer(0.001, said, skip_ahead=True)
     for _ in range(200):  # 200 steps, each found a second behind its deadline
@@ -27,7 +27,7 @@ def test_a_run_far_behind_restarts_its_pace_and_says_so_once_per_warn_period():
     assert len(said.warnings) == 1
     text, options = said.warnings[0]
     assert 'falling behind real time' in text and options == {}
-    paced._warned_at -= pacer.WARN_PERIOD  # a warn period later, behind again: said again
+    monkeypatch.setattr(pacer, 'WARN_PERIOD', 0.0)  # a warn period later, behind: said again
     paced.deadline = time.monotonic() - 1.0
     paced.next_step()
     assert len(said.warnings) == 2
