@@ -20,15 +20,17 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 install: $(STAMP)
 
 $(STAMP): requirements.txt setup.py setup.cfg package.xml smc_control/systems.py test/js/package-lock.json \
-		$(wildcard smc_control/loop/compiled/*.py smc_control/models/*.py smc_control/controllers/*.py)
+		$(wildcard smc_control/loop/compiled/*.py smc_control/models/*.py smc_control/models/*.cpp \
+		smc_control/controllers/*.py)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet $$(grep -E '^($(COMPILE_NEEDS))==' requirements.txt)
 	$(BIN)/python -m pip install --quiet --no-deps --editable .
-	# numba's cache is filled while the rest installs: both take about as long
+	# numba's cache is filled while the rest installs (then the Pinocchio bridge is built)
 	$(BIN)/python -m smc_control.loop.compiled & compiling=$$!; \
 		$(BIN)/python -m pip install --quiet -r requirements.txt \
-		&& (cd test/js && npm ci --no-audit --no-fund --loglevel=error); \
+		&& (cd test/js && npm ci --no-audit --no-fund --loglevel=error) \
+		&& $(BIN)/python -m smc_control.models.pinocchio_bridge; \
 		installed=$$?; wait $$compiling && exit $$installed  # npm: Foxglove's readers, for tests
 	touch $(STAMP)
 

@@ -8,9 +8,11 @@ Benchmark (not a test): the closed loop through Pinocchio, and the UR5e's tracki
    set: the four ABA calls (one per RK4 stage) and the one RNEA call (the
    controller's inverse dynamics) of a period and nothing else, on the same
    models; the loop's share of that floor is the goal's measure (issue 23:
-   at least 0.5).  Also in the same rounds, the least Python any loop can put
-   around those calls: the law and the RK4 stage sums written out in numpy,
-   with nothing logged, checked or saturated per joint rating, and no friction.
+   at least 0.5).  Each loop runs on the numpy loop and on the compiled one
+   (which reaches Pinocchio through ``models.pinocchio_bridge``).  Also in the
+   same rounds, the least Python any loop can put around those calls: the
+   law and the RK4 stage sums written out in numpy, with nothing logged,
+   checked or saturated per joint rating, and no friction.
 2. The UR5e of ``config/ur5e.yaml`` (20 % heavier than the controllers' model,
    Coulomb friction) under SMC and RBF-SMC, 10 s offline: tracking RMSE over
    t >= 2 s, peak torque and chattering (total variation of the torque per
@@ -31,7 +33,9 @@ UR5E = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
                     'ur5e.yaml')
 
 
-def rate(cfg, duration):
+def rate(cfg, duration, loop):
+    """Return control steps/s of a run on ``loop``: '0' the numpy loop, '1' the compiled one."""
+    os.environ['SMC_CONTROL_COMPILED'] = loop
     start = time.perf_counter()
     result = single.simulate(cfg, duration=duration)
     return len(result.time) / (time.perf_counter() - start)
@@ -95,32 +99,39 @@ def loop_speed():
     analytic = config.build('arm', 'smc')
     through_urdf = config.build('urdf', 'smc', overrides={'plant.urdf': 'thesis_arm'})
     ur5e = config.build('urdf', 'smc', params_files=[UR5E])
-    rates = {'analytic arm': [], 'thesis_arm.urdf (Pinocchio)': [], 'ur5e.urdf (Pinocchio)': []}
-    floors = {'thesis_arm.urdf (Pinocchio)': [], 'ur5e.urdf (Pinocchio)': []}
-    least = {name: [] for name in floors}
+    urdfs = {'thesis_arm.urdf (Pinocchio)': through_urdf, 'ur5e.urdf (Pinocchio)': ur5e}
+    runs = {'analytic arm': analytic, **urdfs}
+    loops = {'0': 'numpy loop', '1': 'compiled loop'}
+    rate(analytic, 0.01, '1')  # numba and the cached loop loaded before the rounds
+    rates = {(name, loop): [] for name in runs for loop in loops}
+    floors = {name: [] for name in urdfs}
+    least = {name: [] for name in urdfs}
     for _ in range(ROUNDS):
-        for (name, values), cfg in zip(rates.items(), (analytic, through_urdf, ur5e)):
-            values.append(rate(cfg, 3.0))
+        for name, cfg in runs.items():
+            for loop in loops:
+                rates[name, loop].append(rate(cfg, 3.0, loop))
             if name in floors:
                 floors[name].append(floor_rate(cfg, 3000))
                 least[name].append(least_python_rate(cfg, 3000))
-    base = np.median(rates['analytic arm'])
-    print(f'loop speed, SMC at 1 kHz, median of {ROUNDS} alternating rounds:')
-    for name, values in rates.items():
-        print(f'  {name:30s} {np.median(values):9,.0f} steps/s  ({np.median(values) / base:.2f}x '
-              'the analytic arm)')
-    print('the URDF loops against the floor their Pinocchio calls set (4 ABA + 1 RNEA a '
-          'period, same rounds):')
+    print(f'loop speed, SMC at 1 kHz, 3 s runs, median of {ROUNDS} alternating rounds:')
+    for loop, label in loops.items():
+        base = np.median(rates['analytic arm', loop])
+        for name in runs:
+            values = rates[name, loop]
+            print(f'  {label:13s} {name:30s} {np.median(values):9,.0f} steps/s  '
+                  f'({np.median(values) / base:.2f}x the analytic arm)')
+    print('the URDF loops against the floor their Pinocchio calls set from Python (4 ABA + 1 '
+          'RNEA a period, same rounds; issue 23: at least 0.5):')
     for name, values in floors.items():
-        share = np.median(np.array(rates[name]) / np.array(values))
-        print(f'  {name:30s} floor {np.median(values):9,.0f} periods/s; the loop reaches '
-              f'{share:.2f} of it')
+        shares = ', '.join(f'{label} {np.median(np.array(rates[name, loop]) / values):.2f}'
+                           for loop, label in loops.items())
+        print(f'  {name:30s} floor {np.median(values):9,.0f} periods/s; {shares} of it')
     print('the least Python around the same calls (the law and RK4 in numpy, nothing else):')
     for name, values in least.items():
         share = np.median(np.array(values) / np.array(floors[name]))
-        ours = np.median(np.array(rates[name]) / np.array(values))
+        ours = np.median(np.array(rates[name, '0']) / np.array(values))
         print(f'  {name:30s} {np.median(values):9,.0f} periods/s, {share:.2f} of the floor; '
-              f'the loop reaches {ours:.2f} of it')
+              f'the numpy loop reaches {ours:.2f} of it')
 
 
 def ur5e_figures():

@@ -179,3 +179,24 @@ def json_safe(value):
 def write_json(target: str, value, force: bool = False) -> str:
     """Write ``value`` (made JSON-safe) as indented JSON to a new file ``target``."""
     return write_text(target, json.dumps(json_safe(value), indent=2), force)
+
+
+def cache_folder(kind: str, version: str, base: Optional[str] = None) -> str:
+    """
+    Return a writable folder for version ``version`` of compiled code of ``kind``.
+
+    Under ``base`` if given, else the user's cache (``XDG_CACHE_HOME`` or
+    ~/.cache)/smc_control/``kind``; the temporary directory where that cannot be
+    written; '' where neither can.
+    """
+    home = os.environ.get('XDG_CACHE_HOME') or os.path.join(os.path.expanduser('~'), '.cache')
+    bases = [base or os.path.join(home, 'smc_control', kind),
+             os.path.join(tempfile.gettempdir(), f'smc_control-{kind}-{os.getuid()}')]
+    for folder in (os.path.join(b, version) for b in bases):
+        try:
+            os.makedirs(folder, exist_ok=True)
+        except OSError:
+            continue
+        if os.access(folder, os.W_OK):
+            return folder
+    return ''

@@ -78,6 +78,9 @@ def test_colcon_build_installs_the_ros2_run_layout(workspace):
     site = prefix / 'lib' / SITE / 'site-packages'
     modules = {path.relative_to(ROOT) for path in (Path(ROOT) / 'smc_control').rglob('*.py')}
     assert modules <= {path.relative_to(site) for path in site.rglob('*.py')}
+    # and the C++ the package builds on first use (the Pinocchio bridge)
+    sources = {path.relative_to(ROOT) for path in (Path(ROOT) / 'smc_control').rglob('*.cpp')}
+    assert sources and sources <= {path.relative_to(site) for path in site.rglob('*.cpp')}
     for launch in os.listdir(os.path.join(ROOT, 'launch')):
         assert (prefix / 'share' / 'smc_control' / 'launch' / launch).is_file()
     probe = subprocess.run(

@@ -29,6 +29,13 @@ RUNS = [
     ('pendulum', 'smc', {'smc.switching': 'implicit_tde', 'plant.disturbance': True}),
     ('arm', 'backstepping', {'backstepping.switching': 'implicit_tde', 'plant.model': 'p_vector',
                              'plant.friction': True, 'plant.disturbance': True}),
+    # URDF arms through Pinocchio (the bridge): damping, Coulomb friction, disturbance, 6 joints
+    ('urdf', 'smc', {'plant.urdf': 'thesis_arm'}),
+    ('urdf', 'smc', {'plant.urdf': 'ur5e', 'plant.mass_scale': 1.2, 'plant.friction': True,
+                     'smc.switching': 'saturation'}),
+    ('urdf', 'backstepping', {'plant.urdf': 'liu_arm', 'plant.disturbance': True,
+                              'plant.friction': True}),
+    ('urdf', 'computed_torque', {'plant.urdf': 'ur5e', 'plant.disturbance': True}),
 ]
 SIGNALS = ('state', 'command', 'effort', 'internals')
 
@@ -113,12 +120,18 @@ def test_the_cache_folder_is_named_by_the_compiled_sources(monkeypatch, tmp_path
     assert loops._cache_directory().startswith(tempfile.gettempdir())
 
 
-@pytest.mark.parametrize('system, controller, overrides', RUNS[1:5] + RUNS[-3:-1])
+@pytest.mark.parametrize('system, controller, overrides', RUNS[1:5] + RUNS[10:12] + RUNS[13:15])
 def test_batches_equal_the_numpy_loop_serial_or_threaded(monkeypatch, system, controller,
                                                          overrides):
     cfg = config.build(system, controller, overrides=overrides)
     rng = np.random.default_rng(3)
-    if system == 'arm':  # light to heavy arms: some leave the 1 rad error bound
+    if system == 'urdf':  # light to heavy arms, more or less friction: some overshoot
+        plants = [{'mass_scale': float(a), 'friction_coeff': float(b)}
+                  for a, b in rng.uniform([0.5, 0.0], [2.0, 0.5], (40, 2))]
+        gains = [{'k': [float(v)] * len(cfg.system.joint_names)}
+                 for v in rng.uniform(0.1, 10.0, 40)]
+        bound = 1.03  # the reference starts 1 rad away
+    elif system == 'arm':  # light to heavy arms: some leave the 1 rad error bound
         plants = [{'m1': float(a), 'm2': float(b)} for a, b in rng.uniform(0.2, 4.0, (40, 2))]
         name = {'smc': 'k', 'computed_torque': 'kp', 'backstepping': 'c2'}[controller]
         gains = [{name: [float(v), 5.0]} for v in rng.uniform(1.0, 30.0, 40)]
@@ -141,7 +154,7 @@ def test_batches_equal_the_numpy_loop_serial_or_threaded(monkeypatch, system, co
 
 @pytest.mark.parametrize('system, controller, overrides', [
     ('arm', 'rbf_smc', {}), ('arm', 'smc', {'smc.switching': 'tanh'}),
-    ('pendulum', 'rbf_smc', {}), ('cartpole', 'smc', {}), ('urdf', 'smc', {})])
+    ('pendulum', 'rbf_smc', {}), ('cartpole', 'smc', {}), ('urdf', 'rbf_smc', {})])
 def test_runs_without_a_compiled_form_take_the_numpy_loop(system, controller, overrides):
     cfg = config.build(system, controller, overrides=overrides)
     assert compiled.plan(cfg.system.build_model(cfg.plant), cfg.build_controller()) is None
@@ -208,10 +221,15 @@ def test_unknown_codes_raise_and_never_run_another_law():
                   np.empty((steps, 2)))
         with pytest.raises(ValueError, match='no compiled'):
             compiled.run(plan, plant, refs, steps, arrays, controller.name)
-        # inside the loop, where numba's threads cannot raise, an unknown code gives NaN:
-        # a non-finite command (law) or state (model) at the first period, nothing else
+        # inside the loop, where numba's threads cannot raise, an unknown code gives NaN: a
+        # non-finite command at the first period, nothing else (the law's nominal model is
+        # dispatched by the model's code too), and so does each dispatch run as plain Python
+        out = np.zeros(4)
+        registry.derivative(model_code, 0.0, np.ones(4), np.ones(2), plan.plant[0], out)
+        registry.inverse_dynamics(model_code, np.ones(4), np.ones(2), plan.nominal[0], out[:2])
+        assert np.isnan(out).all() == (model_code == 99)
         status, k = kernels.run(model_code, law_code, plan.named, 0, steps, plant.state.copy(),
-                                plan.state[0], plan.plant[0], plan.nominal, plan.gains[0],
-                                *refs, cfg.dt, 1, 1e6, 1e6, *arrays, 1,
+                                plan.state[0], plan.plant[0], plan.nominal[0], plan.gains[0],
+                                *refs, cfg.dt, 1, np.full(2, 1e6), 1e6, *arrays, 1,
                                 np.empty((kernels.WORK_ROWS, 4)))
-        assert (status, k) == ((1, 0) if law_code == 99 else (2, 0))
+        assert (status, k) == (1, 0)

@@ -172,8 +172,9 @@ class PerJoint:
             return cls
         params = tuple(replace(p, default=(p.default[0],) * n, length=None)
                        if p.kind == 'float_list' else p for p in cls.PARAMS)
+        # law_of: the class whose law this one states (the compiled loop's registry knows it)
         return type(cls.__name__, (cls,), {'PARAMS': params, 'n_joints': n,
-                                           '__doc__': cls.__doc__})
+                                           '__doc__': cls.__doc__, 'law_of': cls})
 
     def internals(self, **signals) -> Dict[str, np.ndarray]:
         """Return the internals: per-joint signals split into their joints, the others as given."""

@@ -117,8 +117,12 @@ class InvertedPendulum:
                              self.disturbance_amplitude, self.disturbance_omega, np.cos, np.sin)
         return np.stack((x[..., 1], accel), axis=-1)
 
-    def compiled_params(self) -> np.ndarray:
-        """Return the pendulum as the compiled loop reads it: g, mc, m, l, D, omega per row."""
+    def compiled_params(self, members: int = 1) -> np.ndarray:
+        """
+        Return the pendulum as the compiled loop reads it: g, mc, m, l, D, omega per row.
+
+        One row serves every member where the pendulum is the same for all ``members``.
+        """
         columns = np.broadcast_arrays(*self._constants, self.disturbance_amplitude,
                                       self.disturbance_omega)
         return np.stack([np.asarray(c, dtype=float) for c in columns], axis=-1).reshape(-1, 6)

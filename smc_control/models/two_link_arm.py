@@ -169,9 +169,11 @@ class TwoLinkArm:
         out[..., 0], out[..., 1] = tau1, tau2
         return out
 
-    def compiled_params(self) -> np.ndarray:
+    def compiled_params(self, members: int = 1) -> np.ndarray:
         """
         Return the arm as the compiled loop reads it (``loop.compiled``), a row a member.
+
+        One row serves every member where the arm is the same for all ``members``.
 
         Columns: p1..p5, g, then friction (on, coefficient) and disturbance (on, amplitude).
         """

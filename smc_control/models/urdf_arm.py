@@ -20,7 +20,10 @@ parse with a message and goes on): only revolute, prismatic and fixed joints,
 finite non-negative masses and finite inertias, one serial chain, no DTD.
 ``g``, ``mass_scale``, ``friction_coeff`` and ``disturbance_amplitude`` may be
 arrays of shape (B,): every method then evaluates B arms on states of shape
-(B, 2 n), one Pinocchio model per member.
+(B, 2 n), one Pinocchio model per member.  The compiled loop's form of the
+arm (``compiled_params``, :func:`accelerations_into` and
+:func:`inverse_dynamics_into`) calls the same Pinocchio functions through
+``pinocchio_bridge`` and gives the same numbers.
 """
 
 import contextlib
@@ -35,6 +38,7 @@ import xml.etree.ElementTree as ElementTree
 
 import numpy as np
 
+from . import pinocchio_bridge
 from ..descriptions import path_of, shipped
 from ..inputs import check_regular, NotARegularFile, open_regular
 from ..parameters import Param
@@ -380,3 +384,57 @@ class UrdfArm:
         else:
             tau = self._each(self._pinocchio.rnea, q, dq, ddq)
         return tau + self.damping * dq if self._has_damping else tau
+
+    def compiled_params(self, members: int = 1):
+        """
+        Return the arm as the compiled loop reads it, a row a member; None without the bridge.
+
+        Columns: the bridge's ABA and RNEA (addresses), the member's arm (a
+        handle: a model and data of its own, so members can run in parallel
+        threads), n, whether there is friction, disturbance (on, amplitude),
+        whether there is damping, then damping (n) and Coulomb friction (n).
+        """
+        if len(self.models) not in (1, members) or pinocchio_bridge.library() is None:
+            return None
+        if len(getattr(self, 'bridged', ())) != members:
+            models = self.models * members if len(self.models) == 1 else self.models
+            #: the bridge's copies of the models, one per member, alive as long as this arm
+            self.bridged = [pinocchio_bridge.NativeArm(model) for model in models]
+        n = self.n_joints
+        coulomb = np.broadcast_to(self.coulomb, (members, n))
+        amplitude = np.broadcast_to(self.disturbance_amplitude, (members,))
+        friction = float(self._has_damping or self._has_coulomb)
+        return np.array([[arm.aba, arm.rnea, float(arm.handle), n, friction,
+                          float(self._has_disturbance), amplitude[b], float(self._has_damping),
+                          *self.damping, *coulomb[b]] for b, arm in enumerate(self.bridged)])
+
+
+def accelerations_into(t, x, u, p, out):
+    """
+    Write dx/dt = [dq, ABA(q, dq, tau - F - tau_d)] into out (3.81), as ``UrdfArm.derivative``.
+
+    p is a row of ``UrdfArm.compiled_params``: the compiled loop's form of the
+    arm, with the terms evaluated in the order the numpy loop evaluates them.
+    """
+    n = int(p[3])
+    friction, disturbance = p[4] != 0.0, p[5] != 0.0
+    load = p[6] * math.sin(t) if disturbance else 0.0
+    for i in range(n):
+        dq = x[n + i]
+        out[i] = dq
+        total = 0.0
+        if friction:
+            total = p[8 + i] * dq + p[8 + n + i] * np.sign(dq)
+        if disturbance:
+            total = total + load
+        out[n + i] = u[i] - total
+    pinocchio_bridge.call(p[0], p[2], x[:n], x[n:], out[n:], out[n:])
+
+
+def inverse_dynamics_into(x, acc, p, u):
+    """Write M(q) acc + C dq + g(q) (RNEA) plus the URDF's damping into u, as the method does."""
+    n = int(p[3])
+    pinocchio_bridge.call(p[1], p[2], x[:n], x[n:], acc, u)
+    if p[7] != 0.0:
+        for i in range(n):
+            u[i] = u[i] + p[8 + i] * x[n + i]

@@ -3,8 +3,10 @@ The compiled closed loop: which runs it takes, and their arrays as it reads them
 
 ``single.simulate`` and ``batch.simulate_batch`` hand a run here when its
 plant model and controller have a compiled form (``registry.MODELS`` and
-``registry.LAWS``: the thesis arm under SMC, computed torque and
-backstepping, the pendulum under SMC); everything else runs the numpy loop.
+``registry.LAWS``: the thesis arm and any URDF arm under SMC, computed
+torque and backstepping, the pendulum under SMC); everything else runs the
+numpy loop.  A URDF arm reaches Pinocchio through ``models.pinocchio_bridge``
+(where it cannot be built, URDF runs take the numpy loop).
 The compiled loops (``kernels``, numba) call the models' and controllers' own
 functions (``registry.EQUATIONS``), the ones their numpy methods call, so each
 law is stated once, and they give the numpy loop's results bit for bit (tests
@@ -66,7 +68,7 @@ class Plan:
     named: int
     #: the simulated plant, one row per member
     plant: np.ndarray
-    #: the controller's nominal model
+    #: the controller's nominal model, one row per member
     nominal: np.ndarray
     #: the controller's gains, one row per member
     gains: np.ndarray
@@ -83,7 +85,8 @@ def plan(plant_model, controller, members: int = 1, steps: Optional[int] = None)
     :func:`mode` where ``steps`` periods of it are not :func:`worth_it`.
     """
     chosen = mode()
-    if chosen == '0' or type(plant_model) not in MODELS or type(controller) not in LAWS:
+    law = LAWS.get(vars(type(controller)).get('law_of', type(controller)))
+    if chosen == '0' or type(plant_model) not in MODELS or law is None:
         return None
     if chosen == 'auto' and steps is not None and not worth_it(steps, members):
         return None
@@ -104,11 +107,17 @@ def plan(plant_model, controller, members: int = 1, steps: Optional[int] = None)
                     np.zeros((members, 1))]
     # the switching term's state: implicit_tde's memory starts as none (NaN), the rest at 0
     memory = params.get('switching') == 'implicit_tde'
-    plant = plant_model.compiled_params()
-    return Plan(MODELS[type(plant_model)], LAWS[type(controller)], len(names),
-                np.array(np.broadcast_to(plant, (members, plant.shape[1])), order='C'),
-                controller.model.compiled_params()[0], np.array(np.hstack(columns), order='C'),
+    plant, nominal = (model.compiled_params(members) for model in (plant_model, controller.model))
+    if plant is None or nominal is None:  # a form the model cannot give here
+        return None
+    return Plan(MODELS[type(plant_model)], law, len(names), _rows(plant, members),
+                _rows(nominal, members), np.array(np.hstack(columns), order='C'),
                 np.full((members, n), math.nan if memory else 0.0))
+
+
+def _rows(params: np.ndarray, members: int) -> np.ndarray:
+    """Return a model's compiled params as one C-ordered row per member."""
+    return np.array(np.broadcast_to(params, (members, params.shape[1])), order='C')
 
 
 def _per_member(value, members: int, width: int) -> np.ndarray:
@@ -122,6 +131,11 @@ def _per_member(value, members: int, width: int) -> np.ndarray:
 def _work(rows, *widths) -> np.ndarray:
     """Return the compiled loops' scratch: ``rows`` rows (a shape) as wide as the widest need."""
     return np.empty((rows if isinstance(rows, tuple) else (rows,)) + (max(widths + (1,)),))
+
+
+def _limits(plant, n_inputs: int) -> np.ndarray:
+    """Return the plant's limit of each input (``PlantIntegrator.limits``) as an array."""
+    return np.array(np.broadcast_to(plant.limits, (n_inputs,)), dtype=float)
 
 
 def _blocks(steps: int, progress):
@@ -147,11 +161,11 @@ def run(plan: Plan, plant, refs, steps: int, arrays, name: str, progress=None,
     _, command, _, internals = arrays
     work = _work(kernels.WORK_ROWS, x.size, command.shape[1], refs[0].shape[1], plan.named,
                  internals.shape[1])
+    limits = _limits(plant, command.shape[1])
     for first, last in _blocks(steps, progress):
         status, k = kernels.run(plan.model, plan.law, plan.named, first, last, x, plan.state[0],
-                                plan.plant[0], plan.nominal, plan.gains[0], *refs, plant.dt,
-                                plant.substeps, plant.effort_limit, plant.state_limit, *arrays,
-                                stride, work)
+                                plan.plant[0], plan.nominal[0], plan.gains[0], *refs, plant.dt,
+                                plant.substeps, limits, plant.state_limit, *arrays, stride, work)
         if status == 1:
             raise SimulationDiverged.non_finite_effort(name, k * plant.dt)
         plant.state, plant.step_index = x.copy(), k + (status == 2)
@@ -189,13 +203,14 @@ def run_batch(plan: Plan, plant, refs, steps: int, n_inputs: int, metrics_first:
     efforts = np.empty((steps, members, n_inputs) if record else (0, 0, n_inputs))
     previous = np.zeros((members, n_inputs))
     work = _work((members, kernels.WORK_ROWS + 1), n_states, n_inputs, n_joints, plan.named)
+    limits = _limits(plant, n_inputs)
     x = plant.state.copy()
     with _PARALLEL_LOOP:
         numba.set_num_threads(1 if serial else numba.config.NUMBA_NUM_THREADS)
         for first, last in _blocks(steps, progress):
             kernels.run_batch(plan.model, plan.law, plan.named, first, last, x, plan.state,
                               plan.plant, plan.nominal, plan.gains, *refs, plant.dt,
-                              plant.substeps, plant.effort_limit, plant.state_limit,
+                              plant.substeps, limits, plant.state_limit,
                               metrics_first, divergence_error, envelope_every, plant.retired,
                               plant.retired_at, sums, previous, envelope, running, record,
                               states, efforts, work)

@@ -18,15 +18,17 @@ import math
 import os
 from pathlib import Path
 import sys
-import tempfile
 import warnings
 
+from llvmlite import ir
 import numba
-from numba.extending import register_jitable
+from numba.extending import intrinsic, overload, register_jitable
 import numpy as np
 
 from . import registry
 from .registry import EQUATIONS
+from ...models import pinocchio_bridge
+from ...outputs import cache_folder
 
 
 def _cache_directory() -> str:
@@ -41,18 +43,7 @@ def _cache_directory() -> str:
     sources = {__file__} | {inspect.getsourcefile(f) for f in EQUATIONS + registry.DISPATCH}
     for path in sorted(sources):
         digest.update(Path(path).read_bytes())
-    home = os.environ.get('XDG_CACHE_HOME') or os.path.join(os.path.expanduser('~'), '.cache')
-    bases = [os.environ.get('NUMBA_CACHE_DIR') or os.path.join(home, 'smc_control', 'numba'),
-             os.path.join(tempfile.gettempdir(), f'smc_control-numba-{os.getuid()}')]
-    for base in bases:
-        folder = os.path.join(base, digest.hexdigest()[:16])
-        try:
-            os.makedirs(folder, exist_ok=True)
-        except OSError:
-            continue
-        if os.access(folder, os.W_OK):
-            return folder
-    return ''
+    return cache_folder('numba', digest.hexdigest()[:16], os.environ.get('NUMBA_CACHE_DIR'))
 
 
 # numba's inliner trips a self-check of its own ("not in scope") on a variable reassigned
@@ -60,6 +51,29 @@ def _cache_directory() -> str:
 warnings.filterwarnings('ignore', category=numba.errors.NumbaIRAssumptionWarning)
 for _function in EQUATIONS:
     register_jitable(inline='always')(_function)
+
+
+@intrinsic
+def _call_bridge(typingctx, function, arm, a, b, c, out):
+    """Call the C function at address ``function``: f(arm, a, b, c, out), pointers as ints."""
+    def codegen(context, builder, signature, args):
+        pointer = ir.IntType(8).as_pointer()
+        kind = ir.FunctionType(ir.VoidType(), [ir.IntType(64)] + [pointer] * 4)
+        target = builder.inttoptr(args[0], kind.as_pointer())
+        builder.call(target, [args[1]] + [builder.inttoptr(v, pointer) for v in args[2:]])
+        return context.get_dummy_value()
+    return numba.types.void(numba.types.int64, numba.types.int64,
+                            *([numba.types.uintp] * 4)), codegen
+
+
+# pinocchio_bridge.call compiled: the bridge's address is data, so the cache holds
+@overload(pinocchio_bridge.call, inline='always')
+def _call(function, arm, a, b, c, out):
+    def call(function, arm, a, b, c, out):
+        _call_bridge(np.int64(function), np.int64(arm), a.ctypes.data, b.ctypes.data,
+                     c.ctypes.data, out.ctypes.data)
+    return call
+
 
 #: where the compiled loops are cached ('' where no folder is writable)
 FOLDER = _cache_directory()
@@ -100,19 +114,19 @@ def _hold(model, t0, x, effort, p, dt, substeps, k1, k2, k3, k4, stage):
 # a function of its own, called: the continuous loop's four stages would otherwise each
 # inline every law and model, and compiling the single-run loop took about twice as long
 @_loop
-def _rate(model, law, named, t, x, p, nominal, gains, state, rp, rv, ra, row, dt, effort_limit,
+def _rate(model, law, named, t, x, p, nominal, gains, state, rp, rv, ra, row, dt, limits,
           u, effort, internals, acc, joint_gains, out):
     """Write dx/dt at (t, x) with the law evaluated there (row ``row``: the reference at t)."""
-    _law(law, x, rp, rv, ra, row, gains, named, nominal, state, dt, u, internals, 0, acc,
+    _law(law, model, x, rp, rv, ra, row, gains, named, nominal, state, dt, u, internals, 0, acc,
          joint_gains)
     for i in range(u.shape[0]):
-        effort[i] = _saturated(u[i], effort_limit)
+        effort[i] = _saturated(u[i], limits[i])
     _derivative(model, t, x, effort, p, out)
 
 
 @_inline
 def _hold_evaluated(model, law, named, t0, x, p, nominal, gains, state, rp, rv, ra, index, dt,
-                    substeps, effort_limit, u, effort, internals, acc, joint_gains, k1, k2, k3,
+                    substeps, limits, u, effort, internals, acc, joint_gains, k1, k2, k3,
                     k4, stage):
     """
     Advance x by one period of the continuous loop: the law evaluated at every RK4 stage.
@@ -126,19 +140,19 @@ def _hold_evaluated(model, law, named, t0, x, p, nominal, gains, state, rp, rv, 
     for j in range(substeps):
         t, i = t0 + j * h, index + 2 * j
         _rate(model, law, named, t, x, p, nominal, gains, state, rp, rv, ra, i, dt,
-              effort_limit, u, effort, internals, acc, joint_gains, k1)
+              limits, u, effort, internals, acc, joint_gains, k1)
         for m in range(x.shape[0]):
             stage[m] = x[m] + half * k1[m]
         _rate(model, law, named, t + half, stage, p, nominal, gains, state, rp, rv, ra, i + 1,
-              dt, effort_limit, u, effort, internals, acc, joint_gains, k2)
+              dt, limits, u, effort, internals, acc, joint_gains, k2)
         for m in range(x.shape[0]):
             stage[m] = x[m] + half * k2[m]
         _rate(model, law, named, t + half, stage, p, nominal, gains, state, rp, rv, ra, i + 1,
-              dt, effort_limit, u, effort, internals, acc, joint_gains, k3)
+              dt, limits, u, effort, internals, acc, joint_gains, k3)
         for m in range(x.shape[0]):
             stage[m] = x[m] + h * k3[m]
         _rate(model, law, named, t + h, stage, p, nominal, gains, state, rp, rv, ra, i + 2, dt,
-              effort_limit, u, effort, internals, acc, joint_gains, k4)
+              limits, u, effort, internals, acc, joint_gains, k4)
         for m in range(x.shape[0]):
             x[m] = x[m] + sixth * (k1[m] + 2.0 * k2[m] + 2.0 * k3[m] + k4[m])
 
@@ -173,7 +187,7 @@ def _rows(work, n_states, n_inputs, n_joints, named, n_internals):
 
 @_loop
 def run(model, law, named, first, last, x, state, plant, nominal, gains, rp, rv, ra, dt,
-        substeps, effort_limit, state_limit, states, commands, efforts, internals, stride,
+        substeps, limits, state_limit, states, commands, efforts, internals, stride,
         work):
     """
     Run control periods first..last-1 of one run, logging every period.
@@ -191,8 +205,8 @@ def run(model, law, named, first, last, x, state, plant, nominal, gains, rp, rv,
         t, row = k * dt, k * stride
         for i in range(n_states):
             states[k, i] = x[i]
-        _law(law, x, rp, rv, ra, row, gains, named, nominal, state, dt, u, internals, k, acc,
-             joint_gains)
+        _law(law, model, x, rp, rv, ra, row, gains, named, nominal, state, dt, u, internals, k,
+             acc, joint_gains)
         total = 0.0
         for i in range(n_inputs):
             total += u[i]
@@ -200,13 +214,13 @@ def run(model, law, named, first, last, x, state, plant, nominal, gains, rp, rv,
             return 1, k
         for i in range(n_inputs):
             commands[k, i] = u[i]
-            effort[i] = _saturated(u[i], effort_limit)
+            effort[i] = _saturated(u[i], limits[i])
             efforts[k, i] = effort[i]
         if stride == 1:
             _hold(model, t, x, effort, plant, dt, substeps, k1, k2, k3, k4, stage)
         else:
             _hold_evaluated(model, law, named, t, x, plant, nominal, gains, state, rp, rv, ra,
-                            row, dt, substeps, effort_limit, u, effort, scratch, acc,
+                            row, dt, substeps, limits, u, effort, scratch, acc,
                             joint_gains, k1, k2, k3, k4, stage)
         if not _within(x, state_limit):
             return 2, k
@@ -215,13 +229,13 @@ def run(model, law, named, first, last, x, state, plant, nominal, gains, rp, rv,
 
 @_loop  # called, not inlined, by the parallel loop ``_members``: see its docstring
 def _member(b, model, law, named, first, last, x, state, plant, nominal, gains, rp, rv, ra, dt,
-            substeps, effort_limit, state_limit, metrics_first, divergence_error,
+            substeps, limits, state_limit, metrics_first, divergence_error,
             envelope_every, retired, retired_at, sums, previous, envelope, running, record,
             states, efforts, work):
     """Run control periods first..last-1 of member b, as ``_members`` describes."""
     n_states, n_joints, n_inputs = x.shape[1], rp.shape[1], previous.shape[1]
     t_first = metrics_first * dt
-    xb, gb, sb, pb = x[b], gains[b], state[b], plant[b]  # a member's rows, taken once
+    xb, gb, sb, pb, nb = x[b], gains[b], state[b], plant[b], nominal[b]  # its rows, once
     u, effort, acc, joint_gains, k1, k2, k3, k4, stage, internals = _rows(
         work[b], n_states, n_inputs, n_joints, named, n_joints)
     error = work[b, WORK_ROWS, :n_joints]
@@ -236,10 +250,10 @@ def _member(b, model, law, named, first, last, x, state, plant, nominal, gains, 
             for i in range(n_joints):  # element by element: an array copy needs NRT
                 envelope[k // envelope_every, b, i] = error[i]
             running[k // envelope_every, b] = not retired[b]
-        _law(law, xb, rp, rv, ra, k, gb, named, nominal, sb, dt, u, internals, 0, acc,
+        _law(law, model, xb, rp, rv, ra, k, gb, named, nb, sb, dt, u, internals, 0, acc,
              joint_gains)
         for i in range(n_inputs):
-            effort[i] = 0.0 if retired[b] else _saturated(u[i], effort_limit)
+            effort[i] = 0.0 if retired[b] else _saturated(u[i], limits[i])
         if record:
             for i in range(n_states):
                 states[k, b, i] = xb[i]
@@ -273,7 +287,7 @@ def _member(b, model, law, named, first, last, x, state, plant, nominal, gains, 
 
 
 def _members(model, law, named, first, last, x, state, plant, nominal, gains, rp, rv, ra, dt,
-             substeps, effort_limit, state_limit, metrics_first, divergence_error,
+             substeps, limits, state_limit, metrics_first, divergence_error,
              envelope_every, retired, retired_at, sums, previous, envelope, running, record,
              states, efforts, work):
     """
@@ -293,7 +307,7 @@ def _members(model, law, named, first, last, x, state, plant, nominal, gains, rp
         # the index as one type: prange's is int64 where typed and uint64 where run, and
         # each would compile a ``_member`` of its own
         _member(np.int64(b), model, law, named, first, last, x, state, plant, nominal, gains,
-                rp, rv, ra, dt, substeps, effort_limit, state_limit, metrics_first,
+                rp, rv, ra, dt, substeps, limits, state_limit, metrics_first,
                 divergence_error, envelope_every, retired, retired_at, sums, previous,
                 envelope, running, record, states, efforts, work)
 

@@ -2,7 +2,8 @@
 The plants and controllers that have a compiled form, and the one place their codes are read.
 
 A model with a compiled form packs its parameters (``compiled_params``),
-which :func:`derivative` unpacks for its equation functions; a compilable
+which :func:`derivative` unpacks for its equation functions (a URDF arm's
+call Pinocchio through ``models.pinocchio_bridge``); a compilable
 controller states its law once, as a module function that its numpy
 ``update`` calls too (``arm_smc.law``), and names its gains in the order the
 law reads them (``GAINS``).  :func:`derivative` and :func:`law` turn a code
@@ -23,13 +24,14 @@ from ...controllers.arm_backstepping import ArmBackstepping
 from ...controllers.arm_smc import ArmSMC
 from ...controllers.computed_torque import ComputedTorque
 from ...controllers.pendulum_smc import PendulumSMC
-from ...models import pendulum, two_link_arm
+from ...models import pendulum, two_link_arm, urdf_arm
 from ...models.pendulum import InvertedPendulum
 from ...models.two_link_arm import TwoLinkArm
+from ...models.urdf_arm import UrdfArm
 
-ARM, PENDULUM = 0, 1
+ARM, PENDULUM, URDF = 0, 1, 2
 #: model classes with a compiled form, and their codes
-MODELS = {TwoLinkArm: ARM, InvertedPendulum: PENDULUM}
+MODELS = {TwoLinkArm: ARM, InvertedPendulum: PENDULUM, UrdfArm: URDF}
 
 ARM_SMC, COMPUTED_TORQUE, ARM_BACKSTEPPING, PENDULUM_SMC = 0, 1, 2, 3
 #: controller classes with a compiled form, and their codes
@@ -56,15 +58,19 @@ def derivative(model, t, x, u, p, out):
         out[0] = x[1]
         out[1] = pendulum.acceleration(t, x[0], x[1], u[0], (p[0], p[1], p[2], p[3]), p[4],
                                        p[5], math.cos, math.sin)
+    elif model == URDF:
+        urdf_arm.accelerations_into(t, x, u, p, out)
     else:
         out[:] = math.nan
 
 
-def law(code, x, rp, rv, ra, row, g, named, nominal, state, dt, u, internals, out, acc,
+def law(code, model, x, rp, rv, ra, row, g, named, nominal, state, dt, u, internals, out, acc,
         joint_gains):
     """
     Write the command of law ``code`` into u and its sliding variables into internals[out].
 
+    ``nominal`` is a row of the ``compiled_params`` of the controller's model,
+    a plant of code ``model``.
     The reference is row ``row`` of rp, rv and ra (indices, not row views: a
     view taken every period costs the compiled loop reference counting).
     g is one member's row of ``Plan.gains``: the ``named`` gains of the law,
@@ -74,7 +80,8 @@ def law(code, x, rp, rv, ra, row, g, named, nominal, state, dt, u, internals, ou
     integrators or the implicit_tde memories (NaN: none yet), carried on as
     ``SwitchingTerm`` does.
     The arm's laws give a joint acceleration each, which the nominal arm's
-    inverse dynamics turn into torque.  ``acc`` and ``joint_gains`` are scratch.
+    inverse dynamics turn into torque (:func:`inverse_dynamics`).  ``acc`` and
+    ``joint_gains`` are scratch.
     """
     n = rp.shape[1]
     layer, kind = g[(named + 2) * n], int(g[(named + 2) * n + 1])
@@ -106,18 +113,28 @@ def law(code, x, rp, rv, ra, row, g, named, nominal, state, dt, u, internals, ou
             state[i] = state[i] + dt * switching.integral_rate(s, g[(named + 1) * n + i])
         elif kind == switching.IMPLICIT_TDE:
             state[i] = switching.memory(switch, s, joint_gains[switch_gain])
-    if code != PENDULUM_SMC:  # the nominal arm: H ddq + C dq + G for ddq = acc
+    if code != PENDULUM_SMC:
+        inverse_dynamics(model, x, acc, nominal, u)
+
+
+def inverse_dynamics(model, x, acc, p, u):
+    """Write into u the torque that gives the arm ``model`` (p: its row) accelerations acc."""
+    if model == ARM:  # H ddq + C dq + G for ddq = acc
         u[0], u[1] = two_link_arm.inverse_dynamics(
-            x[0], x[1], x[2], x[3], acc[0], acc[1],
-            (nominal[0], nominal[1], nominal[2], nominal[3], nominal[4]), nominal[5], math.cos,
-            math.sin)
+            x[0], x[1], x[2], x[3], acc[0], acc[1], (p[0], p[1], p[2], p[3], p[4]), p[5],
+            math.cos, math.sin)
+    elif model == URDF:
+        urdf_arm.inverse_dynamics_into(x, acc, p, u)
+    else:
+        u[:] = math.nan
 
 
 #: the equations numba compiles as they are, inlined where the dispatch above calls them
-#: (their files' text keys its cache, with this file's)
-EQUATIONS = (two_link_arm.accelerations, two_link_arm.inverse_dynamics, pendulum.effective_length,
-             pendulum.drift, pendulum.input_gain, pendulum.disturbance, pendulum.acceleration,
-             switching.term, switching.kind_in_use, switching.memory, switching.integral_rate,
-             arm_smc.law, computed_torque.law, arm_backstepping.law, pendulum_smc.law)
+#: (their files' text keys its cache, with this file's), and the nominal arms' dispatch
+EQUATIONS = (inverse_dynamics, two_link_arm.accelerations, two_link_arm.inverse_dynamics,
+             pendulum.effective_length, pendulum.drift, pendulum.input_gain, pendulum.disturbance,
+             pendulum.acceleration, switching.term, switching.kind_in_use, switching.memory,
+             switching.integral_rate, arm_smc.law, computed_torque.law, arm_backstepping.law,
+             pendulum_smc.law, urdf_arm.accelerations_into, urdf_arm.inverse_dynamics_into)
 #: the dispatch itself
 DISPATCH = (derivative, law)
