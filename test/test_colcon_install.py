@@ -104,6 +104,7 @@ def test_colcon_build_installs_the_ros2_run_layout(workspace):
 
 def installed_env(prefix, domain=None):
     env = ros_env(domain) if domain is not None else dict(os.environ)
+    env['PYTHONFAULTHANDLER'] = '1'
     env['PYTHONPATH'] = str(prefix / 'lib' / SITE / 'site-packages')
     return env
 
@@ -276,8 +277,13 @@ def stop_all(processes):
         try:
             proc.wait(timeout=20)
         except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+            # where it hangs: faulthandler (PYTHONFAULTHANDLER) prints every thread's stack
+            proc.send_signal(signal.SIGABRT)
+            try:
+                proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
         log.close()
 
 
@@ -350,7 +356,7 @@ def test_multi_process_launch_file_runs_as_written(workspace, tmp_path):
     assert ends_the_launch(launch) == ['arm_sim']
     processes = launch_until_the_plant_ends(commands, prefix, tmp_path)
     for i, (proc, _) in enumerate(processes):
-        assert proc.returncode == 0, output(processes, i)
+        assert proc.returncode == 0, (commands[i], output(processes, i))
     run = read_run(str(tmp_path / 'multi'))
     assert set(run.commands) == {'computed_torque'}  # the others stay inactive, silent
     assert [name for _, name in run.switches] == ['computed_torque']

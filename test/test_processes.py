@@ -3,10 +3,11 @@
 import os
 import signal
 import subprocess
+import sys
 import time
 
 import pytest
-from ros_helpers import BIN
+from ros_helpers import BIN, new_domain, ros_env
 from smc_control.cli import main
 from smc_control.cli.preflight import process_limit
 
@@ -92,3 +93,46 @@ def test_a_stopped_command_ends_its_processes_and_leaves_nothing(command, signum
         time.sleep(0.1)
     assert not [pid for pid in workers if alive(pid)]
     assert os.listdir(tmp_path) == []  # no output, no temporary directory
+
+
+#: a node process's main in a child that stops itself once its participant is up, then
+#: reports how many Fast DDS shared-memory segments it still maps when main has returned,
+#: and leaves without the interpreter's teardown
+STOPPED_MAIN = """
+import os, signal, sys, threading, time
+from smc_control.nodes import {module}
+
+
+def segments():
+    with open('/proc/self/maps') as maps:
+        return len({{line.split()[-1] for line in maps if '/dev/shm/fastrtps_' in line}})
+
+
+def stop_when_up():
+    while not segments():
+        time.sleep(0.05)
+    time.sleep(0.5)
+    os.kill(os.getpid(), signal.SIGINT)
+
+
+threading.Thread(target=stop_when_up, daemon=True).start()
+code = {call}
+print('exit', code, 'segments', segments(), flush=True)
+os._exit(0)
+"""
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize('module, call, args', [
+    ('controller_node', 'controller_node.main(sys.argv)',
+     ['-p', 'system:=arm', '-p', 'type:=smc']),
+    ('launch', "launch.run_system('arm', sys.argv)", ['-p', 'duration:=0.0']),
+])
+def test_a_stopped_node_has_let_go_of_the_middleware_when_its_main_returns(module, call, args):
+    # the DDS participant used to go only with the interpreter's teardown, where the
+    # middleware hung once in a few hundred stops and the process never exited
+    script = STOPPED_MAIN.format(module=module, call=call)
+    done = subprocess.run([sys.executable, '-c', script, '--ros-args', *args],
+                          env=ros_env(new_domain()), capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split()[-4:] == ['exit', '0', 'segments', '0'], done.stdout + done.stderr

@@ -8,6 +8,8 @@ codes: 0 done, 1 the run failed, 2 bad parameters.
 """
 
 import ctypes
+import functools
+import gc
 import os
 import signal
 import sys
@@ -137,6 +139,26 @@ def shutdown(executor, nodes):
         rclpy.shutdown()
 
 
+def collected(run):
+    """
+    Wrap a process's ``run`` so that, once it returns, what it left in reference cycles is freed.
+
+    rclpy's objects hold the DDS participant in cycles that only the garbage
+    collector breaks: left to the interpreter's exit, the middleware was torn
+    down mid-finalization, and once in a few hundred stops it hung there and
+    the process never exited.  Collected as ``run`` returns, the participant
+    goes while the interpreter is whole.
+    """
+    @functools.wraps(run)
+    def then_collect(*args, **kwargs):
+        try:
+            return run(*args, **kwargs)
+        finally:
+            gc.collect()
+    return then_collect
+
+
+@collected
 def spin_nodes(argv, build) -> int:
     """Build nodes with ``build(argv)`` and spin them until SIGINT or SIGTERM."""
     init(argv)
