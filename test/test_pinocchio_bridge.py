@@ -11,7 +11,7 @@ from smc_control.models import pinocchio_bridge, urdf_arm
 
 
 @pytest.mark.parametrize('name, g, mass_scale', [
-    ('thesis_arm', 9.8, 1.0), ('liu_arm', 9.81, 0.7), ('ur5e', 9.8, 1.2)])
+    ('thesis_arm', 9.8, 1.0), ('liu_arm', 9.81, 0.7), ('ur5e', 9.8, 1.2), ('cartpole', 9.8, 1.1)])
 def test_the_bridge_gives_pinocchios_aba_and_rnea_bit_for_bit(name, g, mass_scale):
     model = urdf_arm.load(name).pinocchio_model(g, mass_scale)
     data = model.createData()
@@ -27,10 +27,15 @@ def test_the_bridge_gives_pinocchios_aba_and_rnea_bit_for_bit(name, g, mass_scal
     assert np.abs(out).max() > 1.0  # real torques, not zeros
 
 
-def test_the_bridge_refuses_what_is_not_a_model():
+def test_the_bridge_refuses_what_it_does_not_build():
+    ball = pinocchio.Model()
+    ball.addJoint(0, pinocchio.JointModelSpherical(), pinocchio.SE3.Identity(), 'ball')
+    with pytest.raises(ValueError, match='builds no JointModelSpherical joint'):
+        pinocchio_bridge.NativeArm(ball)
+    n, kinds, *arrays = pinocchio_bridge.pack(urdf_arm.load('ur5e').pinocchio_model())
+    kinds[2] = len(pinocchio_bridge.KINDS)  # a kind the C++ side does not know
     bridge = pinocchio_bridge.library()
-    assert bridge.smc_arm_new(b'22 serialization::archive 19 0 0 garbage') == 0
-    assert bridge.smc_arm_new(b'') == 0
+    assert bridge.smc_arm_new(n, *(a.ctypes.data for a in [kinds] + arrays)) == 0
 
 
 SCRIPT = """

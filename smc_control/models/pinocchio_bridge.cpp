@@ -2,12 +2,12 @@
 //
 // The compiled closed loop (numba) cannot call Pinocchio's C++ templates, and
 // the Python bindings cost more per call than ABA itself on a small arm.
-// This file gives the loop plain C functions on a model that Python built:
-// the model arrives as Pinocchio's own serialization of it (saveToString), so
-// it is the very model the numpy loop uses, and ABA and RNEA are the library's
-// own instantiations (PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION: the same code
-// its Python bindings call), which is why both loops agree bit for bit.
-// Built by smc_control/models/pinocchio_bridge.py.
+// This file gives the loop plain C functions on a copy of a model that Python
+// built: its joints (kind, axis, parent, placement), inertias, gravity and
+// armature, the numbers ABA and RNEA read, copied exactly.  ABA and RNEA are
+// the library's own instantiations (PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION:
+// the code its Python bindings call), which is why both loops agree bit for
+// bit.  Built by smc_control/models/pinocchio_bridge.py, which packs the model.
 
 #include <cstdint>
 #include <string>
@@ -15,7 +15,6 @@
 #include <pinocchio/algorithm/aba.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/multibody.hpp>
-#include <pinocchio/serialization.hpp>
 
 namespace
 {
@@ -32,13 +31,51 @@ typedef Eigen::Ref<const Eigen::VectorXd> Argument;
 
 extern "C" {
 
-// Return a new arm from Pinocchio's text archive of a model, or 0 if it cannot be read.
-std::intptr_t smc_arm_new(const char * archive)
+// The joint kinds of a packed model, in the order smc_control/models/pinocchio_bridge.py
+// names them.
+enum Kind {RX, RY, RZ, REVOLUTE, PX, PY, PZ, PRISMATIC};
+
+// Return a new arm of n joints, or 0 if it cannot be built.  Joint i: its kind and its
+// parent (0: the universe), axes[3 i] (the unaligned kinds), placements[12 i] (the rotation,
+// row by row, then the translation), inertias[10 i] (the mass, the centre of mass, then the
+// rotational inertia as Pinocchio stores it: xx, xy, yy, xz, yz, zz); then the gravity
+// (linear, angular) and the armature of each joint.
+std::intptr_t smc_arm_new(
+  int n, const int * kinds, const int * parents, const double * axes,
+  const double * placements, const double * inertias, const double * gravity,
+  const double * armature)
 {
+  typedef Eigen::Map<const Eigen::Vector3d> Vector;
+  typedef Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> Rotation;
   try {
     Arm * arm = new Arm();
-    arm->model.loadFromString(std::string(archive));
-    arm->data = pinocchio::Data(arm->model);
+    pinocchio::Model & model = arm->model;
+    for (int i = 0; i < n; ++i) {
+      const Vector axis(axes + 3 * i);
+      pinocchio::JointModel joint;
+      switch (kinds[i]) {
+        case RX: joint = pinocchio::JointModelRX(); break;
+        case RY: joint = pinocchio::JointModelRY(); break;
+        case RZ: joint = pinocchio::JointModelRZ(); break;
+        case REVOLUTE: joint = pinocchio::JointModelRevoluteUnaligned(axis); break;
+        case PX: joint = pinocchio::JointModelPX(); break;
+        case PY: joint = pinocchio::JointModelPY(); break;
+        case PZ: joint = pinocchio::JointModelPZ(); break;
+        case PRISMATIC: joint = pinocchio::JointModelPrismaticUnaligned(axis); break;
+        default: delete arm; return 0;
+      }
+      const double * placement = placements + 12 * i;
+      const pinocchio::SE3 frame(Rotation(placement), Vector(placement + 9));
+      const pinocchio::JointIndex id =
+        model.addJoint(parents[i], joint, frame, "joint" + std::to_string(i + 1));
+      const double * y = inertias + 10 * i;
+      model.inertias[id] = pinocchio::Inertia(
+        y[0], Eigen::Vector3d(y[1], y[2], y[3]),
+        pinocchio::Symmetric3(y[4], y[5], y[6], y[7], y[8], y[9]));
+    }
+    model.gravity = pinocchio::Motion(Vector(gravity), Vector(gravity + 3));
+    model.armature = Input(armature, model.nv);
+    arm->data = pinocchio::Data(model);
     return reinterpret_cast<std::intptr_t>(arm);
   } catch (...) {
     return 0;

@@ -4,7 +4,9 @@ Pinocchio's ABA and RNEA as C functions the compiled loop can call (``pinocchio_
 numba cannot call Pinocchio's C++ and its Python bindings cost a period more
 than the dynamics do, so the compiled loop reaches a URDF arm through a small
 C interface, built here with the machine's C++ compiler against the headers
-the ``pin`` wheel ships (and ``cmeel-eigen``'s Eigen headers).  The build is
+the ``pin`` wheel ships (and ``cmeel-eigen``'s Eigen headers), on a copy of
+a model that Python built (:func:`pack`: the numbers ABA and RNEA read,
+exactly).  The build is
 cached per version of the source, the flags and Pinocchio, and written
 atomically (``make install`` builds it); where it cannot be built (no
 compiler) URDF runs take the numpy loop, with the same numbers, and one line
@@ -30,11 +32,14 @@ from ..outputs import cache_folder
 SOURCE = Path(__file__).with_suffix('.cpp')
 NAME = 'libsmc_pinocchio_bridge.so'
 #: about how long the build takes on a 2-core machine [s]
-BUILD_SECONDS = 20
+BUILD_SECONDS = 10
 #: Pinocchio's own compile definitions (its CMake targets' INTERFACE_COMPILE_DEFINITIONS)
 DEFINITIONS = ('PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION', 'BOOST_MPL_LIMIT_LIST_SIZE=30',
                'BOOST_MPL_LIMIT_VECTOR_SIZE=30', 'BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS',
                'BOOST_FUSION_INVOKE_MAX_ARITY=12')
+#: the joint kinds the bridge builds, in the order of its ``Kind`` (Pinocchio's names)
+KINDS = ('JointModelRX', 'JointModelRY', 'JointModelRZ', 'JointModelRevoluteUnaligned',
+         'JointModelPX', 'JointModelPY', 'JointModelPZ', 'JointModelPrismaticUnaligned')
 _reasons = []
 
 
@@ -54,7 +59,7 @@ def command(output: str) -> list:
             + [f'-D{d}' for d in DEFINITIONS]
             + [f'-I{prefix / "include"}', f'-I{prefix / "include" / "eigen3"}', str(SOURCE),
                '-o', output, f'-L{prefix / "lib"}', '-lpinocchio_default',
-               '-lboost_serialization', f'-Wl,-rpath,{prefix / "lib"}'])
+               f'-Wl,-rpath,{prefix / "lib"}'])
 
 
 def _folder() -> str:
@@ -109,7 +114,8 @@ def library():
         return None
     bridge = ctypes.CDLL(path)
     handle = ctypes.c_ssize_t  # intptr_t
-    bridge.smc_arm_new.restype, bridge.smc_arm_new.argtypes = handle, [ctypes.c_char_p]
+    bridge.smc_arm_new.restype = handle
+    bridge.smc_arm_new.argtypes = [ctypes.c_int] + [ctypes.c_void_p] * 7
     bridge.smc_arm_free.restype, bridge.smc_arm_free.argtypes = None, [handle]
     bridge.smc_arm_nv.restype, bridge.smc_arm_nv.argtypes = ctypes.c_int, [handle]
     for function in (bridge.smc_arm_aba, bridge.smc_arm_rnea):
@@ -123,6 +129,36 @@ def address(function) -> float:
     return float(ctypes.cast(function, ctypes.c_void_p).value)
 
 
+def pack(model) -> tuple:
+    """
+    Return a Pinocchio model as ``smc_arm_new`` reads it: n, then its arrays.
+
+    Per joint: its kind (an index of ``KINDS``), its parent, its axis, its
+    placement (rotation row by row, translation) and its inertia (mass, centre
+    of mass, rotational inertia in Pinocchio's order); then gravity and armature.
+    Raises ValueError for a joint kind the bridge does not build.
+    """
+    import numpy as np
+    kinds, axes, placements, inertias = [], [], [], []
+    for i in range(1, model.njoints):
+        kind = model.joints[i].shortname()
+        if kind not in KINDS:
+            raise ValueError(f'the Pinocchio bridge builds no {kind} joint')
+        kinds.append(KINDS.index(kind))
+        axes.append(model.joints[i].extract().axis if 'Unaligned' in kind else np.zeros(3))
+        placement, body = model.jointPlacements[i], model.inertias[i]
+        placements.append(np.concatenate((placement.rotation.ravel(), placement.translation)))
+        moment = body.inertia
+        inertias.append(np.concatenate(([body.mass], body.lever, moment[0, :2], moment[1, 1:2],
+                                        moment[:2, 2], moment[2, 2:])))
+    integers = [np.array(v, dtype=np.intc) for v in (kinds, list(model.parents)[1:])]
+    floats = [np.ascontiguousarray(np.concatenate(v), dtype=float) if len(v) else np.zeros(0)
+              for v in (axes, placements, inertias)]
+    gravity = np.concatenate((model.gravity.linear, model.gravity.angular))
+    return (model.njoints - 1, *integers, *floats, gravity,
+            np.ascontiguousarray(model.armature, dtype=float))
+
+
 class NativeArm:
     """One Pinocchio model and its data on the C++ side, freed with this object."""
 
@@ -131,9 +167,10 @@ class NativeArm:
         bridge = library()
         if bridge is None:
             raise ValueError('the Pinocchio bridge is not built')
-        self.handle = bridge.smc_arm_new(model.saveToString().encode())
+        n, *arrays = pack(model)
+        self.handle = bridge.smc_arm_new(n, *(a.ctypes.data for a in arrays))
         if not self.handle or bridge.smc_arm_nv(self.handle) != model.nv:
-            raise ValueError('the Pinocchio bridge cannot read the model')
+            raise ValueError('the Pinocchio bridge cannot build the model')
         self.aba, self.rnea = address(bridge.smc_arm_aba), address(bridge.smc_arm_rnea)
         weakref.finalize(self, bridge.smc_arm_free, self.handle)
 
