@@ -95,44 +95,48 @@ def test_a_stopped_command_ends_its_processes_and_leaves_nothing(command, signum
     assert os.listdir(tmp_path) == []  # no output, no temporary directory
 
 
-#: a node process's main in a child that stops itself once its participant is up, then
-#: reports how many Fast DDS shared-memory segments it still maps when main has returned,
-#: and leaves without the interpreter's teardown
-STOPPED_MAIN = """
+#: the controller executable's main in a child, with a look at the Fast DDS shared-memory
+#: segments it maps as its real node is built (inside the parameter probe) and once it spins
+ONE_PARTICIPANT = """
 import os, signal, sys, threading, time
-from smc_control.nodes import {module}
+from smc_control.nodes import controller_node
 
 
 def segments():
     with open('/proc/self/maps') as maps:
-        return len({{line.split()[-1] for line in maps if '/dev/shm/fastrtps_' in line}})
+        return sorted({line.split()[-1] for line in maps if '/dev/shm/fastrtps_' in line})
 
 
-def stop_when_up():
-    while not segments():
-        time.sleep(0.05)
-    time.sleep(0.5)
+seen = []
+build = controller_node.ControllerNode
+
+
+def spy(*args, **kwargs):
+    seen.append(segments())
+    return build(*args, **kwargs)
+
+
+def look_then_stop():
+    while len(seen) < 2:
+        time.sleep(0.2)
+        if len(seen) == 1:
+            seen.append(segments())
     os.kill(os.getpid(), signal.SIGINT)
 
 
-threading.Thread(target=stop_when_up, daemon=True).start()
-code = {call}
-print('exit', code, 'segments', segments(), flush=True)
-os._exit(0)
+controller_node.ControllerNode = spy
+threading.Thread(target=look_then_stop, daemon=True).start()
+code = controller_node.main(sys.argv)
+print(code, seen[0] == seen[1] and bool(seen[0]), seen, flush=True)
 """
 
 
 @pytest.mark.ros
-@pytest.mark.parametrize('module, call, args', [
-    ('controller_node', 'controller_node.main(sys.argv)',
-     ['-p', 'system:=arm', '-p', 'type:=smc']),
-    ('launch', "launch.run_system('arm', sys.argv)", ['-p', 'duration:=0.0']),
-])
-def test_a_stopped_node_has_let_go_of_the_middleware_when_its_main_returns(module, call, args):
-    # the DDS participant used to go only with the interpreter's teardown, where the
-    # middleware hung once in a few hundred stops and the process never exited
-    script = STOPPED_MAIN.format(module=module, call=call)
-    done = subprocess.run([sys.executable, '-c', script, '--ros-args', *args],
-                          env=ros_env(new_domain()), capture_output=True, text=True, timeout=120)
+def test_a_node_process_makes_one_dds_participant():
+    # the parameter probe's node used to go before the real node came: the participant went
+    # with it (where Fast DDS deadlocked once in a few hundred starts) and was made again
+    done = subprocess.run([sys.executable, '-c', ONE_PARTICIPANT, '--ros-args', '-p',
+                           'system:=arm', '-p', 'type:=smc'], env=ros_env(new_domain()),
+                          capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
-    assert done.stdout.split()[-4:] == ['exit', '0', 'segments', '0'], done.stdout + done.stderr
+    assert done.stdout.split()[:2] == ['0', 'True'], done.stdout

@@ -30,7 +30,7 @@ from trajectory_msgs.msg import JointTrajectory
 from . import wire
 from .barrier import wait_to_reach_recorder
 from .endpoints import publisher, subscription
-from .process import probe_params, spin_nodes
+from .process import probed, spin_nodes
 from .ros_params import declare_plant, DeclaredParams, honour_sim_time
 from .. import config as run_config
 from ..bag import contract, fixed
@@ -255,10 +255,10 @@ def controller_main(args=None) -> int:
     argv = sys.argv if args is None else args
 
     def build(_):
-        probe = probe_params((
-            Param('system', 'arm', 'system: ' + ', '.join(SYSTEMS), choices=tuple(SYSTEMS)),
-            Param('type', 'smc', 'controller type')))
-        return [ControllerNode(probe['system'], probe['type'])]
+        with probed((
+                Param('system', 'arm', 'system: ' + ', '.join(SYSTEMS), choices=tuple(SYSTEMS)),
+                Param('type', 'smc', 'controller type'))) as probe:
+            return [ControllerNode(probe['system'], probe['type'])]
     return spin_nodes(argv, build)
 
 

@@ -15,13 +15,11 @@ import sys
 from .controller_node import ControllerNode
 from .executor import loop_executor
 from .plant_node import PlantNode
-from .process import (apply_thread_priority, collected, fail, init, on_stop, SETUP_ERRORS,
-                      shutdown)
+from .process import apply_thread_priority, fail, init, on_stop, SETUP_ERRORS, shutdown
 from .reference_node import ReferenceNode
 from ..systems import get_system, SYSTEMS
 
 
-@collected
 def run_system(system_name, argv) -> int:
     """Run a system's loop (plant, reference, controllers); return the exit code."""
     init(argv)

@@ -1,15 +1,14 @@
 """
 What every executable of the package does as a process: start rclpy, spin, stop cleanly.
 
-``spin_nodes`` runs nodes until SIGINT or SIGTERM; ``probe_params`` reads a
+``spin_nodes`` runs nodes until SIGINT or SIGTERM; ``probed`` reads a
 few parameters (which system, which controller type) before the real node
 exists; the timer-slack and scheduling helpers serve the 1 kHz loop.  Exit
 codes: 0 done, 1 the run failed, 2 bad parameters.
 """
 
+import contextlib
 import ctypes
-import functools
-import gc
 import os
 import signal
 import sys
@@ -139,26 +138,6 @@ def shutdown(executor, nodes):
         rclpy.shutdown()
 
 
-def collected(run):
-    """
-    Wrap a process's ``run`` so that, once it returns, what it left in reference cycles is freed.
-
-    rclpy's objects hold the DDS participant in cycles that only the garbage
-    collector breaks: left to the interpreter's exit, the middleware was torn
-    down mid-finalization, and once in a few hundred stops it hung there and
-    the process never exited.  Collected as ``run`` returns, the participant
-    goes while the interpreter is whole.
-    """
-    @functools.wraps(run)
-    def then_collect(*args, **kwargs):
-        try:
-            return run(*args, **kwargs)
-        finally:
-            gc.collect()
-    return then_collect
-
-
-@collected
 def spin_nodes(argv, build) -> int:
     """Build nodes with ``build(argv)`` and spin them until SIGINT or SIGTERM."""
     init(argv)
@@ -190,11 +169,19 @@ def spin_nodes(argv, build) -> int:
     return code
 
 
-def probe_params(params) -> dict:
-    """Read a few parameters (system, type) before the real node exists."""
+@contextlib.contextmanager
+def probed(params):
+    """
+    Yield a few parameters (system, type), read before the real node exists.
+
+    Build the real node inside the block: the probe node goes after it, so the
+    process's DDS participant lives on.  Destroyed with the last node, the
+    participant was made twice, and Fast DDS can deadlock destroying one while
+    discovery callbacks run (caught once in a few hundred starts of seven
+    processes at once: the process never got to spin, and no signal ended it).
+    """
     node = Node('_smc_control_probe')
     try:
-        values = DeclaredParams(node).declare(params)
+        yield DeclaredParams(node).declare(params)
     finally:
         node.destroy_node()
-    return values

@@ -21,7 +21,7 @@ from trajectory_msgs.msg import JointTrajectory
 from . import wire
 from .barrier import wait_to_reach_recorder
 from .endpoints import publisher, subscription
-from .process import probe_params, spin_nodes
+from .process import probed, spin_nodes
 from .ros_params import declare_plant, DeclaredParams, honour_sim_time
 from .. import config as run_config
 from ..bag import contract, fixed
@@ -93,7 +93,7 @@ def main(args=None) -> int:
     """Run the ``reference`` executable: ``reference --ros-args -p system:=pendulum``."""
 
     def build(_):
-        probe = probe_params((
-            Param('system', 'arm', 'system: ' + ', '.join(SYSTEMS), choices=tuple(SYSTEMS)),))
-        return [ReferenceNode(probe['system'])]
+        with probed((Param('system', 'arm', 'system: ' + ', '.join(SYSTEMS),
+                           choices=tuple(SYSTEMS)),)) as probe:
+            return [ReferenceNode(probe['system'])]
     return spin_nodes(sys.argv if args is None else args, build)

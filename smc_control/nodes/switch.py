@@ -17,7 +17,6 @@ import rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from .process import collected
 from ..cli import number
 from ..config import BEST_EFFORT, STRICT
 
@@ -63,7 +62,6 @@ def set_controller(node: Node, target: str, name: str, timeout: float = 10.0,
             return False, f'{target} did not answer'
 
 
-@collected
 def main(args=None) -> int:
     """Entry point; exit code 0 if switched, 1 if refused or unreachable."""
     parser = argparse.ArgumentParser(prog='switch_controller', description=__doc__)
