@@ -60,12 +60,14 @@ def read_bag(bag) -> dict:
 @pytest.mark.parametrize('controller', ['smc', 'rbf_smc'])
 def test_ur5e_is_tracked_in_realtime_at_1khz(procs, tmp_path, controller):
     bag = tmp_path / 'ur5e'
-    sim = procs.start('robot_sim', '--ros-args', '--params-file', UR5E, '-p', 'mode:=realtime',
-                      '-p', 'duration:=3.0', '-p', f'controller:={controller}',
-                      '-p', f'bag:={bag}')
+    # the watcher first: a realtime run of 3 s does not wait, and on a loaded host it had
+    # ended before a watcher started after it had discovered it
     with Watcher(procs.domain) as watcher:
         descriptions = watcher.watch(String, '/robot_description', LATCHED)
         states = watcher.watch(JointState, '/joint_states')
+        sim = procs.start('robot_sim', '--ros-args', '--params-file', UR5E, '-p',
+                          'mode:=realtime', '-p', 'duration:=3.0', '-p',
+                          f'controller:={controller}', '-p', f'bag:={bag}')
         watcher.spin_until(lambda: descriptions and states, sim, what='description and states')
         # robot_state_publisher's contract: the URDF names the joints of /joint_states
         assert movable_joints(descriptions[0].data) == list(states[-1].name) \
