@@ -6,13 +6,12 @@ than the dynamics do, so the compiled loop reaches a URDF arm through a small
 C interface, built here with the machine's C++ compiler against the headers
 the ``pin`` wheel ships (and ``cmeel-eigen``'s Eigen headers), on a copy of
 a model that Python built (:func:`pack`: the numbers ABA and RNEA read,
-exactly).  The build is
-cached per version of the source, the flags and Pinocchio, and written
-atomically (``make install`` builds it); where it cannot be built (no
-compiler) URDF runs take the numpy loop, with the same numbers, and one line
-says why.  :func:`call` is also plain Python (ctypes), so the functions that
-use it run uncompiled too.  Importing this module imports neither Pinocchio
-nor numba.
+exactly).  The build is cached per version of the source, the flags and
+Pinocchio, and written atomically (``make install`` builds it); where it
+cannot be built (no compiler) URDF runs take the numpy loop, with the same
+numbers, and one line says why.  :func:`call` is also plain Python (ctypes),
+so the functions that use it run uncompiled too.  Importing this module
+imports neither Pinocchio nor numba.
 """
 
 import ctypes
@@ -40,7 +39,6 @@ DEFINITIONS = ('PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION', 'BOOST_MPL_LIMIT_LIST_
 #: the joint kinds the bridge builds, in the order of its ``Kind`` (Pinocchio's names)
 KINDS = ('JointModelRX', 'JointModelRY', 'JointModelRZ', 'JointModelRevoluteUnaligned',
          'JointModelPX', 'JointModelPY', 'JointModelPZ', 'JointModelPrismaticUnaligned')
-_reasons = []
 
 
 def _prefix() -> Path:
@@ -106,13 +104,11 @@ def build(stream=None) -> str:
 def library():
     """Return the loaded bridge (ctypes), building it if needed; None where it cannot be."""
     try:
-        path = build()
+        bridge = ctypes.CDLL(build())
     except (OSError, subprocess.SubprocessError) as error:
-        _reasons.append(str(error))
         print(f'smc_control: URDF runs take the numpy loop: cannot build the Pinocchio bridge '
               f'({error})', file=sys.stderr, flush=True)
         return None
-    bridge = ctypes.CDLL(path)
     handle = ctypes.c_ssize_t  # intptr_t
     bridge.smc_arm_new.restype = handle
     bridge.smc_arm_new.argtypes = [ctypes.c_int] + [ctypes.c_void_p] * 7
