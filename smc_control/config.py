@@ -31,6 +31,7 @@ from typing import Dict, Iterable, Optional
 from . import safe_yaml
 from .inputs import NotARegularFile, open_regular
 from .parameters import Param, resolve
+from .strictness import BEST_EFFORT, STRICT
 from .systems import get_system, System
 from .trajectories import Trajectory
 
@@ -90,10 +91,6 @@ def run_params(system: System) -> tuple:
               'reference and controllers to other processes', read_only=True),
         THREAD_PRIORITY,
     )
-
-
-#: the two ways a swap treats a controller it cannot activate (ros2_control's names)
-STRICT, BEST_EFFORT = 'strict', 'best_effort'
 
 
 def ros_run_params() -> tuple:

@@ -139,3 +139,13 @@ def test_help_loads_no_heavy_library_and_a_short_run_only_numpy():
     loaded = modules_after(['simulate', '--duration', '1', '--quiet'])
     assert 'numpy' in loaded and 'smc_control' in loaded
     assert loaded.isdisjoint(set(HEAVY) - {'numpy'}), loaded & set(HEAVY)
+
+
+def test_the_swap_command_loads_no_model():
+    # switch_controller needed two strictness names from config, and with it every system,
+    # model and controller, numpy included: about half of its imports
+    done = subprocess.run([sys.executable, '-c', 'import sys\nimport smc_control.nodes.switch\n'
+                           'print(" ".join(sorted({m.split(".")[0] for m in sys.modules})))'],
+                          capture_output=True, text=True, check=True)
+    loaded = set(done.stdout.split())
+    assert 'rclpy' in loaded and loaded.isdisjoint(set(HEAVY) - {'rclpy'}), loaded & set(HEAVY)

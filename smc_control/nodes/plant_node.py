@@ -76,6 +76,7 @@ from .. import config as run_config
 from ..bag import contract, fixed
 from ..bag.writer import BagWriteError, run_config_text
 from ..loop.plant import PlantIntegrator, SimulationDiverged
+from ..strictness import STRICT
 from ..systems import get_system
 
 #: wall seconds between checks of the command topic's publishers
@@ -174,7 +175,7 @@ class PlantNode(Node):
                                    run=run)
         if switch['switch_to']:
             self.pending.append(PendingSwitch(switch['switch_to'], self._switch_step(
-                switch['switch_at']), switch['switch_strictness'] == run_config.STRICT))
+                switch['switch_at']), switch['switch_strictness'] == STRICT))
         for name in self.builtin_names + [self.active, switch['switch_to']]:
             self._subscribe(name)
         if self.bag is not None:  # only a recording needs the reference
@@ -268,7 +269,7 @@ class PlantNode(Node):
         if name == 'controller':
             if self._restoring:  # a refused swap put the old name back: nothing to do
                 return
-            strict = self.declared.value('switch_strictness') == run_config.STRICT
+            strict = self.declared.value('switch_strictness') == STRICT
             step = self._switch_step(self.declared.value('switch_at'))
             problem = self._missing(value)
             if problem and strict:

@@ -18,7 +18,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from ..cli import number
-from ..config import BEST_EFFORT, STRICT
+from ..strictness import BEST_EFFORT, STRICT
 
 
 #: seconds a request waits for its answer before it is sent again
