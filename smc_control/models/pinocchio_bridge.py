@@ -16,12 +16,9 @@ imports neither Pinocchio nor numba.
 
 import ctypes
 import functools
-import hashlib
-import importlib.metadata
 import importlib.util
 import os
 from pathlib import Path
-import subprocess
 import sys
 import tempfile
 import weakref
@@ -62,6 +59,9 @@ def command(output: str) -> list:
 
 def _folder() -> str:
     """Return the cache folder of this version of the bridge (source, command, Pinocchio)."""
+    # here, not on every command's start-up path (this module is: urdf_arm imports it)
+    import hashlib
+    import importlib.metadata
     digest = hashlib.sha256(SOURCE.read_bytes())
     digest.update(' '.join(command(NAME)).encode())
     digest.update(importlib.metadata.version('pin').encode())
@@ -86,6 +86,7 @@ def build(stream=None) -> str:
     print(f'smc_control: building the Pinocchio bridge for the compiled loop once for this '
           f'machine, about {BUILD_SECONDS} s (cached in {folder})', file=stream or sys.stderr,
           flush=True)
+    import subprocess
     descriptor, partial = tempfile.mkstemp(suffix='.so', dir=folder)
     os.close(descriptor)
     try:
@@ -105,7 +106,7 @@ def library():
     """Return the loaded bridge (ctypes), building it if needed; None where it cannot be."""
     try:
         bridge = ctypes.CDLL(build())
-    except (OSError, subprocess.SubprocessError) as error:
+    except OSError as error:  # the compiler's own failures are OSErrors here too (build)
         print(f'smc_control: URDF runs take the numpy loop: cannot build the Pinocchio bridge '
               f'({error})', file=sys.stderr, flush=True)
         return None
@@ -144,9 +145,8 @@ def pack(model) -> tuple:
         axes.append(model.joints[i].extract().axis if 'Unaligned' in kind else np.zeros(3))
         placement, body = model.jointPlacements[i], model.inertias[i]
         placements.append(np.concatenate((placement.rotation.ravel(), placement.translation)))
-        moment = body.inertia
-        inertias.append(np.concatenate(([body.mass], body.lever, moment[0, :2], moment[1, 1:2],
-                                        moment[:2, 2], moment[2, 2:])))
+        moment = body.inertia[(0, 0, 1, 0, 1, 2), (0, 1, 1, 2, 2, 2)]  # xx xy yy xz yz zz
+        inertias.append(np.concatenate(([body.mass], body.lever, moment)))
     integers = [np.array(v, dtype=np.intc) for v in (kinds, list(model.parents)[1:])]
     floats = [np.ascontiguousarray(np.concatenate(v), dtype=float) if len(v) else np.zeros(0)
               for v in (axes, placements, inertias)]
@@ -188,11 +188,12 @@ def main() -> int:
     """``python -m smc_control.models.pinocchio_bridge``: build the bridge now (make install)."""
     import time
     start = time.monotonic()
-    built = os.path.isfile(os.path.join(_folder(), NAME))
+    folder = _folder()
+    built = os.path.isfile(os.path.join(folder, NAME))
     if library() is None:
         return 0  # URDF runs take the numpy loop; library() has said why
     state = 'already built' if built else f'built in {time.monotonic() - start:.1f} s'
-    print(f'Pinocchio bridge: {state} ({_folder()})', flush=True)
+    print(f'Pinocchio bridge: {state} ({folder})', flush=True)
     return 0
 
 

@@ -291,6 +291,9 @@ class UrdfArm:
             np.asarray(g, dtype=float), np.asarray(mass_scale, dtype=float)))
         self.models = [description.pinocchio_model(gi, si) for gi, si in zip(g_values, scales)]
         self.datas = [model.createData() for model in self.models]
+        #: the Pinocchio bridge's copies of the models, one per member, made for the compiled
+        #: loop (``compiled_params``) and alive as long as this arm
+        self.bridged = []
         self._has_damping = bool(np.any(self.damping))
         self._has_coulomb = bool(np.any(self.coulomb))
         self._has_disturbance = bool(np.any(self.disturbance_amplitude))
@@ -396,9 +399,8 @@ class UrdfArm:
         """
         if len(self.models) not in (1, members) or pinocchio_bridge.library() is None:
             return None
-        if len(getattr(self, 'bridged', ())) != members:
+        if len(self.bridged) != members:
             models = self.models * members if len(self.models) == 1 else self.models
-            #: the bridge's copies of the models, one per member, alive as long as this arm
             self.bridged = [pinocchio_bridge.NativeArm(model) for model in models]
         n = self.n_joints
         coulomb = np.broadcast_to(self.coulomb, (members, n))

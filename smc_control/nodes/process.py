@@ -175,10 +175,11 @@ def probed(params):
     Yield a few parameters (system, type), read before the real node exists.
 
     Build the real node inside the block: the probe node goes after it, so the
-    process's DDS participant lives on.  Destroyed with the last node, the
-    participant was made twice, and Fast DDS can deadlock destroying one while
-    discovery callbacks run (caught once in a few hundred starts of seven
-    processes at once: the process never got to spin, and no signal ended it).
+    process's DDS participant lives on.  A probe node destroyed first, as the
+    only node, took the participant with it (the real node made another), and
+    Fast DDS can deadlock destroying a participant while discovery callbacks
+    run: caught once in a few hundred starts of seven processes at once, the
+    process never got to spin, and no signal ended it.
     """
     node = Node('_smc_control_probe')
     try:
