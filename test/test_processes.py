@@ -135,8 +135,13 @@ print(code, seen[0] == seen[1] and bool(seen[0]), seen, flush=True)
 def test_a_node_process_makes_one_dds_participant():
     # the parameter probe's node used to go before the real node came: the participant went
     # with it (where Fast DDS deadlocked once in a few hundred starts) and was made again
-    done = subprocess.run([sys.executable, '-c', ONE_PARTICIPANT, '--ros-args', '-p',
-                           'system:=arm', '-p', 'type:=smc'], env=ros_env(new_domain()),
+    done = subprocess.run([sys.executable, '-c', ONE_PARTICIPANT, '--ros-args', '-r',
+                           '__node:=computed_torque', '-p', 'system:=arm', '-p',
+                           'type:=computed_torque'], env=ros_env(new_domain()),
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert done.stdout.split()[:2] == ['0', 'True'], done.stdout
+    # and no second node of the real node's name lived beside it: the probe (which takes
+    # that name, as launch's remapping gives it) coexisting with it took the name's rosout
+    # publisher away when it went
+    assert 'already registered' not in done.stderr, done.stderr

@@ -174,15 +174,23 @@ def probed(params):
     """
     Yield a few parameters (system, type), read before the real node exists.
 
-    Build the real node inside the block: the probe node goes after it, so the
-    process's DDS participant lives on.  A probe node destroyed first, as the
-    only node, took the participant with it (the real node made another), and
-    Fast DDS can deadlock destroying a participant while discovery callbacks
-    run: caught once in a few hundred starts of seven processes at once, the
-    process never got to spin, and no signal ended it.
+    Build the real node inside the block.  The probe node takes the real
+    node's name (its remapping, its params-file sections), so it goes before
+    the block runs; a hidden node of no name from the command line, with no
+    rosout and no services, holds the process's DDS participant meanwhile.
+    The probe node, destroyed as the only node, took the participant with it,
+    and Fast DDS can deadlock destroying a participant while discovery
+    callbacks run: caught once in a few hundred starts of seven processes at
+    once, the process never got to spin, and no signal ended it.
     """
-    node = Node('_smc_control_probe')
+    holder = Node('_smc_control_participant', use_global_arguments=False, enable_rosout=False,
+                  start_parameter_services=False)
     try:
-        yield DeclaredParams(node).declare(params)
+        node = Node('_smc_control_probe')
+        try:
+            values = DeclaredParams(node).declare(params)
+        finally:
+            node.destroy_node()
+        yield values
     finally:
-        node.destroy_node()
+        holder.destroy_node()
