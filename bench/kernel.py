@@ -6,10 +6,12 @@ layer, 1 kHz, RK4.  Single runs of 10 s, logging every period; a batch of
 1,000 runs of 2 s, masses spread by 20 %.  Each round measures, one after the
 other: the hand-written numba loop of ``compiled_reference.py`` (the limit),
 ``simulate`` and ``simulate_batch`` on the compiled loop, and both on the
-numpy loop (``SMC_CONTROL_COMPILED=0``).  Prints the median of the rounds and
-each figure as a share of the limit measured in the same rounds, of wall time
-and of the process's CPU time (issue 23's goals: ``simulate`` end to end at
-least 0.8 of the limit, the batch at least 0.9).
+numpy loop (``SMC_CONTROL_COMPILED=0``).  A compiled single run takes about
+2 ms, so a round times it (and the limit) as the fastest of ``REPEATS`` calls,
+made one after the other.  Prints the median of the rounds and each figure as
+a share of the limit measured in the same rounds, of wall time and of the
+process's CPU time (issue 23's goals: ``simulate`` end to end at least 0.8 of
+the limit, the batch at least 0.9).
 """
 
 import os
@@ -26,13 +28,19 @@ from smc_control.models.two_link_arm import point_mass_p
 BATCH = 1000
 SINGLE_S, BATCH_S = 10.0, 2.0
 ROUNDS = 5
+#: calls of a compiled single run (and of the limit's) a round keeps the fastest of
+REPEATS = 20
 
 
-def timed(function):
-    """Return the wall and the CPU seconds (all threads) that one call takes."""
-    wall, cpu = time.perf_counter(), time.process_time()
-    function()
-    return np.array([time.perf_counter() - wall, time.process_time() - cpu])
+def timed(function, repeats: int = 1):
+    """Return the wall and the CPU seconds (all threads) of the fastest of ``repeats`` calls."""
+    best = None
+    for _ in range(repeats):
+        wall, cpu = time.perf_counter(), time.process_time()
+        function()
+        took = np.array([time.perf_counter() - wall, time.process_time() - cpu])
+        best = took if best is None or took[0] < best[0] else best
+    return best
 
 
 def with_numpy(function):
@@ -80,8 +88,8 @@ def main():
     rates = {name: [] for name in ('limit single', 'compiled single', 'numpy single',
                                    'limit batch', 'compiled batch', 'numpy batch')}
     for round_ in range(ROUNDS):
-        rates['limit single'].append(single_steps / timed(ref_single))
-        rates['compiled single'].append(single_steps / timed(ours_single))
+        rates['limit single'].append(single_steps / timed(ref_single, REPEATS))
+        rates['compiled single'].append(single_steps / timed(ours_single, REPEATS))
         rates['numpy single'].append(single_steps / with_numpy(lambda: timed(ours_single)))
         rates['limit batch'].append(batch_steps / timed(ref_batch))
         rates['compiled batch'].append(batch_steps / timed(ours_batch))
@@ -89,7 +97,8 @@ def main():
             rates['numpy batch'].append(batch_steps / with_numpy(lambda: timed(ours_batch)))
     print(f'arm SMC (saturation), 1 kHz RK4; {numba.get_num_threads()} numba threads; '
           f'median of {ROUNDS} alternating rounds; shares of wall and of CPU time')
-    for kind, unit in (('single', 'steps/s (10 s runs, every period logged)'),
+    for kind, unit in (('single', f'steps/s (10 s runs, every period logged; compiled and limit: '
+                                  f'the fastest of {REPEATS} a round)'),
                        ('batch', f'trajectory-steps/s (batch of {BATCH}, 2 s)')):
         limit_rates = np.array(rates[f'limit {kind}'])
         print(f'{kind}: {unit}')

@@ -12,6 +12,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from . import packed
 from .parameters import Param
 
 
@@ -40,6 +41,26 @@ def arm_params(n_joints: int) -> tuple:
 ARM_PARAMS = arm_params(2)
 
 
+def sine(t, amplitude, omega, phase, offset, velocity_amplitude, acceleration_amplitude, sin,
+         cos):
+    """
+    Return offset + amplitude sin(omega t + phase) and its first two derivatives.
+
+    One formula for numpy arrays (with numpy's functions) and for the
+    compiled loop's floats (with ``math``'s); the derivatives' amplitudes come
+    ready (amplitude omega and -amplitude omega^2).
+    """
+    angle = omega * t + phase
+    sine = sin(angle)
+    return (offset + amplitude * sine, velocity_amplitude * cos(angle),
+            acceleration_amplitude * sine)
+
+
+def step(t, amplitude, offset, step_time):
+    """Return the position offset + amplitude [t >= step_time] (its derivatives are zero)."""
+    return offset + amplitude * (t >= step_time)
+
+
 class ReferencePoint(NamedTuple):
     """Desired position, velocity and acceleration per joint (at one time or sampled)."""
 
@@ -65,18 +86,26 @@ class Trajectory:
     def __call__(self, t) -> ReferencePoint:
         """Evaluate the reference and its first two derivatives at time t (float or (..., 1))."""
         if self.kind == 'step':
-            position = self.offset + self.amplitude * (np.asarray(t) >= self.step_time)
+            position = step(np.asarray(t), self.amplitude, self.offset, self.step_time)
             zero = np.zeros_like(position)
             return ReferencePoint(position, zero, zero.copy())
-        angle = self.omega * t + self.phase
-        sine = np.sin(angle)
-        return ReferencePoint(self.offset + self.amplitude * sine,
-                              self._velocity_amplitude * np.cos(angle),
-                              self._acceleration_amplitude * sine)
+        return ReferencePoint(*sine(t, self.amplitude, self.omega, self.phase, self.offset,
+                                    self._velocity_amplitude, self._acceleration_amplitude,
+                                    np.sin, np.cos))
 
     def sample(self, times: np.ndarray) -> ReferencePoint:
         """Evaluate at every time of a 1-D array: fields of shape (len(times), n_joints)."""
         return self(np.asarray(times, dtype=float)[:, None])
+
+    def compiled_params(self) -> np.ndarray:
+        """
+        Return the reference as the compiled loop reads it (``loop.compiled``), a row a joint.
+
+        Columns: amplitude, omega, phase, offset, the velocity's and the
+        acceleration's amplitude, the step time.
+        """
+        return packed.rows(self.amplitude, self.omega, self.phase, self.offset,
+                           self._velocity_amplitude, self._acceleration_amplitude, self.step_time)
 
     def bounds(self) -> tuple:
         """Return the per-joint peaks of |position|, |velocity| and |acceleration|."""

@@ -36,8 +36,13 @@ RUNS = [
     ('urdf', 'backstepping', {'plant.urdf': 'liu_arm', 'plant.disturbance': True,
                               'plant.friction': True}),
     ('urdf', 'computed_torque', {'plant.urdf': 'ur5e', 'plant.disturbance': True}),
+    # a step reference (the compiled loop samples the reference too)
+    ('arm', 'computed_torque', {'reference.kind': 'step', 'reference.amplitude': [0.5, -0.3],
+                                'reference.step_time': 0.25, 'reference.offset': [0.1, 0.0]}),
 ]
 SIGNALS = ('state', 'command', 'effort', 'internals')
+#: the reference a run followed: the compiled loop computes it as it goes
+REFERENCE = ('ref_position', 'ref_velocity', 'ref_acceleration')
 
 
 @pytest.fixture(autouse=True)
@@ -64,7 +69,7 @@ def test_single_runs_equal_the_numpy_loop(monkeypatch, system, controller, overr
     fractions = []
     fast = single.simulate(cfg, duration=2.0, progress=fractions.append)
     slow = numpy_loop(monkeypatch, single.simulate, cfg, duration=2.0)
-    assert_same(fast, slow, SIGNALS)
+    assert_same(fast, slow, SIGNALS + REFERENCE)
     assert np.abs(fast.effort).max() > 0.1  # a real run, not zeros
     assert fractions == sorted(fractions) and fractions[-1] == 1.0 and len(fractions) >= 50
 
@@ -77,7 +82,7 @@ def test_continuous_runs_equal_the_numpy_loop(monkeypatch, system, controller, o
     cfg = config.build(system, controller, overrides=overrides)
     fast = single.simulate(cfg, duration=0.5, continuous=True)
     slow = numpy_loop(monkeypatch, single.simulate, cfg, duration=0.5, continuous=True)
-    assert_same(fast, slow, SIGNALS + ('ref_position', 'ref_velocity', 'ref_acceleration'))
+    assert_same(fast, slow, SIGNALS + REFERENCE)
     sampled = single.simulate(cfg, duration=0.5)
     assert np.array_equal(fast.ref_position, sampled.ref_position)
     assert fast.command[0].tolist() == sampled.command[0].tolist()  # the same first sample
@@ -204,6 +209,22 @@ def test_each_compilable_law_is_stated_once_for_both_loops(monkeypatch):
             [np.asarray(controller.params[name], dtype=float).tolist() for name in cls.GAINS]
 
 
+def test_the_compiled_reference_is_numpys_to_the_last_bit():
+    from smc_control.trajectories import Trajectory
+    rng = np.random.default_rng(7)
+    times = np.concatenate([np.arange(5000) * 1e-3, np.sort(rng.uniform(0.0, 1e4, 20000))])
+    for kind in ('sine', 'step'):
+        trajectory = Trajectory({'kind': kind, 'amplitude': rng.uniform(-3.0, 3.0, 3),
+                                 'omega': rng.uniform(0.0, 50.0, 3),
+                                 'phase': rng.uniform(-4.0, 4.0, 3),
+                                 'offset': rng.uniform(-1.0, 1.0, 3), 'step_time': 0.37})
+        fast, slow = compiled.sample(trajectory, times), trajectory.sample(times)
+        for name in fast._fields:
+            assert np.array_equal(getattr(fast, name), getattr(slow, name)), (kind, name)
+        moving = fast.acceleration if kind == 'sine' else fast.position
+        assert (np.ptp(moving, axis=0) > 0.1).all()  # a real reference, not constants
+
+
 def test_unknown_codes_raise_and_never_run_another_law():
     from smc_control.loop.compiled import kernels, registry
     from smc_control.loop.plant import PlantIntegrator
@@ -224,9 +245,11 @@ def test_unknown_codes_raise_and_never_run_another_law():
         # inside the loop, where numba's threads cannot raise, an unknown code gives NaN: a
         # non-finite command at the first period, nothing else (the law's nominal model is
         # dispatched by the model's code too), and so does each dispatch run as plain Python
-        out = np.zeros(4)
-        registry.derivative(model_code, 0.0, np.ones(4), np.ones(2), plan.plant[0], out)
-        registry.inverse_dynamics(model_code, np.ones(4), np.ones(2), plan.nominal[0], out[:2])
+        out, terms = np.zeros(4), np.zeros(4)
+        registry.terms(model_code, np.ones(4), terms)
+        registry.derivative(model_code, 0.0, np.ones(4), terms, np.ones(2), plan.plant[0], out)
+        registry.inverse_dynamics(model_code, np.ones(4), terms, np.ones(2), plan.nominal[0],
+                                  out[:2])
         assert np.isnan(out).all() == (model_code == 99)
         status, k = kernels.run(model_code, law_code, plan.named, 0, steps, plant.state.copy(),
                                 plan.state[0], plan.plant[0], plan.nominal[0], plan.gains[0],

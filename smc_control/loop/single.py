@@ -8,6 +8,7 @@ sampled (the law held over each period) or continuous (the law evaluated at
 every RK4 stage: see ``plant``).
 """
 
+from functools import partial
 from typing import Callable, Optional
 
 import numpy as np
@@ -60,12 +61,12 @@ def simulate(config: RunConfig, duration: Optional[float] = None,
     effort = np.empty((steps, n_inputs))
     # the reference depends on time alone; a continuous loop's at every half RK4 step
     stride = stage_stride(plant.substeps) if continuous else 1
-    stages = trajectory.sample(stage_times(steps, config.dt, plant.substeps)) \
-        if continuous else None
-    refs = ReferencePoint(*(a[::stride][:steps] for a in stages)) if continuous \
-        else trajectory.sample(time)
-    internals = np.empty((steps, len(labels)))
     plan = compiled.plan(plant.model, controller, steps=steps * stride)
+    sample = trajectory.sample if plan is None else partial(compiled.sample, trajectory)
+    stages = sample(stage_times(steps, config.dt, plant.substeps)) if continuous else None
+    refs = ReferencePoint(*(a[::stride][:steps] for a in stages)) if continuous \
+        else sample(time)
+    internals = np.empty((steps, len(labels)))
     if plan is not None:
         compiled.run(plan, plant, stages if continuous else refs, steps,
                      (state, command, effort, internals), controller.name, progress, stride)

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import packed
 from ..parameters import Param
 
 PARAMS = (
@@ -37,28 +38,39 @@ PARAMS = (
 )
 
 
-def effective_length(angle, constants, cos):
+def configuration_terms(angle, cos, sin):
+    """
+    Return (cos x1, sin x1), what f and b read of the angle (thesis 4.2).
+
+    Split from the equations below so that a loop which needs the plant and a
+    controller's nominal model at one angle evaluates them once.
+    """
+    return cos(angle), sin(angle)
+
+
+def effective_length(cos_angle, constants):
     """Return l (4/3 - m cos^2 x1 / (mc + m)), the denominator of f and b (thesis 4.2)."""
     _, mc, m, length = constants
-    return length * (4.0 / 3.0 - m * cos(angle) ** 2 / (mc + m))
+    return length * (4.0 / 3.0 - m * cos_angle ** 2 / (mc + m))
 
 
-def drift(angle, rate, constants, cos, sin):
+def drift(terms, rate, constants):
     """
-    Return f(x) of thesis 4.2; constants = (g, mc, m, l).
+    Return f(x) of thesis 4.2; terms from :func:`configuration_terms`, constants = (g, mc, m, l).
 
     One formula for every path: arrays of samples or batch members with
     numpy's functions, or the compiled loop's floats with ``math``'s.
     """
     g, mc, m, length = constants
-    numerator = g * sin(angle) - (m * length * rate ** 2 * cos(angle) * sin(angle) / (mc + m))
-    return numerator / effective_length(angle, constants, cos)
+    cos_angle, sin_angle = terms
+    numerator = g * sin_angle - (m * length * rate ** 2 * cos_angle * sin_angle / (mc + m))
+    return numerator / effective_length(cos_angle, constants)
 
 
-def input_gain(angle, constants, cos):
+def input_gain(terms, constants):
     """Return b(x) of thesis 4.2; constants = (g, mc, m, l)."""
     _, mc, m, _ = constants
-    return (cos(angle) / (mc + m)) / effective_length(angle, constants, cos)
+    return (terms[0] / (mc + m)) / effective_length(terms[0], constants)
 
 
 def disturbance(t, amplitude, omega, sin):
@@ -66,9 +78,9 @@ def disturbance(t, amplitude, omega, sin):
     return amplitude * sin(omega * t)
 
 
-def acceleration(t, angle, rate, u, constants, amplitude, omega, cos, sin):
+def acceleration(t, terms, rate, u, constants, amplitude, omega, sin):
     """Return dx2 = f(x) + b(x) u + d(t) (thesis 4.2)."""
-    return (drift(angle, rate, constants, cos, sin) + input_gain(angle, constants, cos) * u
+    return (drift(terms, rate, constants) + input_gain(terms, constants) * u
             + disturbance(t, amplitude, omega, sin))
 
 
@@ -101,11 +113,11 @@ class InvertedPendulum:
 
     def drift(self, x: np.ndarray) -> np.ndarray:
         """Return f(x) of thesis 4.2 for x of shape (..., 2)."""
-        return drift(x[..., 0], x[..., 1], self._constants, np.cos, np.sin)
+        return drift(configuration_terms(x[..., 0], np.cos, np.sin), x[..., 1], self._constants)
 
     def input_gain(self, x: np.ndarray) -> np.ndarray:
         """Return b(x) of thesis 4.2 (the thesis's g(x) in 4.33 to 4.37)."""
-        return input_gain(x[..., 0], self._constants, np.cos)
+        return input_gain(configuration_terms(x[..., 0], np.cos, np.sin), self._constants)
 
     def disturbance(self, t: float) -> float:
         """Return d(t), bounded by ``disturbance_amplitude``."""
@@ -113,8 +125,9 @@ class InvertedPendulum:
 
     def derivative(self, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Return dx/dt for x = [angle, rate] under cart force u (shape (..., 1))."""
-        accel = acceleration(t, x[..., 0], x[..., 1], u[..., 0], self._constants,
-                             self.disturbance_amplitude, self.disturbance_omega, np.cos, np.sin)
+        accel = acceleration(t, configuration_terms(x[..., 0], np.cos, np.sin), x[..., 1],
+                             u[..., 0], self._constants, self.disturbance_amplitude,
+                             self.disturbance_omega, np.sin)
         return np.stack((x[..., 1], accel), axis=-1)
 
     def compiled_params(self, members: int = 1) -> np.ndarray:
@@ -123,12 +136,10 @@ class InvertedPendulum:
 
         One row serves every member where the pendulum is the same for all ``members``.
         """
-        columns = np.broadcast_arrays(*self._constants, self.disturbance_amplitude,
-                                      self.disturbance_omega)
-        return np.stack([np.asarray(c, dtype=float) for c in columns], axis=-1).reshape(-1, 6)
+        return packed.rows(*self._constants, self.disturbance_amplitude, self.disturbance_omega)
 
     def energy(self, x: np.ndarray) -> np.ndarray:
         """Return the reduced energy of the module docstring, conserved for u = d = 0."""
         angle, rate = x[..., 0], x[..., 1]
-        inertia = self.m * effective_length(angle, self._constants, np.cos) * self.l
+        inertia = self.m * effective_length(np.cos(angle), self._constants) * self.l
         return 0.5 * inertia * rate ** 2 + self.m * self.g * self.l * np.cos(angle)

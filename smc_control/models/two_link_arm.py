@@ -29,6 +29,7 @@ import math
 
 import numpy as np
 
+from .. import packed
 from ..parameters import Param
 
 #: The p-vector of thesis 3.85 (Liu's arm).
@@ -53,7 +54,9 @@ PARAMS = (
 
 def point_mass_p(m1: float, m2: float, l1: float, l2: float) -> np.ndarray:
     """Return the p-vector of a point-mass arm (from thesis 3.24 to 3.26); arrays give (5, B)."""
-    m1, m2, l1, l2 = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (m1, m2, l1, l2)))
+    m1, m2, l1, l2 = (np.asarray(v, dtype=float) for v in (m1, m2, l1, l2))
+    if m1.ndim or m2.ndim or l1.ndim or l2.ndim:  # batch members: one column each
+        m1, m2, l1, l2 = np.broadcast_arrays(m1, m2, l1, l2)
     return np.array([(m1 + m2) * l1 ** 2, m2 * l2 ** 2, m2 * l1 * l2,
                      (m1 + m2) * l1, m2 * l2])
 
@@ -79,13 +82,13 @@ class TwoLinkArm:
     def __post_init__(self):
         """Store p as a float array and check it describes a physical (positive) inertia."""
         self.p = np.asarray(self.p, dtype=float)
-        p1, p2, p3 = self.p[:3]
+        self._p_floats = tuple(self.p.tolist()) if self.p.ndim == 1 else None
+        p1, p2, p3 = self._p_floats[:3] if self._p_floats else self.p[:3]
         if not np.all((p2 > 0) & (p1 * p2 > p3 ** 2)):
             raise ValueError('p does not give a positive definite H(q) for every q2 '
                              '(need p2 > 0 and p1 p2 > p3^2)')
-        self._p_floats = tuple(float(v) for v in self.p) if self.p.ndim == 1 else None
-        self._loads = ((bool(np.any(self.friction_coeff)), self.friction_coeff),
-                       (bool(np.any(self.disturbance_amplitude)), self.disturbance_amplitude))
+        self._loads = ((_on(self.friction_coeff), self.friction_coeff),
+                       (_on(self.disturbance_amplitude), self.disturbance_amplitude))
 
     @classmethod
     def from_params(cls, params: dict, nominal: bool = False) -> 'TwoLinkArm':
@@ -138,9 +141,9 @@ class TwoLinkArm:
         if x.ndim == 1 and np.ndim(u) == 1:
             return np.array(self.derivative_floats(t, x.tolist(), u.tolist()))
         dq1, dq2 = x[..., 2], x[..., 3]
-        ddq1, ddq2 = accelerations(t, x[..., 0], x[..., 1], dq1, dq2, u[..., 0], u[..., 1],
-                                   self.p, self.g, self._loads[0], self._loads[1],
-                                   np.cos, np.sin, np.sign)
+        terms = configuration_terms(x[..., 0], x[..., 1], np.cos, np.sin)
+        ddq1, ddq2 = accelerations(t, terms, dq1, dq2, u[..., 0], u[..., 1], self.p, self.g,
+                                   self._loads[0], self._loads[1], np.sin, np.sign)
         out = np.empty(np.shape(ddq1) + (4,))
         out[..., 0], out[..., 1], out[..., 2], out[..., 3] = dq1, dq2, ddq1, ddq2
         return out
@@ -153,18 +156,20 @@ class TwoLinkArm:
         several times faster than numpy on four numbers.
         """
         q1, q2, dq1, dq2 = x
-        ddq1, ddq2 = accelerations(t, q1, q2, dq1, dq2, u[0], u[1], self._p_floats, self.g,
-                                   self._loads[0], self._loads[1], math.cos, math.sin, _sign)
+        ddq1, ddq2 = accelerations(t, configuration_terms(q1, q2, math.cos, math.sin), dq1, dq2,
+                                   u[0], u[1], self._p_floats, self.g, self._loads[0],
+                                   self._loads[1], math.sin, _sign)
         return dq1, dq2, ddq1, ddq2
 
     def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """Return H(q) ddq + C(q, dq) dq + G(q), the torque that gives ddq (no F, tau_d)."""
         if q.ndim == 1 and np.ndim(dq) == 1 and np.ndim(ddq) == 1:  # floats for one arm
             (q1, q2), (dq1, dq2), (a1, a2) = q.tolist(), dq.tolist(), ddq.tolist()
-            return np.array(inverse_dynamics(q1, q2, dq1, dq2, a1, a2, self._p_floats, self.g,
-                                             math.cos, math.sin))
-        tau1, tau2 = inverse_dynamics(q[..., 0], q[..., 1], dq[..., 0], dq[..., 1],
-                                      ddq[..., 0], ddq[..., 1], self.p, self.g, np.cos, np.sin)
+            return np.array(inverse_dynamics(configuration_terms(q1, q2, math.cos, math.sin),
+                                             dq1, dq2, a1, a2, self._p_floats, self.g))
+        tau1, tau2 = inverse_dynamics(configuration_terms(q[..., 0], q[..., 1], np.cos, np.sin),
+                                      dq[..., 0], dq[..., 1], ddq[..., 0], ddq[..., 1], self.p,
+                                      self.g)
         out = np.empty(np.broadcast_shapes(np.shape(tau1), np.shape(tau2)) + (2,))
         out[..., 0], out[..., 1] = tau1, tau2
         return out
@@ -177,11 +182,9 @@ class TwoLinkArm:
 
         Columns: p1..p5, g, then friction (on, coefficient) and disturbance (on, amplitude).
         """
-        p = np.atleast_2d(self.p.T)
         (friction, coeff), (disturbance, amplitude) = self._loads
-        columns = np.broadcast_arrays(*p.T, self.g, float(friction), coeff,
-                                      float(disturbance), amplitude)
-        return np.stack([np.asarray(c, dtype=float) for c in columns], axis=-1).reshape(-1, 10)
+        return packed.rows(*np.atleast_2d(self.p.T).T, self.g, float(friction), coeff,
+                           float(disturbance), amplitude)
 
     def energy(self, x: np.ndarray) -> np.ndarray:
         """Kinetic plus potential energy, conserved when u, F and tau_d vanish."""
@@ -192,18 +195,29 @@ class TwoLinkArm:
         return kinetic + potential
 
 
-def accelerations(t, q1, q2, dq1, dq2, u1, u2, p, g, friction, disturbance, cos, sin, sign):
+def configuration_terms(q1, q2, cos, sin):
+    """
+    Return (cos q1, cos q2, sin q2, cos(q1 + q2)): what H, C and G read of q (3.82 to 3.84).
+
+    Split from the equations below so that a loop which needs two arms (the
+    plant and a controller's nominal model) at one configuration evaluates them once.
+    """
+    return cos(q1), cos(q2), sin(q2), cos(q1 + q2)
+
+
+def accelerations(t, terms, dq1, dq2, u1, u2, p, g, friction, disturbance, sin, sign):
     """
     Solve H ddq = tau - C dq - G - F - tau_d, written out per joint (3.81).
 
     One formula for every path: the arguments are floats (with ``math``),
     arrays of batch members (with numpy's functions) or the compiled loop's
-    floats; ``friction`` and ``disturbance`` are (on, coefficient) pairs.
+    floats; ``terms`` are :func:`configuration_terms`; ``friction`` and
+    ``disturbance`` are (on, coefficient) pairs.
     """
     p1, p2, p3, p4, p5 = p
-    c2, s2 = cos(q2), sin(q2)
-    g12 = g * p5 * cos(q1 + q2)
-    rhs1 = u1 + p3 * s2 * (2.0 * dq1 + dq2) * dq2 - p4 * g * cos(q1) - g12
+    c1, c2, s2, c12 = terms
+    g12 = g * p5 * c12
+    rhs1 = u1 + p3 * s2 * (2.0 * dq1 + dq2) * dq2 - p4 * g * c1 - g12
     rhs2 = u2 - p3 * s2 * dq1 * dq1 - g12
     on, coeff = friction
     if on:
@@ -219,16 +233,21 @@ def accelerations(t, q1, q2, dq1, dq2, u1, u2, p, g, friction, disturbance, cos,
     return (p2 * rhs1 - h12 * rhs2) / det, (h11 * rhs2 - h12 * rhs1) / det
 
 
-def inverse_dynamics(q1, q2, dq1, dq2, a1, a2, p, g, cos, sin):
+def inverse_dynamics(terms, dq1, dq2, a1, a2, p, g):
     """Return (tau1, tau2) = H(q) ddq + C(q, dq) dq + G(q), written out (3.81 without F, tau_d)."""
     p1, p2, p3, p4, p5 = p
-    c2, s2 = cos(q2), sin(q2)
-    g12 = g * p5 * cos(q1 + q2)
+    c1, c2, s2, c12 = terms
+    g12 = g * p5 * c12
     h12 = p2 + p3 * c2
     tau1 = ((p1 + p2 + 2.0 * p3 * c2) * a1 + h12 * a2
-            - p3 * s2 * dq2 * (2.0 * dq1 + dq2) + p4 * g * cos(q1) + g12)
+            - p3 * s2 * dq2 * (2.0 * dq1 + dq2) + p4 * g * c1 + g12)
     tau2 = h12 * a1 + p2 * a2 + p3 * s2 * dq1 * dq1 + g12
     return tau1, tau2
+
+
+def _on(coefficient) -> bool:
+    """Return whether a load's coefficient (a number, or one per batch member) is ever nonzero."""
+    return bool(coefficient) if isinstance(coefficient, float) else bool(np.any(coefficient))
 
 
 def _sign(value: float) -> float:

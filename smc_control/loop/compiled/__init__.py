@@ -10,8 +10,9 @@ numpy loop.  A URDF arm reaches Pinocchio through ``models.pinocchio_bridge``
 The compiled loops (``kernels``, numba) call the models' and controllers' own
 functions (``registry.EQUATIONS``), the ones their numpy methods call, so each
 law is stated once, and they give the numpy loop's results bit for bit (tests
-check it).  tanh switching stays in numpy: numpy's SIMD tanh differs from the C
-library's in the last bit.
+check it); a single run's reference is sampled compiled too (:func:`sample`).
+tanh switching stays in numpy: numpy's SIMD tanh differs from the C library's
+in the last bit.
 
 Loading numba costs a process about a second, so by default (``auto``) a run
 takes the compiled loop only where the numpy loop would take longer than
@@ -31,11 +32,12 @@ from typing import Optional
 import numpy as np
 
 from . import registry
-from .registry import LAWS, MODELS
+from .registry import LAWS, MODELS, REFERENCES
 from ..plant import SimulationDiverged
 from ..results import envelope_part, Sums
 from ...controllers import switching
 from ...controllers.base import SlidingModeController
+from ...trajectories import ReferencePoint
 
 
 #: what loading numba and the cached loops costs a process that has not loaded them [s]
@@ -95,37 +97,32 @@ def plan(plant_model, controller, members: int = 1, steps: Optional[int] = None)
     if controller.params.get('switching') == 'tanh':
         return None  # numpy's tanh (SIMD) and libm's differ in the last bit: bags would change
     names, params, n = controller.GAINS, controller.params, plant_model.n_joints
-    columns = [_per_member(params[name], members, n) for name in names]
+    values = [params[name] for name in names]
     if isinstance(controller, SlidingModeController):
-        columns += [_per_member(params['st_alpha'], members, n),
-                    _per_member(params['st_beta'], members, n),
-                    _per_member(switching.layer(params, controller.dt), members, 1),
-                    np.full((members, 1), float(switching.KINDS.index(params['switching']))),
-                    np.full((members, 1), float(names.index(controller.SWITCH_GAIN)))]
+        values += [params['st_alpha'], params['st_beta'], switching.layer(params, controller.dt),
+                   switching.KINDS.index(params['switching']), names.index(controller.SWITCH_GAIN)]
     else:  # no switching term: the same layout
-        columns += [np.zeros((members, 2 * n + 1)), np.full((members, 1), float(switching.SIGN)),
-                    np.zeros((members, 1))]
+        values += [0.0, 0.0, 0.0, switching.SIGN, 0.0]
+    gains = np.empty((members, (len(names) + 2) * n + 3))
+    first = 0
+    for value, width in zip(values, [n] * (len(names) + 2) + [1, 1, 1]):
+        gains[:, first:first + width] = value  # a batch's (B, 1) or (B, n), or one for all
+        first += width
     # the switching term's state: implicit_tde's memory starts as none (NaN), the rest at 0
     memory = params.get('switching') == 'implicit_tde'
     plant, nominal = (model.compiled_params(members) for model in (plant_model, controller.model))
     if plant is None or nominal is None:  # a form the model cannot give here
         return None
-    return Plan(MODELS[type(plant_model)], law, len(names), _rows(plant, members),
-                _rows(nominal, members), np.array(np.hstack(columns), order='C'),
+    return Plan(registry.model_code(plant_model, plant), law, len(names), _rows(plant, members),
+                _rows(nominal, members), gains,
                 np.full((members, n), math.nan if memory else 0.0))
 
 
 def _rows(params: np.ndarray, members: int) -> np.ndarray:
     """Return a model's compiled params as one C-ordered row per member."""
-    return np.array(np.broadcast_to(params, (members, params.shape[1])), order='C')
-
-
-def _per_member(value, members: int, width: int) -> np.ndarray:
-    """Return a gain as (members, width): a batch's (B, 1) or (B, n), or one value or list."""
-    array = np.asarray(value, dtype=float)
-    if array.ndim < 2:  # the same for every member
-        array = array.reshape(1, -1)
-    return np.array(np.broadcast_to(array, (members, width)))
+    rows = np.empty((members, params.shape[1]))
+    rows[:] = params
+    return rows
 
 
 def _work(rows, *widths) -> np.ndarray:
@@ -143,6 +140,20 @@ def _blocks(steps: int, progress):
     size = steps if progress is None else max(1, steps // 100)
     for first in range(0, steps, size):
         yield first, min(first + size, steps)
+
+
+def sample(trajectory, times: np.ndarray) -> ReferencePoint:
+    """
+    Sample ``trajectory`` at ``times`` as its ``sample`` does, in compiled code.
+
+    The same formula (``trajectories.sine``) with the C library's sin and cos
+    for numpy's: the same numbers (a test checks it) in less time.
+    """
+    from . import kernels
+    kernels.announce(kernels.run)  # compiled with the single-run loop, in one process
+    refs = ReferencePoint(*(np.empty((times.size, trajectory.amplitude.size)) for _ in range(3)))
+    kernels.sample(REFERENCES[trajectory.kind], trajectory.compiled_params(), times, *refs)
+    return refs
 
 
 def run(plan: Plan, plant, refs, steps: int, arrays, name: str, progress=None,

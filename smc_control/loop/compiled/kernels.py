@@ -4,12 +4,16 @@ The closed loop of ``single`` and ``batch`` compiled with numba.
 The same period as ``plant.closed_loop_step`` and ``PlantIntegrator``: the
 controller's law on the sampled state, saturation, the effort held over
 ``substeps`` classical Runge-Kutta steps, the state checked.  No equation and
-no model or law is named here: ``registry.derivative`` and ``registry.law``
-turn the codes of :class:`smc_control.loop.compiled.Plan` into calls of the
-model's and the controller's own functions, which numba compiles as they are
-(``register_jitable``; the two dispatch functions are inlined as ``njit``).
+no model or law is named here: ``registry.terms``, ``registry.derivative`` and
+``registry.law`` turn the codes of :class:`smc_control.loop.compiled.Plan`
+into calls of the model's and the controller's own functions, which numba
+compiles as they are (``register_jitable``; the dispatch functions are
+inlined as ``njit``).  What a model reads of the configuration (its
+``configuration_terms``: the arm's four sines and cosines) is evaluated once a
+state, for the law's nominal model and the plant's first stage alike.
 A batch runs its members in parallel threads (``prange``), each member the
-single-run loop plus the metric sums of ``batch.simulate_batch``.
+single-run loop plus the metric sums of ``batch.simulate_batch``.  ``sample``
+computes a single run's reference (``registry.reference``).
 """
 
 import hashlib
@@ -87,26 +91,44 @@ _loop = numba.njit(cache=bool(FOLDER), nogil=True, error_model='numpy', _nrt=Fal
 _inline = numba.njit(cache=bool(FOLDER), nogil=True, error_model='numpy', inline='always')
 # inlined by numba's untyped inliner: the typed one (register_jitable's) grew the compile
 # time several times over when its functions call each other a few levels deep
-_derivative, _law = (_inline(function) for function in registry.DISPATCH)
+_reference, _terms, _derivative, _law = (_inline(function) for function in registry.DISPATCH)
+
+
+@_loop
+def sample(kind, params, times, rp, rv, ra):
+    """Write the reference at ``times`` into rows of rp, rv, ra, as ``Trajectory.sample``."""
+    for k in range(times.shape[0]):
+        for j in range(rp.shape[1]):
+            rp[k, j], rv[k, j], ra[k, j] = _reference(kind, times[k], params[j])
 
 
 @_inline
-def _hold(model, t0, x, effort, p, dt, substeps, k1, k2, k3, k4, stage):
-    """Advance x by one control period: ``substeps`` RK4 steps with the effort held."""
+def _hold(model, t0, x, c, effort, p, dt, substeps, k1, k2, k3, k4, stage):
+    """
+    Advance x by one control period: ``substeps`` RK4 steps with the effort held.
+
+    c holds the model's terms of x (``registry.terms``), which the law read
+    too: the first stage reuses them.
+    """
     h = dt / substeps
     half, sixth = 0.5 * h, h / 6.0
     for j in range(substeps):
         t = t0 + j * h
-        _derivative(model, t, x, effort, p, k1)
+        if j > 0:
+            _terms(model, x, c)
+        _derivative(model, t, x, c, effort, p, k1)
         for i in range(x.shape[0]):
             stage[i] = x[i] + half * k1[i]
-        _derivative(model, t + half, stage, effort, p, k2)
+        _terms(model, stage, c)
+        _derivative(model, t + half, stage, c, effort, p, k2)
         for i in range(x.shape[0]):
             stage[i] = x[i] + half * k2[i]
-        _derivative(model, t + half, stage, effort, p, k3)
+        _terms(model, stage, c)
+        _derivative(model, t + half, stage, c, effort, p, k3)
         for i in range(x.shape[0]):
             stage[i] = x[i] + h * k3[i]
-        _derivative(model, t + h, stage, effort, p, k4)
+        _terms(model, stage, c)
+        _derivative(model, t + h, stage, c, effort, p, k4)
         for i in range(x.shape[0]):
             x[i] = x[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
@@ -114,19 +136,20 @@ def _hold(model, t0, x, effort, p, dt, substeps, k1, k2, k3, k4, stage):
 # a function of its own, called: the continuous loop's four stages would otherwise each
 # inline every law and model, and compiling the single-run loop took about twice as long
 @_loop
-def _rate(model, law, named, t, x, p, nominal, gains, state, rp, rv, ra, row, dt, limits,
+def _rate(model, law, named, t, x, c, p, nominal, gains, state, rp, rv, ra, row, dt, limits,
           u, effort, internals, acc, joint_gains, out):
     """Write dx/dt at (t, x) with the law evaluated there (row ``row``: the reference at t)."""
-    _law(law, model, x, rp, rv, ra, row, gains, named, nominal, state, dt, u, internals, 0, acc,
-         joint_gains)
+    _terms(model, x, c)
+    _law(law, model, x, c, rp, rv, ra, row, gains, named, nominal, state, dt, u, internals, 0,
+         acc, joint_gains)
     for i in range(u.shape[0]):
         effort[i] = _saturated(u[i], limits[i])
-    _derivative(model, t, x, effort, p, out)
+    _derivative(model, t, x, c, effort, p, out)
 
 
 @_inline
-def _hold_evaluated(model, law, named, t0, x, p, nominal, gains, state, rp, rv, ra, index, dt,
-                    substeps, limits, u, effort, internals, acc, joint_gains, k1, k2, k3,
+def _hold_evaluated(model, law, named, t0, x, c, p, nominal, gains, state, rp, rv, ra, index,
+                    dt, substeps, limits, u, effort, internals, acc, joint_gains, k1, k2, k3,
                     k4, stage):
     """
     Advance x by one period of the continuous loop: the law evaluated at every RK4 stage.
@@ -139,20 +162,20 @@ def _hold_evaluated(model, law, named, t0, x, p, nominal, gains, state, rp, rv, 
     half, sixth = 0.5 * h, h / 6.0
     for j in range(substeps):
         t, i = t0 + j * h, index + 2 * j
-        _rate(model, law, named, t, x, p, nominal, gains, state, rp, rv, ra, i, dt,
+        _rate(model, law, named, t, x, c, p, nominal, gains, state, rp, rv, ra, i, dt,
               limits, u, effort, internals, acc, joint_gains, k1)
         for m in range(x.shape[0]):
             stage[m] = x[m] + half * k1[m]
-        _rate(model, law, named, t + half, stage, p, nominal, gains, state, rp, rv, ra, i + 1,
-              dt, limits, u, effort, internals, acc, joint_gains, k2)
+        _rate(model, law, named, t + half, stage, c, p, nominal, gains, state, rp, rv, ra,
+              i + 1, dt, limits, u, effort, internals, acc, joint_gains, k2)
         for m in range(x.shape[0]):
             stage[m] = x[m] + half * k2[m]
-        _rate(model, law, named, t + half, stage, p, nominal, gains, state, rp, rv, ra, i + 1,
-              dt, limits, u, effort, internals, acc, joint_gains, k3)
+        _rate(model, law, named, t + half, stage, c, p, nominal, gains, state, rp, rv, ra,
+              i + 1, dt, limits, u, effort, internals, acc, joint_gains, k3)
         for m in range(x.shape[0]):
             stage[m] = x[m] + h * k3[m]
-        _rate(model, law, named, t + h, stage, p, nominal, gains, state, rp, rv, ra, i + 2, dt,
-              limits, u, effort, internals, acc, joint_gains, k4)
+        _rate(model, law, named, t + h, stage, c, p, nominal, gains, state, rp, rv, ra, i + 2,
+              dt, limits, u, effort, internals, acc, joint_gains, k4)
         for m in range(x.shape[0]):
             x[m] = x[m] + sixth * (k1[m] + 2.0 * k2[m] + 2.0 * k3[m] + k4[m])
 
@@ -173,8 +196,9 @@ def _within(x, limit):
 
 
 #: rows of the ``work`` scratch array the loops take: u, effort, acc, joint gains, the four
-#: RK4 rates and the stage state, the internals of a continuous loop's stages
-WORK_ROWS = 10
+#: RK4 rates, the stage state, the model's terms (no wider than a state), the internals of a
+#: continuous loop's stages
+WORK_ROWS = 11
 
 
 @_inline
@@ -182,7 +206,7 @@ def _rows(work, n_states, n_inputs, n_joints, named, n_internals):
     """Return the scratch rows of ``work`` (``WORK_ROWS`` rows, wide enough for each)."""
     return (work[0, :n_inputs], work[1, :n_inputs], work[2, :n_joints], work[3, :max(named, 1)],
             work[4, :n_states], work[5, :n_states], work[6, :n_states], work[7, :n_states],
-            work[8, :n_states], work[9:10, :n_internals])
+            work[8, :n_states], work[9, :n_states], work[10:11, :n_internals])
 
 
 @_loop
@@ -199,14 +223,15 @@ def run(model, law, named, first, last, x, state, plant, nominal, gains, rp, rv,
     or (2, k) when the state left the bounds after period k (x holds it).
     """
     n_states, n_inputs = x.shape[0], commands.shape[1]
-    u, effort, acc, joint_gains, k1, k2, k3, k4, stage, scratch = _rows(
+    u, effort, acc, joint_gains, k1, k2, k3, k4, stage, c, scratch = _rows(
         work, n_states, n_inputs, rp.shape[1], named, internals.shape[1])
     for k in range(first, last):
         t, row = k * dt, k * stride
         for i in range(n_states):
             states[k, i] = x[i]
-        _law(law, model, x, rp, rv, ra, row, gains, named, nominal, state, dt, u, internals, k,
-             acc, joint_gains)
+        _terms(model, x, c)
+        _law(law, model, x, c, rp, rv, ra, row, gains, named, nominal, state, dt, u, internals,
+             k, acc, joint_gains)
         total = 0.0
         for i in range(n_inputs):
             total += u[i]
@@ -217,10 +242,10 @@ def run(model, law, named, first, last, x, state, plant, nominal, gains, rp, rv,
             effort[i] = _saturated(u[i], limits[i])
             efforts[k, i] = effort[i]
         if stride == 1:
-            _hold(model, t, x, effort, plant, dt, substeps, k1, k2, k3, k4, stage)
+            _hold(model, t, x, c, effort, plant, dt, substeps, k1, k2, k3, k4, stage)
         else:
-            _hold_evaluated(model, law, named, t, x, plant, nominal, gains, state, rp, rv, ra,
-                            row, dt, substeps, limits, u, effort, scratch, acc,
+            _hold_evaluated(model, law, named, t, x, c, plant, nominal, gains, state, rp, rv,
+                            ra, row, dt, substeps, limits, u, effort, scratch, acc,
                             joint_gains, k1, k2, k3, k4, stage)
         if not _within(x, state_limit):
             return 2, k
@@ -236,7 +261,7 @@ def _member(b, model, law, named, first, last, x, state, plant, nominal, gains, 
     n_states, n_joints, n_inputs = x.shape[1], rp.shape[1], previous.shape[1]
     t_first = metrics_first * dt
     xb, gb, sb, pb, nb = x[b], gains[b], state[b], plant[b], nominal[b]  # its rows, once
-    u, effort, acc, joint_gains, k1, k2, k3, k4, stage, internals = _rows(
+    u, effort, acc, joint_gains, k1, k2, k3, k4, stage, c, internals = _rows(
         work[b], n_states, n_inputs, n_joints, named, n_joints)
     error = work[b, WORK_ROWS, :n_joints]
     squared, weighted = sums[b, 0], sums[b, 1]
@@ -250,7 +275,8 @@ def _member(b, model, law, named, first, last, x, state, plant, nominal, gains, 
             for i in range(n_joints):  # element by element: an array copy needs NRT
                 envelope[k // envelope_every, b, i] = error[i]
             running[k // envelope_every, b] = not retired[b]
-        _law(law, model, xb, rp, rv, ra, k, gb, named, nb, sb, dt, u, internals, 0, acc,
+        _terms(model, xb, c)
+        _law(law, model, xb, c, rp, rv, ra, k, gb, named, nb, sb, dt, u, internals, 0, acc,
              joint_gains)
         for i in range(n_inputs):
             effort[i] = 0.0 if retired[b] else _saturated(u[i], limits[i])
@@ -259,31 +285,31 @@ def _member(b, model, law, named, first, last, x, state, plant, nominal, gains, 
                 states[k, b, i] = xb[i]
             for i in range(n_inputs):
                 efforts[k, b, i] = effort[i]
-        _hold(model, t, xb, effort, pb, dt, substeps, k1, k2, k3, k4, stage)
-        if not _within(xb, state_limit) and not retired[b]:
-            retired[b], retired_at[b] = True, t
-            for i in range(n_states):
-                xb[i] = 0.0
+        _hold(model, t, xb, c, effort, pb, dt, substeps, k1, k2, k3, k4, stage)
         if k >= metrics_first:
             for i in range(n_joints):
-                last_sq[i] = error[i] * error[i]
-                last_weighted[i] = (t - t_first) * abs(error[i])
+                square = error[i] * error[i]
                 if k == metrics_first:
-                    first_sq[i] = last_sq[i]
-                squared[i] += last_sq[i]
-                weighted[i] += last_weighted[i] * dt
+                    first_sq[i] = square
+                squared[i] += square
+                weighted[i] += (t - t_first) * abs(error[i]) * dt
             for i in range(n_inputs):
                 peak[i] = np.maximum(peak[i], abs(effort[i]))
                 if k > metrics_first:
                     variation[i] += abs(effort[i] - previous[b, i])
                 previous[b, i] = effort[i]
-        if not retired[b]:
+        if not retired[b]:  # retired where the state left its bounds or the error diverged
+            inside = _within(xb, state_limit)
             for i in range(n_joints):
-                if abs(error[i]) > divergence_error:
-                    retired[b], retired_at[b] = True, t
-                    for m in range(n_states):
-                        xb[m] = 0.0
-                    break
+                inside &= abs(error[i]) <= divergence_error
+            if not inside:
+                retired[b], retired_at[b] = True, t
+                for i in range(n_states):
+                    xb[i] = 0.0
+    if first < last and last - 1 >= metrics_first:  # the last counted period's terms, once
+        for i in range(n_joints):
+            last_sq[i] = error[i] * error[i]
+            last_weighted[i] = ((last - 1) * dt - t_first) * abs(error[i])
 
 
 def _members(model, law, named, first, last, x, state, plant, nominal, gains, rp, rv, ra, dt,
@@ -334,9 +360,11 @@ def is_cached(loop) -> bool:
 def announce(loop, stream=None) -> None:
     """Say once per process, in one line, that ``loop`` must be compiled before it runs."""
     name = loop.py_func.__name__
-    if name in _announced or is_cached(loop):
+    if name in _announced:
         return
     _announced.add(name)
+    if is_cached(loop):
+        return
     if FOLDER:
         text = f'once for this machine, about {COMPILE_SECONDS[name]} s (cached in {FOLDER})'
     else:
