@@ -10,9 +10,10 @@ def rows(*columns) -> np.ndarray:
     Each column is a number, the same for every row, or an array of one
     value per member (or per joint); they broadcast against each other.
     """
-    if all(np.ndim(column) == 0 for column in columns):  # one member, the common case
+    shape = np.broadcast(*columns).shape
+    if not shape:  # numbers only: one row, the common case, built at once
         return np.array([columns], dtype=float)
-    packed = np.empty(np.broadcast(*columns).shape + (len(columns),))
+    packed = np.empty(shape + (len(columns),))
     for index, column in enumerate(columns):
         packed[..., index] = column
     return packed.reshape(-1, len(columns))

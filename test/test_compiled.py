@@ -245,8 +245,7 @@ def test_unknown_codes_raise_and_never_run_another_law():
         # inside the loop, where numba's threads cannot raise, an unknown code gives NaN: a
         # non-finite command at the first period, nothing else (the law's nominal model is
         # dispatched by the model's code too), and so does each dispatch run as plain Python
-        out, terms = np.zeros(4), np.zeros(4)
-        registry.terms(model_code, np.ones(4), terms)
+        out, terms = np.zeros(4), registry.terms(model_code, np.ones(4))
         registry.derivative(model_code, 0.0, np.ones(4), terms, np.ones(2), plan.plant[0], out)
         registry.inverse_dynamics(model_code, np.ones(4), terms, np.ones(2), plan.nominal[0],
                                   out[:2])

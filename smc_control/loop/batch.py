@@ -35,7 +35,7 @@ def _stack_plant(config: RunConfig, plants: Sequence[dict]) -> dict:
     names = sorted({name for plant in plants for name in plant})
     for name in names:
         declared = next(p for p in config.system.model_params if p.name == name)
-        values = [declared.validate(plant.get(name, config.plant[name])) for plant in plants]
+        values = _validated(declared, [plant.get(name, config.plant[name]) for plant in plants])
         if declared.kind in ('bool', 'str'):
             if len(set(values)) > 1:
                 raise ValueError(f'plant.{name} must be the same for the whole batch')
@@ -47,6 +47,24 @@ def _stack_plant(config: RunConfig, plants: Sequence[dict]) -> dict:
     return merged
 
 
+def _validated(declared, values: list) -> list:
+    """
+    Return the members' values of one parameter, each validated by ``declared``.
+
+    Floats are checked at once: all of them pass ``Param.validate`` where the
+    least and the greatest do (a NaN among them makes both NaN, which fails).
+    """
+    if declared.kind == 'float' and all(type(value) is float for value in values):
+        array = np.array(values)
+        try:
+            declared.validate(float(array.min()))
+            declared.validate(float(array.max()))
+            return values
+        except ValueError:
+            pass  # one by one below: the message names the first member's bad value
+    return [declared.validate(value) for value in values]
+
+
 def _batch_gains(controller, gains: Sequence[dict]) -> None:
     """Give the controller one value per member for every gain named in ``gains``."""
     declared = {p.name: p for p in controller.PARAMS}
@@ -55,7 +73,7 @@ def _batch_gains(controller, gains: Sequence[dict]) -> None:
         param = declared[name]
         if param.read_only or param.kind in ('bool', 'str', 'int'):
             raise ValueError(f'{controller.name}.{name} cannot vary within a batch')
-        values = [param.validate(member.get(name, controller.params[name])) for member in gains]
+        values = _validated(param, [member.get(name, controller.params[name]) for member in gains])
         array = np.array(values, dtype=float)
         controller.params[name] = array[:, None] if array.ndim == 1 else array
 

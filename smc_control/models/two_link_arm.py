@@ -183,7 +183,7 @@ class TwoLinkArm:
         Columns: p1..p5, g, then friction (on, coefficient) and disturbance (on, amplitude).
         """
         (friction, coeff), (disturbance, amplitude) = self._loads
-        return packed.rows(*np.atleast_2d(self.p.T).T, self.g, float(friction), coeff,
+        return packed.rows(*self.p, self.g, float(friction), coeff,
                            float(disturbance), amplitude)
 
     def energy(self, x: np.ndarray) -> np.ndarray:

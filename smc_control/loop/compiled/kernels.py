@@ -115,31 +115,67 @@ def _hold(model, t0, x, c, effort, p, dt, substeps, k1, k2, k3, k4, stage):
     for j in range(substeps):
         t = t0 + j * h
         if j > 0:
-            _terms(model, x, c)
+            c = _terms(model, x)
         _derivative(model, t, x, c, effort, p, k1)
-        for i in range(x.shape[0]):
-            stage[i] = x[i] + half * k1[i]
-        _terms(model, stage, c)
+        _stage(stage, x, half, k1)
+        c = _terms(model, stage)
         _derivative(model, t + half, stage, c, effort, p, k2)
-        for i in range(x.shape[0]):
-            stage[i] = x[i] + half * k2[i]
-        _terms(model, stage, c)
+        _stage(stage, x, half, k2)
+        c = _terms(model, stage)
         _derivative(model, t + half, stage, c, effort, p, k3)
-        for i in range(x.shape[0]):
-            stage[i] = x[i] + h * k3[i]
-        _terms(model, stage, c)
+        _stage(stage, x, h, k3)
+        c = _terms(model, stage)
         _derivative(model, t + h, stage, c, effort, p, k4)
-        for i in range(x.shape[0]):
-            x[i] = x[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        _advance(x, sixth, k1, k2, k3, k4)
+
+
+@_inline
+def _stage(out, x, step, rate):
+    """Write x + step rate into out (an RK4 stage's state)."""
+    n = x.shape[0]
+    # the analytic models' sizes (4 and 2) as constants: their loops unroll, where a size
+    # known only at run time costs the compiled loop's period several per cent
+    if n == 4:
+        _scaled_sum(out, x, step, rate, 4)
+    elif n == 2:
+        _scaled_sum(out, x, step, rate, 2)
+    else:
+        _scaled_sum(out, x, step, rate, n)
+
+
+@_inline
+def _scaled_sum(out, x, step, rate, n):
+    """Write x + step rate into the first n entries of out."""
+    for i in range(n):
+        out[i] = x[i] + step * rate[i]
+
+
+@_inline
+def _advance(x, sixth, k1, k2, k3, k4):
+    """Advance x by one RK4 step from its four rates (sizes as in ``_stage``)."""
+    n = x.shape[0]
+    if n == 4:
+        _weighted_sum(x, sixth, k1, k2, k3, k4, 4)
+    elif n == 2:
+        _weighted_sum(x, sixth, k1, k2, k3, k4, 2)
+    else:
+        _weighted_sum(x, sixth, k1, k2, k3, k4, n)
+
+
+@_inline
+def _weighted_sum(x, sixth, k1, k2, k3, k4, n):
+    """Add sixth (k1 + 2 k2 + 2 k3 + k4) to the first n entries of x."""
+    for i in range(n):
+        x[i] = x[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
 # a function of its own, called: the continuous loop's four stages would otherwise each
 # inline every law and model, and compiling the single-run loop took about twice as long
 @_loop
-def _rate(model, law, named, t, x, c, p, nominal, gains, state, rp, rv, ra, row, dt, limits,
+def _rate(model, law, named, t, x, p, nominal, gains, state, rp, rv, ra, row, dt, limits,
           u, effort, internals, acc, joint_gains, out):
     """Write dx/dt at (t, x) with the law evaluated there (row ``row``: the reference at t)."""
-    _terms(model, x, c)
+    c = _terms(model, x)
     _law(law, model, x, c, rp, rv, ra, row, gains, named, nominal, state, dt, u, internals, 0,
          acc, joint_gains)
     for i in range(u.shape[0]):
@@ -148,7 +184,7 @@ def _rate(model, law, named, t, x, c, p, nominal, gains, state, rp, rv, ra, row,
 
 
 @_inline
-def _hold_evaluated(model, law, named, t0, x, c, p, nominal, gains, state, rp, rv, ra, index,
+def _hold_evaluated(model, law, named, t0, x, p, nominal, gains, state, rp, rv, ra, index,
                     dt, substeps, limits, u, effort, internals, acc, joint_gains, k1, k2, k3,
                     k4, stage):
     """
@@ -162,22 +198,18 @@ def _hold_evaluated(model, law, named, t0, x, c, p, nominal, gains, state, rp, r
     half, sixth = 0.5 * h, h / 6.0
     for j in range(substeps):
         t, i = t0 + j * h, index + 2 * j
-        _rate(model, law, named, t, x, c, p, nominal, gains, state, rp, rv, ra, i, dt,
+        _rate(model, law, named, t, x, p, nominal, gains, state, rp, rv, ra, i, dt,
               limits, u, effort, internals, acc, joint_gains, k1)
-        for m in range(x.shape[0]):
-            stage[m] = x[m] + half * k1[m]
-        _rate(model, law, named, t + half, stage, c, p, nominal, gains, state, rp, rv, ra,
-              i + 1, dt, limits, u, effort, internals, acc, joint_gains, k2)
-        for m in range(x.shape[0]):
-            stage[m] = x[m] + half * k2[m]
-        _rate(model, law, named, t + half, stage, c, p, nominal, gains, state, rp, rv, ra,
-              i + 1, dt, limits, u, effort, internals, acc, joint_gains, k3)
-        for m in range(x.shape[0]):
-            stage[m] = x[m] + h * k3[m]
-        _rate(model, law, named, t + h, stage, c, p, nominal, gains, state, rp, rv, ra, i + 2,
-              dt, limits, u, effort, internals, acc, joint_gains, k4)
-        for m in range(x.shape[0]):
-            x[m] = x[m] + sixth * (k1[m] + 2.0 * k2[m] + 2.0 * k3[m] + k4[m])
+        _stage(stage, x, half, k1)
+        _rate(model, law, named, t + half, stage, p, nominal, gains, state, rp, rv, ra, i + 1,
+              dt, limits, u, effort, internals, acc, joint_gains, k2)
+        _stage(stage, x, half, k2)
+        _rate(model, law, named, t + half, stage, p, nominal, gains, state, rp, rv, ra, i + 1,
+              dt, limits, u, effort, internals, acc, joint_gains, k3)
+        _stage(stage, x, h, k3)
+        _rate(model, law, named, t + h, stage, p, nominal, gains, state, rp, rv, ra, i + 2, dt,
+              limits, u, effort, internals, acc, joint_gains, k4)
+        _advance(x, sixth, k1, k2, k3, k4)
 
 
 @_inline
@@ -196,9 +228,8 @@ def _within(x, limit):
 
 
 #: rows of the ``work`` scratch array the loops take: u, effort, acc, joint gains, the four
-#: RK4 rates, the stage state, the model's terms (no wider than a state), the internals of a
-#: continuous loop's stages
-WORK_ROWS = 11
+#: RK4 rates and the stage state, the internals of a continuous loop's stages
+WORK_ROWS = 10
 
 
 @_inline
@@ -206,7 +237,7 @@ def _rows(work, n_states, n_inputs, n_joints, named, n_internals):
     """Return the scratch rows of ``work`` (``WORK_ROWS`` rows, wide enough for each)."""
     return (work[0, :n_inputs], work[1, :n_inputs], work[2, :n_joints], work[3, :max(named, 1)],
             work[4, :n_states], work[5, :n_states], work[6, :n_states], work[7, :n_states],
-            work[8, :n_states], work[9, :n_states], work[10:11, :n_internals])
+            work[8, :n_states], work[9:10, :n_internals])
 
 
 @_loop
@@ -223,13 +254,13 @@ def run(model, law, named, first, last, x, state, plant, nominal, gains, rp, rv,
     or (2, k) when the state left the bounds after period k (x holds it).
     """
     n_states, n_inputs = x.shape[0], commands.shape[1]
-    u, effort, acc, joint_gains, k1, k2, k3, k4, stage, c, scratch = _rows(
+    u, effort, acc, joint_gains, k1, k2, k3, k4, stage, scratch = _rows(
         work, n_states, n_inputs, rp.shape[1], named, internals.shape[1])
     for k in range(first, last):
         t, row = k * dt, k * stride
         for i in range(n_states):
             states[k, i] = x[i]
-        _terms(model, x, c)
+        c = _terms(model, x)
         _law(law, model, x, c, rp, rv, ra, row, gains, named, nominal, state, dt, u, internals,
              k, acc, joint_gains)
         total = 0.0
@@ -244,7 +275,7 @@ def run(model, law, named, first, last, x, state, plant, nominal, gains, rp, rv,
         if stride == 1:
             _hold(model, t, x, c, effort, plant, dt, substeps, k1, k2, k3, k4, stage)
         else:
-            _hold_evaluated(model, law, named, t, x, c, plant, nominal, gains, state, rp, rv,
+            _hold_evaluated(model, law, named, t, x, plant, nominal, gains, state, rp, rv,
                             ra, row, dt, substeps, limits, u, effort, scratch, acc,
                             joint_gains, k1, k2, k3, k4, stage)
         if not _within(x, state_limit):
@@ -261,7 +292,7 @@ def _member(b, model, law, named, first, last, x, state, plant, nominal, gains, 
     n_states, n_joints, n_inputs = x.shape[1], rp.shape[1], previous.shape[1]
     t_first = metrics_first * dt
     xb, gb, sb, pb, nb = x[b], gains[b], state[b], plant[b], nominal[b]  # its rows, once
-    u, effort, acc, joint_gains, k1, k2, k3, k4, stage, c, internals = _rows(
+    u, effort, acc, joint_gains, k1, k2, k3, k4, stage, internals = _rows(
         work[b], n_states, n_inputs, n_joints, named, n_joints)
     error = work[b, WORK_ROWS, :n_joints]
     squared, weighted = sums[b, 0], sums[b, 1]
@@ -275,7 +306,7 @@ def _member(b, model, law, named, first, last, x, state, plant, nominal, gains, 
             for i in range(n_joints):  # element by element: an array copy needs NRT
                 envelope[k // envelope_every, b, i] = error[i]
             running[k // envelope_every, b] = not retired[b]
-        _terms(model, xb, c)
+        c = _terms(model, xb)
         _law(law, model, xb, c, rp, rv, ra, k, gb, named, nb, sb, dt, u, internals, 0, acc,
              joint_gains)
         for i in range(n_inputs):

@@ -76,19 +76,21 @@ def reference(kind, t, p):
     return math.nan, math.nan, math.nan
 
 
-def terms(model, x, out):
+def terms(model, x):
     """
-    Write into out what plant ``model``'s equations read of the configuration in x.
+    Return what plant ``model``'s equations read of the configuration in x: four numbers.
 
-    The models' ``configuration_terms``: the loops evaluate them once a state
-    and hand them to both the law's nominal model and the plant's derivative.
-    A URDF arm's are Pinocchio's own (nothing is written).
+    The models' ``configuration_terms`` (the pendulum's two padded with
+    zeros): the loops evaluate them once a state and hand them to both the
+    law's nominal model and the plant's derivative.  A URDF arm's are
+    Pinocchio's own (zeros here).
     """
     if model == ARM or model == UNLOADED_ARM:
-        out[0], out[1], out[2], out[3] = two_link_arm.configuration_terms(x[0], x[1], math.cos,
-                                                                          math.sin)
-    elif model == PENDULUM:
-        out[0], out[1] = pendulum.configuration_terms(x[0], math.cos, math.sin)
+        return two_link_arm.configuration_terms(x[0], x[1], math.cos, math.sin)
+    if model == PENDULUM:
+        cos_angle, sin_angle = pendulum.configuration_terms(x[0], math.cos, math.sin)
+        return cos_angle, sin_angle, 0.0, 0.0
+    return 0.0, 0.0, 0.0, 0.0
 
 
 def derivative(model, t, x, c, u, p, out):
@@ -111,8 +113,8 @@ def arm_derivative(t, x, c, u, p, friction, disturbance, out):
     """Write dx/dt of the arm (p: its row, c: its terms; its loads as given) into out."""
     out[0], out[1] = x[2], x[3]
     out[2], out[3] = two_link_arm.accelerations(
-        t, (c[0], c[1], c[2], c[3]), x[2], x[3], u[0], u[1], (p[0], p[1], p[2], p[3], p[4]), p[5],
-        friction, disturbance, math.sin, np.sign)
+        t, c, x[2], x[3], u[0], u[1], (p[0], p[1], p[2], p[3], p[4]), p[5], friction,
+        disturbance, math.sin, np.sign)
 
 
 def law(code, model, x, c, rp, rv, ra, row, g, named, nominal, state, dt, u, internals, out,
@@ -172,8 +174,7 @@ def inverse_dynamics(model, x, c, acc, p, u):
     """Write into u the torque that gives the arm ``model`` (p: its row) accelerations acc."""
     if model == ARM or model == UNLOADED_ARM:  # H ddq + C dq + G for ddq = acc
         u[0], u[1] = two_link_arm.inverse_dynamics(
-            (c[0], c[1], c[2], c[3]), x[2], x[3], acc[0], acc[1], (p[0], p[1], p[2], p[3], p[4]),
-            p[5])
+            c, x[2], x[3], acc[0], acc[1], (p[0], p[1], p[2], p[3], p[4]), p[5])
     elif model == URDF:
         urdf_arm.inverse_dynamics_into(x, acc, p, u)
     else:
