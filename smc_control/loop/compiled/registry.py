@@ -35,6 +35,8 @@ from ...models.urdf_arm import UrdfArm
 ARM, PENDULUM, URDF, UNLOADED_ARM = 0, 1, 2, 3
 #: model classes with a compiled form, and their codes
 MODELS = {TwoLinkArm: ARM, InvertedPendulum: PENDULUM, UrdfArm: URDF}
+#: every code a loop runs a plant under (:func:`model_code`)
+MODEL_CODES = (*MODELS.values(), UNLOADED_ARM)
 
 ARM_SMC, COMPUTED_TORQUE, ARM_BACKSTEPPING, PENDULUM_SMC = 0, 1, 2, 3
 #: controller classes with a compiled form, and their codes
@@ -48,7 +50,7 @@ REFERENCES = {'sine': SINE, 'step': STEP}
 
 def check(model: int, law: int) -> None:
     """Raise ValueError unless ``model`` and ``law`` are codes of this registry."""
-    if model not in MODELS.values() and model != UNLOADED_ARM:
+    if model not in MODEL_CODES:
         raise ValueError(f'no compiled model has code {model}')
     if law not in LAWS.values():
         raise ValueError(f'no compiled law has code {law}')
