@@ -44,6 +44,22 @@ def test_batch_structural_settings_must_agree():
         simulate_batch(cfg, plants=[{'friction': True}, {'friction': False}], duration=0.01)
 
 
+@pytest.mark.parametrize('values, message', [
+    ([1.0, float('nan'), -1.0], 'm1 must be finite, got nan'),  # the first bad member's
+    ([1.0, 2.0, -1.0], 'm1 must be >= 1e-06, got -1'),
+    ([1.0, float('inf')], 'm1 must be finite, got inf'),
+    ([1.0, True], 'm1 must be a number, got True'),
+    ([1.0, 'heavy'], "m1 must be a number, got 'heavy'")])
+def test_batch_overrides_are_validated_member_by_member(values, message):
+    # a batch checks a float override's members at once: a bad one still gets its own message
+    cfg = config.build('arm', 'smc')
+    with pytest.raises(ValueError) as error:
+        simulate_batch(cfg, plants=[{'m1': value} for value in values], duration=0.01)
+    assert str(error.value) == message
+    good = simulate_batch(cfg, plants=[{'m1': value} for value in (0.5, 1.0, 2.0)], duration=0.01)
+    assert not good.diverged.any()
+
+
 def test_tuning_improves_a_poor_start_within_a_small_budget():
     cfg = config.build('arm', 'computed_torque', overrides={
         'computed_torque.kp': [4.0, 4.0], 'computed_torque.kd': [2.0, 2.0]})
