@@ -127,6 +127,12 @@ class Watcher:
         deadline = time.monotonic() + timeout
         while not predicate():
             if proc is not None and proc.poll() is not None:
+                # what it sent before it exited may still wait in this node's queues
+                drained = time.monotonic() + 2.0
+                while not predicate() and time.monotonic() < drained:
+                    self.executor.spin_once(timeout_sec=0.01)
+                if predicate():
+                    return
                 pytest.fail(f'process exited before {what}')
             if time.monotonic() > deadline:
                 pytest.fail(f'timed out waiting for {what}')

@@ -1,6 +1,7 @@
 """robot_sim over real DDS: a UR5e tracked at 1 kHz in realtime, and /robot_description."""
 
 import os
+import signal
 import xml.etree.ElementTree as ElementTree
 
 from mcap.reader import make_reader
@@ -57,28 +58,41 @@ def read_bag(bag) -> dict:
     return topics
 
 
+def seconds(stamp) -> float:
+    """Return a header stamp in seconds."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
 @pytest.mark.parametrize('controller', ['smc', 'rbf_smc'])
 def test_ur5e_is_tracked_in_realtime_at_1khz(procs, tmp_path, controller):
     bag = tmp_path / 'ur5e'
-    # the watcher first: a realtime run of 3 s does not wait, and on a loaded host it had
-    # ended before a watcher started after it had discovered it
+    # until stopped, and stopped once this watcher has seen 3 s of it: a realtime run does
+    # not wait for subscribers, and on a loaded host a run of a fixed 3 s had ended before
+    # discovery matched it with the watcher
     with Watcher(procs.domain) as watcher:
         descriptions = watcher.watch(String, '/robot_description', LATCHED)
         states = watcher.watch(JointState, '/joint_states')
         sim = procs.start('robot_sim', '--ros-args', '--params-file', UR5E, '-p',
-                          'mode:=realtime', '-p', 'duration:=3.0', '-p',
+                          'mode:=realtime', '-p', 'duration:=0.0', '-p',
                           f'controller:={controller}', '-p', f'bag:={bag}')
         watcher.spin_until(lambda: descriptions and states, sim, what='description and states')
         # robot_state_publisher's contract: the URDF names the joints of /joint_states
         assert movable_joints(descriptions[0].data) == list(states[-1].name) \
             == list(generate.UR5E_JOINTS)
+        watcher.spin_until(lambda: seconds(states[-1].header.stamp) >= 3.0, sim,
+                           what='3 s of states')
+    sim.send_signal(signal.SIGINT)
     assert procs.wait(sim, timeout=120) == 0, procs.output(sim)
     topics = read_bag(bag)
     rows = [m for _, m in topics['/joint_states']]
     references = [m for _, m in topics['/reference']]
-    assert len(rows) == 3000 and all(list(m.name) == list(generate.UR5E_JOINTS) for m in rows)
+    assert len(rows) >= 3000 and all(list(m.name) == list(generate.UR5E_JOINTS) for m in rows)
+    # 1 kHz of simulated time from the first state on, with TF of every link each step
+    stamps = np.array([seconds(m.header.stamp) for m in rows])
+    np.testing.assert_allclose(np.diff(stamps), 1e-3, atol=1e-9)
+    assert len(topics['/tf']) == len(rows) and len(topics['/robot_description']) == 1
+    rows, stamps = rows[:3000], stamps[:3000]
     position = np.array([m.position for m in rows])
-    stamps = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in rows])
     desired = {r.header.stamp.sec * 10**9 + r.header.stamp.nanosec: r.points[0].positions
                for r in references}
     late = stamps >= 2.0
@@ -89,9 +103,8 @@ def test_ur5e_is_tracked_in_realtime_at_1khz(procs, tmp_path, controller):
     assert np.all(np.isfinite(effort)) and np.abs(effort[:, 1]).max() > 10.0  # it holds the arm
     (status, *_), *_ = [m.status for _, m in topics['/diagnostics']]
     assert status.name == 'robot_sim: control loop'
-    # TF of every link each step, and the flange on /tf_static: the tool where the DH table
-    # puts it, composed from the bag's transforms as a TF listener does
-    assert len(topics['/tf']) == 3000 and len(topics['/robot_description']) == 1
+    # the flange on /tf_static: the tool where the DH table puts it, composed from the
+    # bag's transforms as a TF listener does
     (_, static), = topics['/tf_static']
     assert [(t.header.frame_id, t.child_frame_id) for t in static.transforms] == \
         [('wrist_3_link', 'tool0')]

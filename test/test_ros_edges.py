@@ -159,9 +159,10 @@ def test_hostile_publisher_on_every_topic_neither_crashes_nor_lands_in_a_bag(pro
     recorder = procs.start('recorder', '--ros-args', '-p', f'bag:={recorded}')
     hostile = Hostile(procs.domain)
     try:
-        # 4 s: a realtime plant waits for nobody, and on a loaded host discovery took over 2
+        # until stopped: a realtime plant waits for nobody, and on a loaded host discovery
+        # took seconds of a run of a fixed length
         sim = procs.start('arm_sim', '--ros-args', '-p', 'mode:=realtime',
-                          '-p', 'duration:=4.0', '-p', f'bag:={bag}')
+                          '-p', 'duration:=0.0', '-p', f'bag:={bag}')
         wait_until(lambda: hostile.publishers['/smc/commands'].get_subscription_count() >= 2
                    and hostile.publishers['/clock'].get_subscription_count() >= 2,
                    what='the plant, the reference node and the recorder')
@@ -172,11 +173,12 @@ def test_hostile_publisher_on_every_topic_neither_crashes_nor_lands_in_a_bag(pro
             time.sleep(0.01)  # paces the flood; nothing is waited for
     finally:
         hostile.close()
+    sim.send_signal(signal.SIGINT)
     assert procs.wait(sim, timeout=120) == 0, procs.output(sim)
     recorder.send_signal(signal.SIGINT)
     assert procs.wait(recorder, timeout=60) == 0, procs.output(recorder)
     output = procs.output(sim)
-    assert rounds > 50 and min(hostile.sent.get(topic, 0) for topic in HOSTILE) >= rounds
+    assert rounds == 400 and min(hostile.sent.get(topic, 0) for topic in HOSTILE) >= rounds
     assert 'rejected a message on /reference' in output
     assert 'rejected a message on /smc/joint_commands' in output
     assert 'rejected a message on /smc/commands' in output  # smc's commands are stamped
@@ -187,7 +189,7 @@ def test_hostile_publisher_on_every_topic_neither_crashes_nor_lands_in_a_bag(pro
     for topic in ('/reference', '/smc/state'):
         assert f'{topic}: ' in report
     plant = read_independently(bag)
-    assert len(plant['/joint_states']) == 4000
+    assert len(plant['/joint_states']) > 1000  # the flood lasted over 4 s of wall time
     assert_only_valid(plant)
     assert all(len(msg.data) == 2 for msg in plant['/smc/commands'])
     assert_only_valid(read_independently(recorded))
@@ -296,12 +298,19 @@ def test_recording_killed_by_sigkill_is_recovered(procs, tmp_path):
 def test_two_plants_of_one_name_say_so_and_their_bags_report_it(procs, tmp_path):
     # issue 25: they applied each other's commands, exited 0 and analyzed as healthy
     first, second = tmp_path / 'first', tmp_path / 'second'
-    # 4 s: each checks its namesakes once a second, and discovery between two processes
-    # took over 2 s on a loaded host (a fresh-clone run's 2 s plants never saw each other)
-    sims = [procs.start('arm_sim', '--ros-args', '-p', 'mode:=realtime', '-p', 'duration:=4.0',
+    # until stopped, and stopped once one has said so: each checks its namesakes once a
+    # second, and discovery between two processes took seconds on a loaded host (a
+    # fresh-clone run's plants of 2 s, later of 4 s, never saw each other)
+    sims = [procs.start('arm_sim', '--ros-args', '-p', 'mode:=realtime', '-p', 'duration:=0.0',
                         '-p', f'bag:={bag}') for bag in (first, second)]
+
+    def said():
+        return any('nodes are named /arm_sim on this domain' in procs.output(sim)
+                   or sim.poll() is not None for sim in sims)
+    wait_until(said, timeout=120, what='a plant to see its namesake')
     for sim in sims:
-        procs.wait(sim, timeout=120)
+        sim.send_signal(signal.SIGINT)
+    assert [procs.wait(sim, timeout=60) for sim in sims] == [0, 0]
     outputs = [procs.output(sim) for sim in sims]
     assert any('nodes are named /arm_sim on this domain' in text for text in outputs), outputs
     reports = []
