@@ -298,21 +298,32 @@ def test_recording_killed_by_sigkill_is_recovered(procs, tmp_path):
 def test_two_plants_of_one_name_say_so_and_their_bags_report_it(procs, tmp_path):
     # issue 25: they applied each other's commands, exited 0 and analyzed as healthy
     first, second = tmp_path / 'first', tmp_path / 'second'
-    # until stopped, and stopped once one has said so: each checks its namesakes once a
-    # second, and discovery between two processes took seconds on a loaded host (a
+    # until stopped, and stopped once both have said so and have recorded steps: each
+    # checks its namesakes once a second while it runs (at its first step too, before it
+    # records one), and discovery between two processes took seconds on a loaded host (a
     # fresh-clone run's plants of 2 s, later of 4 s, never saw each other)
-    sims = [procs.start('arm_sim', '--ros-args', '-p', 'mode:=realtime', '-p', 'duration:=0.0',
-                        '-p', f'bag:={bag}') for bag in (first, second)]
+    with Watcher(procs.domain) as watcher:
+        stamps, twice = set(), []
 
-    def said():
-        return any('nodes are named /arm_sim on this domain' in procs.output(sim)
-                   or sim.poll() is not None for sim in sims)
-    wait_until(said, timeout=120, what='a plant to see its namesake')
+        def on_state(msg):  # a stamp past t = 0 seen twice: both have recorded a step
+            stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+            if stamp in stamps and stamp != (0, 0):
+                twice.append(stamp)
+            stamps.add(stamp)
+        watcher.node.create_subscription(JointState, '/joint_states', on_state, 1000)
+        sims = [procs.start('arm_sim', '--ros-args', '-p', 'mode:=realtime',
+                            '-p', 'duration:=0.0', '-p', f'bag:={bag}')
+                for bag in (first, second)]
+
+        def said():
+            return all('nodes are named /arm_sim on this domain' in procs.output(sim)
+                       or sim.poll() is not None for sim in sims)
+        watcher.spin_until(lambda: twice and said(), what='each plant to see its namesake')
     for sim in sims:
         sim.send_signal(signal.SIGINT)
     assert [procs.wait(sim, timeout=60) for sim in sims] == [0, 0]
     outputs = [procs.output(sim) for sim in sims]
-    assert any('nodes are named /arm_sim on this domain' in text for text in outputs), outputs
+    assert all('nodes are named /arm_sim on this domain' in text for text in outputs), outputs
     reports = []
     for bag in (first, second):
         done = subprocess.run([sys.executable, '-m', 'smc_control.cli', 'analyze', str(bag)],
