@@ -180,10 +180,11 @@ def test_runtime_swap_is_applied_recorded_and_validated(procs, tmp_path):
         assert done.returncode == 0, done.stderr
         # run on under rbf_smc for 1.5 simulated seconds, then stop
         watcher.spin_until(lambda: active and active[-1].data == 'rbf_smc', sim, what='switch')
-        # the latched swap overtakes the ticks queued for the watcher: count from rbf_smc's
-        # first answer the watcher has, which it receives behind the ticks before it
+        # count from the step rbf_smc first answered, by its stamp: the watcher takes one
+        # message of each topic in turn, so the ticks queued for it lagged the answers by
+        # over a second of simulated time on a loaded host
         watcher.spin_until(lambda: answers, sim, what="rbf_smc's first answer")
-        seen = seconds_of(clock[-1].clock)
+        seen = seconds_of(answers[0].header.stamp)
         watcher.spin_until(lambda: seconds_of(clock[-1].clock) > seen + 1.5, sim,
                            what='1.5 s more')
     sim.send_signal(signal.SIGINT)
