@@ -155,6 +155,13 @@ def test_batches_equal_the_numpy_loop_serial_or_threaded(monkeypatch, system, co
     assert_same(threaded, serial, names)
     assert_same(threaded, slow, names)
     assert 0 < threaded.diverged.sum() < 40
+    # a retired member is frozen at zero with zero effort from the period after it diverged
+    frozen = 0
+    for member in np.flatnonzero(threaded.diverged):
+        after = threaded.time > threaded.diverged_at[member]
+        assert not threaded.state[after, member].any() and not threaded.effort[after, member].any()
+        frozen += after.sum()
+    assert frozen > 0
 
 
 @pytest.mark.parametrize('system, controller, overrides', [

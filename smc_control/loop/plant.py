@@ -181,6 +181,8 @@ class PlantIntegrator:
             x = self.state
             for i in range(self.substeps):
                 x = rk4_step(self.model.derivative, t0 + i * h, x, effort, h)
+            if self.retired.any():
+                x[self.retired] = 0.0  # frozen, as the compiled loop does not integrate them
             within = np.max(np.abs(x)) <= self.state_limit
         else:
             xs, us = self.state.tolist(), effort if callable(effort) else effort.tolist()

@@ -306,11 +306,18 @@ def _member(b, model, law, named, first, last, x, state, plant, nominal, gains, 
             for i in range(n_joints):  # element by element: an array copy needs NRT
                 envelope[k // envelope_every, b, i] = error[i]
             running[k // envelope_every, b] = not retired[b]
+        if retired[b]:  # frozen at zero with zero effort: nothing to integrate or count
+            if record:
+                for i in range(n_states):
+                    states[k, b, i] = 0.0
+                for i in range(n_inputs):
+                    efforts[k, b, i] = 0.0
+            continue
         c = _terms(model, xb)
         _law(law, model, xb, c, rp, rv, ra, k, gb, named, nb, sb, dt, u, internals, 0, acc,
              joint_gains)
         for i in range(n_inputs):
-            effort[i] = 0.0 if retired[b] else _saturated(u[i], limits[i])
+            effort[i] = _saturated(u[i], limits[i])
         if record:
             for i in range(n_states):
                 states[k, b, i] = xb[i]
@@ -329,15 +336,16 @@ def _member(b, model, law, named, first, last, x, state, plant, nominal, gains, 
                 if k > metrics_first:
                     variation[i] += abs(effort[i] - previous[b, i])
                 previous[b, i] = effort[i]
-        if not retired[b]:  # retired where the state left its bounds or the error diverged
-            inside = _within(xb, state_limit)
-            for i in range(n_joints):
-                inside &= abs(error[i]) <= divergence_error
-            if not inside:
-                retired[b], retired_at[b] = True, t
-                for i in range(n_states):
-                    xb[i] = 0.0
-    if first < last and last - 1 >= metrics_first:  # the last counted period's terms, once
+        # retired where the state left its bounds or the error diverged
+        inside = _within(xb, state_limit)
+        for i in range(n_joints):
+            inside &= abs(error[i]) <= divergence_error
+        if not inside:
+            retired[b], retired_at[b] = True, t
+            for i in range(n_states):
+                xb[i] = 0.0
+    # the last counted period's terms, once (a retired member's metrics are NaN)
+    if first < last and last - 1 >= metrics_first and not retired[b]:
         for i in range(n_joints):
             last_sq[i] = error[i] * error[i]
             last_weighted[i] = ((last - 1) * dt - t_first) * abs(error[i])
