@@ -2,6 +2,7 @@
 
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -189,7 +190,9 @@ def test_hostile_publisher_on_every_topic_neither_crashes_nor_lands_in_a_bag(pro
     for topic in ('/reference', '/smc/state'):
         assert f'{topic}: ' in report
     plant = read_independently(bag)
-    assert len(plant['/joint_states']) > 1000  # the flood lasted over 4 s of wall time
+    # every step it reports, however few a flooded, loaded host let it make (123 a second)
+    steps = int(re.search(r'(\d+) steps in', output).group(1))
+    assert len(plant['/joint_states']) == steps > 0
     assert_only_valid(plant)
     assert all(len(msg.data) == 2 for msg in plant['/smc/commands'])
     assert_only_valid(read_independently(recorded))
