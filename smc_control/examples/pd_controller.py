@@ -115,14 +115,16 @@ class PDController(Node):
 
 def main(args=None) -> int:
     """Spin the node until interrupted."""
-    rclpy.init(args=sys.argv if args is None else args)
-    node = PDController()
-    try:
+    node = None
+    try:  # the node is built inside: its publisher is discoverable before its subscriptions
+        rclpy.init(args=sys.argv if args is None else args)
+        node = PDController()
         rclpy.spin(node)
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
     finally:
-        node.destroy_node()
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()
     return 0
 
