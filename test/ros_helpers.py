@@ -43,11 +43,12 @@ class Processes:
         self.domain = domain
         self.started = []
 
-    def start(self, name, *args):
+    def start(self, name, *args, preexec_fn=None):
         """Start an installed executable (``arm_sim``, ``controller``...)."""
         log = open(self.tmp_path / f'{name}-{len(self.started)}.log', 'w+')
         proc = subprocess.Popen([os.path.join(BIN, name), *args], stdout=log,
-                                stderr=subprocess.STDOUT, env=ros_env(self.domain), cwd=ROOT)
+                                stderr=subprocess.STDOUT, env=ros_env(self.domain), cwd=ROOT,
+                                preexec_fn=preexec_fn)
         proc.log = log
         self.started.append(proc)
         return proc
@@ -79,6 +80,11 @@ class Processes:
                 proc.kill()
                 proc.wait()
             proc.log.close()
+
+
+def seconds_of(stamp) -> float:
+    """Return a builtin_interfaces/Time (a header's stamp, a Clock's clock) in seconds."""
+    return stamp.sec + 1e-9 * stamp.nanosec
 
 
 def wait_until(predicate, timeout=60.0, interval=0.05, what='condition'):

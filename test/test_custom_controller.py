@@ -118,7 +118,7 @@ def test_a_users_pd_node_is_swapped_in_under_realtime(procs, tmp_path):
     check_pd_took_over(bag, realtime=True)
 
 
-def test_the_pd_node_takes_sigint_back_when_started_with_it_ignored(procs, tmp_path):
+def test_the_pd_node_takes_sigint_back_when_started_with_it_ignored(procs):
     import signal as signals
     import sys
     # a background job of a script starts with SIGINT ignored: the module takes it back
@@ -129,20 +129,11 @@ def test_the_pd_node_takes_sigint_back_when_started_with_it_ignored(procs, tmp_p
          'print(signal.getsignal(signal.SIGINT) is signal.default_int_handler)'],
         capture_output=True, text=True, preexec_fn=ignored, timeout=60)
     assert check.stdout.strip() == 'True', check.stderr
-    log = open(tmp_path / 'pd.log', 'w+')
-    pd = subprocess.Popen([f'{BIN}/pd_controller'], env=ros_env(procs.domain),
-                          preexec_fn=ignored, stdout=log, stderr=subprocess.STDOUT)
-    pd.log = log  # what procs.output reads
-    try:
-        with Watcher(procs.domain) as watcher:
-            watcher.spin_until(lambda: watcher.node.count_publishers('/pd/commands') > 0, pd,
-                               what='the pd publisher')
-        # at once: under load the node was at times still building its subscriptions, and a
-        # KeyboardInterrupt there ended it by SIGINT (-2) instead of exit 0
-        pd.send_signal(signal.SIGINT)
-        assert pd.wait(timeout=20) == 0, procs.output(pd)
-    finally:
-        if pd.poll() is None:
-            pd.kill()
-            pd.wait()
-        log.close()
+    pd = procs.start('pd_controller', preexec_fn=ignored)
+    with Watcher(procs.domain) as watcher:
+        watcher.spin_until(lambda: watcher.node.count_publishers('/pd/commands') > 0, pd,
+                           what='the pd publisher')
+    # at once: under load the node was at times still building its subscriptions, and a
+    # KeyboardInterrupt there ended it by SIGINT (-2) instead of exit 0
+    pd.send_signal(signal.SIGINT)
+    assert procs.wait(pd, timeout=20) == 0, procs.output(pd)

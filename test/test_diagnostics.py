@@ -4,7 +4,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 import pytest
-from ros_helpers import Watcher
+from ros_helpers import seconds_of, Watcher
 from rosbags.rosbag2 import Reader
 from smc_control.bag import contract
 
@@ -63,7 +63,7 @@ def test_realtime_diagnostics_arrive_at_one_hertz_and_warn(procs):
         watcher.spin_until(lambda: len(reports) >= 4, sim, what='four reports')
     # realtime at 1 kHz: a report every wall second is one every 1000 steps or so, as the
     # plant's own stamps and step counts say
-    stamps = [r.header.stamp.sec + r.header.stamp.nanosec * 1e-9 for r in reports[:4]]
+    stamps = [seconds_of(r.header.stamp) for r in reports[:4]]
     steps = [int(values_of(r.status[0])['steps']) for r in reports[:4]]
     for a, b, m, n in zip(stamps, stamps[1:], steps, steps[1:]):
         assert 0.5 < b - a < 1.5 and 500 < n - m < 1500

@@ -9,7 +9,7 @@ from mcap_ros2.decoder import DecoderFactory
 import numpy as np
 import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from ros_helpers import ROOT, Watcher
+from ros_helpers import ROOT, seconds_of, Watcher
 from sensor_msgs.msg import JointState
 from smc_control.descriptions import generate
 from smc_control.models import two_link_arm
@@ -58,11 +58,6 @@ def read_bag(bag) -> dict:
     return topics
 
 
-def seconds(stamp) -> float:
-    """Return a header stamp in seconds."""
-    return stamp.sec + stamp.nanosec * 1e-9
-
-
 @pytest.mark.parametrize('controller', ['smc', 'rbf_smc'])
 def test_ur5e_is_tracked_in_realtime_at_1khz(procs, tmp_path, controller):
     bag = tmp_path / 'ur5e'
@@ -79,7 +74,7 @@ def test_ur5e_is_tracked_in_realtime_at_1khz(procs, tmp_path, controller):
         # robot_state_publisher's contract: the URDF names the joints of /joint_states
         assert movable_joints(descriptions[0].data) == list(states[-1].name) \
             == list(generate.UR5E_JOINTS)
-        watcher.spin_until(lambda: seconds(states[-1].header.stamp) >= 3.0, sim,
+        watcher.spin_until(lambda: seconds_of(states[-1].header.stamp) >= 3.0, sim,
                            what='3 s of states')
     sim.send_signal(signal.SIGINT)
     assert procs.wait(sim, timeout=120) == 0, procs.output(sim)
@@ -88,7 +83,7 @@ def test_ur5e_is_tracked_in_realtime_at_1khz(procs, tmp_path, controller):
     references = [m for _, m in topics['/reference']]
     assert len(rows) >= 3000 and all(list(m.name) == list(generate.UR5E_JOINTS) for m in rows)
     # 1 kHz of simulated time from the first state on, with TF of every link each step
-    stamps = np.array([seconds(m.header.stamp) for m in rows])
+    stamps = np.array([seconds_of(m.header.stamp) for m in rows])
     np.testing.assert_allclose(np.diff(stamps), 1e-3, atol=1e-9)
     assert len(topics['/tf']) == len(rows) and len(topics['/robot_description']) == 1
     rows, stamps = rows[:3000], stamps[:3000]

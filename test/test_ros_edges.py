@@ -17,7 +17,7 @@ from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
-from ros_helpers import record_until, wait_until, Watcher
+from ros_helpers import record_until, seconds_of, wait_until, Watcher
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from smc_control import config
@@ -384,7 +384,7 @@ def test_garbage_on_the_recorders_progress_topic_is_rejected_and_the_run_goes_on
     assert procs.wait(recorder, timeout=60) == 0, procs.output(recorder)
     assert sent > 20 and 'rejected a message on /recorder/progress' in procs.output(sim)
     plant = read_independently(own)
-    stamps = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in plant['/joint_states']]
+    stamps = [seconds_of(m.header.stamp) for m in plant['/joint_states']]
     assert len(stamps) > 100 and np.allclose(np.diff(stamps), 1e-3)  # every step, in order
     assert_only_valid(plant)
     assert_only_valid(read_independently(recorded))

@@ -13,7 +13,7 @@ import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from ros_helpers import BIN, record_until, ros_env, wait_until, Watcher
+from ros_helpers import BIN, record_until, ros_env, seconds_of, wait_until, Watcher
 from rosbags.rosbag2 import Reader
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -122,7 +122,7 @@ def check_transforms(bag, run):
     for row in (0, len(run.time) // 2, len(run.time) - 1):
         message = messages['/tf'][row]
         stamp = message.transforms[0].header.stamp
-        assert stamp.sec + 1e-9 * stamp.nanosec == pytest.approx(run.time[row], abs=1e-12)
+        assert seconds_of(stamp) == pytest.approx(run.time[row], abs=1e-12)
         # compose the chain from the base, as a TF listener does
         placement = {frames.pairs[0][0]: pinocchio.SE3.Identity()}
         for transform in list(message.transforms) + list(static.values()):
@@ -255,11 +255,6 @@ def test_a_swap_lands_on_its_stated_step_and_a_repeated_run_is_identical(procs, 
         assert np.array_equal(getattr(first, field), getattr(second, field)), field
     for name in ('smc', 'rbf_smc'):
         assert np.array_equal(first.states[name].values, second.states[name].values), name
-
-
-def seconds_of(stamp) -> float:
-    """Return a builtin_interfaces/Time in seconds."""
-    return stamp.sec + 1e-9 * stamp.nanosec
 
 
 def procs_env(procs):
