@@ -13,6 +13,10 @@ COMPILE_NEEDS := numpy|scipy|pyyaml|numba|llvmlite
 #: PYTHONDONTWRITEBYTECODE (set in many containers) Python caches none either, so every
 #: process would compile the package's modules again (pip writes the wheels')
 BYTECODE := $(BIN)/python -m compileall -q smc_control
+#: Foxglove's bag readers, which only the tests that decode as Foxglove does use
+NPM_CI := if command -v npm >/dev/null; then (cd test/js && npm ci --no-audit --no-fund \
+	--loglevel=error); else echo 'npm not found: the tests that read bags with the Foxglove \
+	readers need it (install Node.js with npm, then make install again)'; fi
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
 .PHONY: install test demo bench config clean
@@ -21,7 +25,8 @@ install: $(STAMP)
 
 $(STAMP): requirements.txt setup.py setup.cfg package.xml smc_control/systems.py test/js/package-lock.json \
 		$(wildcard smc_control/loop/compiled/*.py smc_control/models/*.py smc_control/models/*.cpp \
-		smc_control/controllers/*.py)
+		smc_control/controllers/*.py interfaces/*.py interfaces/*.cmake interfaces/*/* \
+		interfaces/*/*/*)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet $$(grep -E '^($(COMPILE_NEEDS))==' requirements.txt)
@@ -29,9 +34,9 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml smc_control/systems.py
 	# numba's cache is filled while the rest installs (then the Pinocchio bridge is built)
 	$(BIN)/python -m smc_control.loop.compiled & compiling=$$!; \
 		$(BIN)/python -m pip install --quiet -r requirements.txt \
-		&& (cd test/js && npm ci --no-audit --no-fund --loglevel=error) \
-		&& $(BIN)/python -m smc_control.models.pinocchio_bridge; \
-		installed=$$?; wait $$compiling && exit $$installed  # npm: Foxglove's readers, for tests
+		&& $(BIN)/python interfaces/build.py build/interfaces \
+		&& $(BIN)/python -m smc_control.models.pinocchio_bridge \
+		&& $(NPM_CI); installed=$$?; wait $$compiling && exit $$installed
 	touch $(STAMP)
 
 # three workers on two cores: most ROS tests wait on discovery, the clock or another process

@@ -84,7 +84,7 @@ def _follow(domain: int, plant, duration: float) -> None:
     rclpy.init(context=context, domain_id=domain)
     node = Node('demo_progress', context=context)
     now = [0.0]
-    node.create_subscription(Clock, '/clock', lambda m: now.__setitem__(
+    node.create_subscription(Clock, 'clock', lambda m: now.__setitem__(
         0, contract.seconds(contract.stamp_ns(m.clock))), 10)
     try:
         executor = SingleThreadedExecutor(context=context)

@@ -88,6 +88,20 @@ class System:
         """Return the plant model (``nominal`` drops friction and disturbance)."""
         return self.model_class.from_params(plant_params, nominal=nominal)
 
+    def description(self, plant_params: dict) -> Tuple[Optional[str], str]:
+        """
+        Return (the URDF of ``plant_params``, '') or (None, why there is none).
+
+        A p-vector arm need not be realizable as links: such a run has no drawing,
+        no /robot_description and no /tf, live or in its bag.
+        """
+        if self.urdf is None:
+            return None, f'the {self.name} system has no URDF'
+        try:
+            return self.urdf(plant_params), ''
+        except ValueError as error:
+            return None, str(error)
+
     def controller_class(self, name: str) -> type:
         """Return the controller class registered as ``name``, or raise ValueError."""
         if name not in self.controllers:

@@ -174,6 +174,26 @@ def transforms(t_ns: int, frames):
     return _T[TF_TYPE](transforms=items)
 
 
+def transforms_problem(transforms):
+    """Return why a TFMessage's transforms break the contract, or None."""
+    if not transforms:
+        return 'no transform'
+    first = transforms[0].header.stamp
+    for item in transforms:
+        t = item.transform
+        values = (t.translation.x, t.translation.y, t.translation.z, t.rotation.x,
+                  t.rotation.y, t.rotation.z, t.rotation.w)
+        problem = (stamp_problem(item.header.stamp)
+                   or (None if _finite(values) else 'a transform is not finite')
+                   or (None if item.header.frame_id and item.child_frame_id
+                       else 'a transform names no frame')
+                   or (None if stamp_ns(item.header.stamp) == stamp_ns(first)
+                       else 'transforms of one message carry different stamps'))
+        if problem:
+            return problem
+    return None
+
+
 def clock(t_ns: int):
     """Build a Clock."""
     return _T[CLOCK_TYPE](clock=stamp(t_ns))

@@ -178,6 +178,10 @@ def write_result(result: SimulationResult, bag,
                   contract.string(run_config_text(config, result.continuous)))
         bag.write(contract.active_controller_topic(config.system.node_name), 0,
                   contract.string(config.controller))
+        if record.description is not None:  # as the plant node gives them
+            bag.write(contract.ROBOT_DESCRIPTION, 0, contract.string(record.description))
+            for topic, msgtype, data in record.static():
+                bag.write_raw(topic, msgtype, 0, data)
         steps = len(result.time)
         report_every = max(1, steps // 100)
         for k, row in enumerate(rows):
@@ -204,6 +208,20 @@ class StepRecord:
                         fixed.float_array(config.system.n_inputs))
         self.internals = (contract.state_topic(config.controller), contract.ARRAY_TYPE,
                           fixed.float_array(len(labels), labels))
+        #: the robot's URDF and link frames (/robot_description, /tf), when it has them
+        self.description, _ = config.system.description(config.plant)
+        self.frames = self.tf = None
+        if self.description is not None:
+            from ..models.link_frames import LinkFrames  # Pinocchio: only for a bag
+            self.frames = LinkFrames(self.description, names)
+            self.tf = fixed.TransformsMessage(self.frames.pairs)
+
+    def static(self):
+        """Return the (topic, type, CDR bytes) of the fixed joints' transforms (/tf_static)."""
+        if self.frames is None or not self.frames.static_pairs:
+            return []
+        data = fixed.TransformsMessage(self.frames.static_pairs).encode(0, self.frames.static())
+        return [(contract.TF_STATIC, contract.TF_TYPE, data)]
 
     def messages(self, k, t_ns, state, effort, position, velocity, acceleration, command,
                  internals):
@@ -216,6 +234,9 @@ class StepRecord:
         topic, msgtype, layout = self.states
         out.append((topic, msgtype, layout.encode(t_ns, state[:n], state[n:],
                                                   contract.recorded_effort(effort, n))))
+        if self.tf is not None:
+            out.append((contract.TF, contract.TF_TYPE,
+                        self.tf.encode(t_ns, self.frames.transforms(state[:n]))))
         topic, msgtype, layout = self.reference
         out.append((topic, msgtype, layout.encode(t_ns, position, velocity, acceleration)))
         for (topic, msgtype, layout), values in ((self.command, command),
@@ -225,8 +246,9 @@ class StepRecord:
 
     def bytes_per_step(self) -> float:
         """Return the bag bytes one step takes, on average over clock ticks."""
-        sizes = [len(layout.template) + MESSAGE_OVERHEAD
-                 for _, _, layout in (self.states, self.reference, self.command, self.internals)]
+        layouts = [layout for _, _, layout in (self.states, self.reference, self.command,
+                                               self.internals)] + [self.tf] * (self.tf is not None)
+        sizes = [len(layout.template) + MESSAGE_OVERHEAD for layout in layouts]
         return sum(sizes) + (len(self.clock[2].template) + MESSAGE_OVERHEAD) / self.clock_every
 
 

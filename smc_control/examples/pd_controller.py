@@ -67,9 +67,11 @@ class PDController(Node):
         self.rejected = 0
         self.warned_at = {}  # topic -> when a malformed message on it was last reported
         self.commands = self.create_publisher(Float64MultiArray,
-                                              f'/{self.get_name()}/commands', 10)
-        self.create_subscription(JointTrajectory, '/reference', self.on_reference, 10)
-        self.create_subscription(JointState, '/joint_states', self.on_state, 10)
+                                              f'{self.get_name()}/commands', 10)
+        # relative names: the node follows its namespace (-r __ns:=/r1), as the plant does
+        self.reference = self.create_subscription(JointTrajectory, 'reference',
+                                                  self.on_reference, 10)
+        self.states = self.create_subscription(JointState, 'joint_states', self.on_state, 10)
 
     def reject(self, topic):
         """Count a malformed message and leave it unused; say so at most once a second."""
@@ -86,7 +88,7 @@ class PDController(Node):
         """Keep the reference point for its stamp (any node may publish: check it first)."""
         if not msg.points or not well_formed(msg.joint_names, msg.points[0].positions,
                                              msg.points[0].velocities):
-            return self.reject('/reference')
+            return self.reject(self.reference.topic_name)
         point = msg.points[0]
         self.references[stamp_ns(msg.header.stamp)] = {
             name: (point.positions[i], point.velocities[i])
@@ -97,7 +99,7 @@ class PDController(Node):
     def on_state(self, msg: JointState):
         """Answer the state with one effort per joint."""
         if not well_formed(msg.name, msg.position, msg.velocity):
-            return self.reject('/joint_states')
+            return self.reject(self.states.topic_name)
         t_ns = stamp_ns(msg.header.stamp)
         # the point for this stamp, or the newest one before it
         earlier = [t for t in self.references if t <= t_ns]

@@ -21,6 +21,7 @@ import time
 
 from rclpy.qos import DurabilityPolicy
 
+from .endpoints import relative
 from ..bag import contract
 
 #: wall seconds after which a silent reference is no longer waited for
@@ -115,7 +116,9 @@ class StepBarrier:
         now = time.monotonic()
         if not self.recording or now - self._graph_checked <= GRAPH_CHECK_PERIOD:
             return
-        count = self.node.count_publishers
+
+        def count(topic):
+            return self.node.count_publishers(relative(topic))
         if active not in self.stateful | {'none'} and count(contract.state_topic(active)) > 0:
             self.stateful.add(active)
         self._reference_live = count(contract.REFERENCE) > 0
@@ -181,10 +184,11 @@ class StepBarrier:
         """
         node = self.node
         missing = [f'the recorder on {topic}' for topic in topics
-                   if node.count_publishers(topic) and not any(
+                   if node.count_publishers(relative(topic)) and not any(
                        info.node_name == RECORDER
-                       for info in node.get_subscriptions_info_by_topic(topic))]
-        if node.count_publishers(RECORDER_PROGRESS) == 0:  # published once all are matched
+                       for info in node.get_subscriptions_info_by_topic(relative(topic)))]
+        # published once all are matched
+        if node.count_publishers(relative(RECORDER_PROGRESS)) == 0:
             missing.append(f'the recorder matched to the loop ({RECORDER_PROGRESS})')
         return missing
 
@@ -207,10 +211,11 @@ class StepBarrier:
                  commanded()),
                 (f'the lifecycle service of {active}', activatable()),
                 (f'a publisher of {contract.REFERENCE}',
-                 node.count_publishers(contract.REFERENCE) > 0),
+                 node.count_publishers(relative(contract.REFERENCE)) > 0),
                 (f'a subscriber of {contract.JOINT_STATES}',
-                 node.count_subscribers(contract.JOINT_STATES) > 0),
-                (f'a subscriber of {contract.CLOCK}', node.count_subscribers(contract.CLOCK) > 0),
+                 node.count_subscribers(relative(contract.JOINT_STATES)) > 0),
+                (f'a subscriber of {contract.CLOCK}',
+                 node.count_subscribers(relative(contract.CLOCK)) > 0),
                 ) if not ready]
             if recorder_topics is not None:
                 missing += self.recorder_missing(recorder_topics)

@@ -129,6 +129,13 @@ class ControllerNode(LifecycleNode):
         self.controller.in_loop = False
         return TransitionCallbackReturn.SUCCESS
 
+    def on_shutdown(self, state) -> TransitionCallbackReturn:
+        """Leave the loop for good (finalized, or cleaned up): answer nothing more."""
+        self.controller.in_loop = False
+        return TransitionCallbackReturn.SUCCESS
+
+    on_cleanup = on_error = on_shutdown
+
     def destroy_node(self):
         """End the controller's run (it may save learned weights), then destroy the node."""
         try:

@@ -37,8 +37,13 @@ class LoopDiagnostics:
         return now - self.reported_at >= PERIOD
 
     def report(self, now: float, stamp, steps: int, supervisor, active: str,
-               rejected_messages: int) -> DiagnosticArray:
-        """Return the report of the window ending at ``now`` and start the next one."""
+               rejected_messages: int, lost=()) -> DiagnosticArray:
+        """
+        Return the report of the window ending at ``now`` and start the next one.
+
+        ``lost``: (step, controller, state) of each controller taken out of the loop
+        from outside (its lifecycle changed while it was active).
+        """
         window = max(now - self.reported_at, 1e-9)
         latencies = supervisor.latencies
         steps_in = steps - self.steps
@@ -54,7 +59,8 @@ class LoopDiagnostics:
             'achieved rate [steps/s]': f'{steps_in / window:.1f}',
             'steps': str(steps), 'fresh commands [%]': f'{100.0 * fresh_share:.2f}',
             'publishers on the command topic': str(supervisor.publishers),
-            'rejected messages (all topics)': str(rejected_messages)}
+            'rejected messages (all topics)': str(rejected_messages),
+            'controllers taken out from outside (total)': str(len(lost))}
         for key in COUNTS:
             values[f'{key.replace("_", " ")} (window)'] = str(counts_in[key])
             values[f'{key.replace("_", " ")} (total)'] = str(totals[key])
@@ -63,6 +69,10 @@ class LoopDiagnostics:
             values[f'latency p{round(100 * q)} [ms]'] = f'{1e3 * value:.3f}'
         if supervisor.watchdog_on:
             level, message = DiagnosticStatus.ERROR, 'watchdog: effort held at zero'
+        elif lost and active == 'none':
+            step, name, state = lost[-1]
+            level = DiagnosticStatus.ERROR
+            message = f'{name} went {state} from outside at step {step}: zero effort'
         elif any(counts_in[key] for key in ('late', 'missing', 'rejected')) \
                 or supervisor.publishers > 1:
             level = DiagnosticStatus.WARN

@@ -1,5 +1,10 @@
 """
-Publishers and subscriptions without rclpy's default QoS-event handlers.
+Publishers and subscriptions without rclpy's default QoS-event handlers, by relative names.
+
+The bag contract names its topics absolutely (``/joint_states``), as a bag of one
+robot records them; on the graph every node uses them relative to its namespace
+(:func:`relative`), so ``-r __ns:=/r1`` or launch's ``PushRosNamespace`` moves a whole
+loop, and two robots share a domain.
 
 rclpy attaches an incompatible-QoS event handler to every endpoint by
 default; each one is a waitable the executor rebuilds into its wait set on
@@ -18,14 +23,20 @@ LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
+def relative(name: str) -> str:
+    """Return a contract topic or service name relative to the node's namespace."""
+    return name.lstrip('/')
+
+
 def publisher(node, msg_type, topic, qos=STEP_QOS):
-    """Create a publisher with no event handlers."""
-    return node.create_publisher(msg_type, topic, qos, event_callbacks=PublisherEventCallbacks(
-        use_default_callbacks=False))
+    """Create a publisher of ``topic`` (a contract name, taken relative) with no event handlers."""
+    return node.create_publisher(msg_type, relative(topic), qos,
+                                 event_callbacks=PublisherEventCallbacks(
+                                     use_default_callbacks=False))
 
 
 def subscription(node, msg_type, topic, callback, qos=STEP_QOS, raw=False):
-    """Create a subscription with no event handlers."""
+    """Create a subscription of ``topic`` (taken relative) with no event handlers."""
     return node.create_subscription(
-        msg_type, topic, callback, qos, raw=raw,
+        msg_type, relative(topic), callback, qos, raw=raw,
         event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))

@@ -7,7 +7,8 @@ the step itself (profiled: a third of the lockstep step).  ``LoopExecutor``
 keeps its entity lists and wait set between spins, rebuilding them when the
 executor is woken (rclpy wakes it whenever a node or an entity is added or
 removed), and calls subscription callbacks directly.  Whatever else is
-ready -- a parameter service request, a timer, a client's response -- is
+ready -- a parameter service request, a timer, a client's response, a task to
+resume (a coroutine callback, polled by rclpy's loop once the executor is woken) -- is
 still ready after this wait (those are level-triggered) and is handed to the
 stock ``spin_once``; waitables (QoS event handlers) get a stock spin every
 ``WAITABLE_PERIOD`` seconds.  It relies on rclpy's wait-set binding, which
@@ -156,6 +157,9 @@ class LoopExecutor(SingleThreadedExecutor):
                     sub.callback(taken[0])
                 else:
                     sub.callback(*taken)
+        # a guard condition: the executor was woken, a task created (a coroutine service
+        # callback resumes when the stock loop polls its task)
         if (wait_set.get_ready_entities('service') or wait_set.get_ready_entities('timer')
-                or wait_set.get_ready_entities('client')):
+                or wait_set.get_ready_entities('client')
+                or wait_set.get_ready_entities('guard_condition')):
             super().spin_once(0.0)

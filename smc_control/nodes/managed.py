@@ -17,6 +17,9 @@ from typing import Iterable, Tuple
 
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetState
+
+from .endpoints import relative
+
 #: wall seconds between waits for a transition's answer
 _POLL = 0.01
 #: wall seconds a request waits for its answer before it is asked again
@@ -24,7 +27,11 @@ ATTEMPT = 2.0
 
 
 def transition_event_topic(name: str) -> str:
-    """Return the topic a lifecycle node named ``name`` announces its transitions on."""
+    """
+    Return the topic a lifecycle node named ``name`` announces its transitions on.
+
+    Relative, as the lifecycle services: a plant and its controllers share a namespace.
+    """
     return f'/{name}/transition_event'
 
 
@@ -36,18 +43,22 @@ class ControllerManager:
         self.node = node
         self.own = set(own)
         self.active = set()  # the controllers this plant has activated
+        #: controller -> lifecycle state label, as the plant's transitions or its own said it
+        self.lifecycle = {}
+        #: the controllers in a transition the plant asked for (their events are its own)
+        self.changing = set()
         self._clients = {}
 
     def managed(self, name: str) -> bool:
         """Whether controller ``name`` is a lifecycle node."""
         return name in self.own or \
-            self.node.count_publishers(transition_event_topic(name)) > 0
+            self.node.count_publishers(relative(transition_event_topic(name))) > 0
 
     def _client(self, name: str, kind):
         key = (name, kind)
         if key not in self._clients:
             suffix = 'change_state' if kind is ChangeState else 'get_state'
-            self._clients[key] = self.node.create_client(kind, f'/{name}/{suffix}')
+            self._clients[key] = self.node.create_client(kind, f'{name}/{suffix}')
         return self._clients[key]
 
     def ready(self, name: str) -> bool:
@@ -80,6 +91,13 @@ class ControllerManager:
         question of the node's state, and asked again unless the node is there,
         until ``timeout``.
         """
+        self.changing.add(name)
+        try:
+            return self._change(executor, name, label, timeout)
+        finally:
+            self.changing.discard(name)
+
+    def _change(self, executor, name: str, label: str, timeout: float) -> Tuple[bool, str]:
         goal = 'active' if label == 'activate' else 'inactive'
         client = self._client(name, ChangeState)
         if not client.service_is_ready() and not client.wait_for_service(timeout_sec=timeout):
@@ -104,6 +122,7 @@ class ControllerManager:
 
     def _reached(self, name: str, goal: str) -> Tuple[bool, str]:
         """Note that ``name`` is in state ``goal``; return change()'s success."""
+        self.lifecycle[name] = goal
         if goal == 'active':
             self.active.add(name)
         else:

@@ -50,14 +50,17 @@ a peer that stays silent for ``peer_timeout`` wall seconds ends the run with
 exit code 1 and a message naming it; the bag is closed.
 """
 
+import collections
 from dataclasses import dataclass
 import math
 import time
+from typing import Optional
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
@@ -66,9 +69,10 @@ from trajectory_msgs.msg import JointTrajectory
 from . import wire
 from .barrier import PeerTimeout, RECORDER_PROGRESS, StepBarrier
 from .diagnostics import LoopDiagnostics
-from .endpoints import LATCHED_QOS, publisher, subscription
+from .endpoints import LATCHED_QOS, publisher, relative, subscription
 from .live_bag import LiveBag
 from .managed import ControllerManager
+from .manager_services import ManagerServices
 from .pacer import Pacer
 from .ros_params import declare_plant, DeclaredParams
 from .supervisor import EffortSupervisor, STAT_LABELS
@@ -81,6 +85,10 @@ from ..systems import get_system
 
 #: wall seconds between checks of the command topic's publishers
 GRAPH_CHECK_PERIOD = 1.0
+#: state publications remembered for crediting wall-clock stamped commands (``_credit``)
+CREDIT_WINDOW = 1000
+#: nanoseconds a wall-clock stamp may lie ahead of the plant's clock (same host: none)
+CLOCK_SKEW_NS = 1_000_000
 
 
 @dataclass
@@ -90,6 +98,8 @@ class PendingSwitch:
     name: str
     step: int
     strict: bool
+    #: a switch_controller request's future, given (ok, message) once the switch is applied
+    done: Optional[Future] = None
 
 
 def stamp_of(t_ns: int) -> Time:
@@ -118,6 +128,8 @@ class PlantNode(Node):
         model = system.build_model(plant)  # rejects a non-physical plant before anything runs
         self.config = run_config.RunConfig(system, run['controller'], run, plant, reference)
         self.active = run['controller']
+        #: (first step, controller) of each stretch of the run: whose commands a step applied
+        self.history = [(0, self.active)]
         self.lockstep = run['mode'] == 'lockstep'  # read-only: fixed for the run
         self.pending = []  # accepted swaps, in the order of their steps
         self.integrator = PlantIntegrator(model, self.config.dt,
@@ -149,6 +161,8 @@ class PlantNode(Node):
         self._publishers_checked = -1.0
         self.started_at = None
         self.bag = LiveBag(run['bag'], self.get_logger()) if run['bag'] else None
+        #: (wall time [ns], step) of the latest state publications, in realtime (``_credit``)
+        self.published_wall = collections.deque(maxlen=CREDIT_WINDOW)
         rtf = run['real_time_factor']
         self.pacer = Pacer(self.config.dt / rtf if rtf > 0 else 0.0, self.get_logger(),
                            skip_ahead=not self.lockstep)
@@ -165,6 +179,9 @@ class PlantNode(Node):
         self.builtin_names = [c for c in system.controllers if c != 'none']
         self.controller_names = []  # every controller subscribed to, built-in or not
         self.manager = ControllerManager(self, self.builtin_names)
+        self.manager_services = ManagerServices(self)
+        #: (step, controller, state) of each controller taken out of the loop from outside
+        self.lost = []
         self._restoring = False
         #: a controller's command or state topic -> (step, bytes) of the last answer recorded
         self.recorded_answers = {}
@@ -186,13 +203,10 @@ class PlantNode(Node):
         self._publish_latched(self.config_pub, contract.RUN_CONFIG,
                               String(data=run_config_text(self.config)))
         self.frames = self.tf_wire = self.tf_pub = None
-        try:  # a p-vector need not be realizable as links; the run does not need a drawing
-            if system.urdf is None:
-                raise ValueError(f'the {system.name} system has no URDF')
-            description = system.urdf(plant)
-        except ValueError as error:
+        description, why_not = system.description(plant)
+        if description is None:
             self.get_logger().warning(f'no {contract.ROBOT_DESCRIPTION} nor {contract.TF}: '
-                                      f'{error}')
+                                      f'{why_not}')
         else:
             self._publish_latched(self.description_pub, contract.ROBOT_DESCRIPTION,
                                   String(data=description))
@@ -255,6 +269,7 @@ class PlantNode(Node):
         if name in ('none', '') or name in self.controller_names:
             return
         self.controller_names.append(name)
+        self.manager_services.watch(name)  # a lifecycle node's transitions (a plain node has none)
         subscription(self, JointState, contract.joint_commands_topic(name),
                      lambda data: self._on_joint_command(name, data), raw=True)
         if self.bag is not None:
@@ -270,7 +285,14 @@ class PlantNode(Node):
             if self._restoring:  # a refused swap put the old name back: nothing to do
                 return
             strict = self.declared.value('switch_strictness') == STRICT
-            step = self._switch_step(self.declared.value('switch_at'))
+            at = self.declared.value('switch_at')
+            if at >= 0 and not self.declared.in_request('switch_at') and self._passed(at):
+                # set by an earlier request, its time gone: a plain swap does not depend on it
+                self.get_logger().warn(f'switch_at {at:g} s has passed (t = '
+                                       f'{self._now_s():.4f} s): the swap to {value} is at the '
+                                       'next step')
+                at = -1.0
+            step = self._switch_step(at)
             problem = self._missing(value)
             if problem and strict:
                 raise ValueError(f'{problem} (switch_strictness strict)')
@@ -278,6 +300,9 @@ class PlantNode(Node):
             # a later request overrides the swaps it would come at or before
             self.pending = [p for p in self.pending if p.step < step]
             self.pending.append(PendingSwitch(value, step, strict))
+            if self.step < 0 and step == 0:
+                self.get_logger().warn(f'swap to {value} requested before the first step: '
+                                       f'{value} runs from step 0, and {self.active} not at all')
         elif name == 'switch_at':
             self._switch_step(value)
         elif name == 'watchdog_periods':
@@ -287,6 +312,21 @@ class PlantNode(Node):
             self.integrator.effort_limit = self.config.run['effort_limit']
             self.integrator.state_limit = self.config.run['state_limit']
 
+    def _now_s(self) -> float:
+        """Return the simulated time of the current step [s] (0 before the first)."""
+        return self._t_ns(max(self.step, 0)) * 1e-9
+
+    def _passed(self, at: float) -> bool:
+        """Whether simulated time ``at`` is before the first step a swap can still take."""
+        return math.ceil(round(at / self.config.dt, 6)) < self.step + 1
+
+    def active_at(self, step: int) -> str:
+        """Return the controller that was active at ``step`` (its commands are applied)."""
+        for start, name in reversed(self.history):
+            if step >= start:
+                return name
+        return self.history[0][1]
+
     def _switch_step(self, at: float) -> int:
         """Return the step a swap requested for simulated time ``at`` takes effect at."""
         now = self.step + 1  # the current step's state is out: the next one is the first free
@@ -295,7 +335,7 @@ class PlantNode(Node):
         step = math.ceil(round(at / self.config.dt, 6))  # the first step at or after ``at``
         if step < now:
             raise ValueError(f'switch_at {at:g} s has passed: the plant is at step {self.step} '
-                             f'(t = {self._t_ns(max(self.step, 0)) * 1e-9:.4f} s)')
+                             f'(t = {self._now_s():.4f} s)')
         return step
 
     def _command_publishers(self, name: str) -> int:
@@ -305,10 +345,10 @@ class PlantNode(Node):
         Note a controller that has stamped ones; subscribe to its plain ones
         once they have a publisher.
         """
-        stamped = self.count_publishers(contract.joint_commands_topic(name))
+        stamped = self.count_publishers(relative(contract.joint_commands_topic(name)))
         if stamped:
             self.stamped.add(name)
-        plain = self.count_publishers(contract.commands_topic(name))
+        plain = self.count_publishers(relative(contract.commands_topic(name)))
         if plain and name not in self.plain:
             self.plain.add(name)
             subscription(self, Float64MultiArray, contract.commands_topic(name),
@@ -336,7 +376,7 @@ class PlantNode(Node):
         if not self.pending:
             self._reset_switch_at()
         if new == old:
-            return
+            return self._answer(pending, True, '')
         timeout = self.config.run['peer_timeout']
         problem = self._missing(new)
         if problem is None and new != 'none' and self.manager.managed(new):
@@ -345,7 +385,7 @@ class PlantNode(Node):
             self.get_logger().error(f'swap to {new} at step {self.integrator.step_index} not '
                                     f'done: {problem}; {old} stays active')
             self._restore_controller(old)
-            return
+            return self._answer(pending, False, f'Could not switch to {new}: {problem}')
         if old in self.manager.active:
             ok, why = self.manager.change(executor, old, 'deactivate', timeout)
             if not ok:
@@ -360,6 +400,68 @@ class PlantNode(Node):
         # what arrived while the transitions were served answers the previous step; the swap
         # is recorded at the step it takes effect at
         self.step = self.integrator.step_index
+        self.history.append((self.step, new))
+        if pending.done is not None:  # the parameter shows what the service switched to
+            self._restore_controller(new)
+        self._announce_controller()
+        self._answer(pending, True, '' if new == pending.name else
+                     f'{pending.name} could not be activated ({problem}); none is active')
+
+    @staticmethod
+    def _answer(pending: PendingSwitch, ok: bool, message: str) -> None:
+        """Give a switch_controller request its answer, once its switch is applied."""
+        if pending.done is not None and not pending.done.done():
+            pending.done.set_result((ok, message))
+
+    # the controller manager's side (manager_services) -------------------------------------
+    @property
+    def effort_interfaces(self) -> list:
+        """Return the command interfaces every controller claims: each actuated joint's effort."""
+        return [f'{joint}/effort' for joint in self.actuated]
+
+    def controller_type(self, name: str) -> str:
+        """Return a controller's type as list_controllers gives it."""
+        if name in self.system.controllers:
+            cls = self.system.controller_class(name)
+            return f'smc_control/{cls.__name__}'
+        return f'topic {contract.commands_topic(name)} (a node of its own)'
+
+    def request_switch(self, name: str, strict: bool, done: Future) -> PendingSwitch:
+        """Switch to ``name`` at the next step; ``done`` gets (ok, message) once applied."""
+        self._subscribe(name)
+        step = self.step + 1
+        self.pending = [p for p in self.pending if p.step < step]
+        pending = PendingSwitch(name, step, strict, done)
+        self.pending.append(pending)
+        self.get_logger().info(f'switch_controller: {self.active} -> {name} at step {step} '
+                               f'(requested at step {self.step})')
+        return pending
+
+    def cancel_switch(self, pending: PendingSwitch) -> None:
+        """Drop a requested switch that has not been applied (its request timed out)."""
+        if pending in self.pending:
+            self.pending.remove(pending)
+
+    def lifecycle_changed(self, name: str, label: str) -> None:
+        """
+        Take the active controller out of the loop when it leaves ``active`` from outside.
+
+        As ros2_control stops updating a controller that is no longer active, its
+        commands are no longer applied: from this step the plant runs with zero
+        effort (controller ``none``), says so in its log, its bag (the active
+        controller) and /diagnostics, and lockstep stops waiting for its answers.
+        """
+        if name != self.active or label == 'active' or name in self.manager.changing:
+            return
+        self.manager.active.discard(name)
+        step = max(self.step, 0)
+        self.lost.append((step, name, label))
+        self.get_logger().error(f'{name} went {label!r} from outside at step {step} (t = '
+                                f'{self._now_s():.4f} s): its commands are no longer applied; '
+                                'running with zero effort (controller none)')
+        self.active = 'none'
+        self.history.append((step, 'none'))
+        self._restore_controller('none')
         self._announce_controller()
 
     def _reset_switch_at(self):
@@ -398,7 +500,8 @@ class PlantNode(Node):
         self._publish_latched(self.active_pub,
                               contract.active_controller_topic(self.get_name()),
                               String(data=self.active))
-        self.get_logger().info(f'active controller: {self.active}')
+        self.get_logger().info(f'active controller: {self.active} (from step '
+                               f'{max(self.step, 0)}, t = {self._now_s():.4f} s)')
 
     def _publish_latched(self, publisher, topic, msg):
         publisher.publish(msg)
@@ -441,8 +544,11 @@ class PlantNode(Node):
             values = [float(msg.effort[names.index(joint)]) for joint in self.actuated]
         step = contract.step_of(t_ns, self.config.dt)
         if self._t_ns(step) != t_ns or step > self.step:
-            return self.rejects(topic, f'stamp {t_ns * 1e-9:.9f} s is no published state '
-                                f'(the newest is step {self.step})')
+            step = None if self.lockstep else self._credit(t_ns)
+            if step is None:
+                return self.rejects(topic, f'stamp {t_ns * 1e-9:.9f} s is no published state '
+                                    f'(the newest is step {self.step})' + (
+                                        '' if self.lockstep else ' nor a time of this run'))
         self.stamped.add(name)
         self.last_stamp_step[name] = step
         if self.supervisor.outdated(name, step):  # counted: a newer answer is held
@@ -462,11 +568,33 @@ class PlantNode(Node):
             self.barrier.heard(name, 'commands')
             if self.tick_due and name == self.active:
                 self._tick()  # the step's answer is in: the loop is idle until the next step
-        # only valid commands reach the bag, as the integrator, at the step they answer
-        if self.bag is not None:
+        # only valid commands reach the bag, as the integrator, at the step they answer, and
+        # only the active controller's: a node swapped out may go on publishing
+        if self.bag is not None and self.active_at(step) == name:
             if recorded is None:
                 recorded = self.command_wire.encode(None, values)
             self._record_answer(contract.commands_topic(name), recorded, step)
+
+    def _credit(self, t_ns: int):
+        """
+        Return the step a realtime command stamped with a time answers, or None.
+
+        ros2_control's topic hardware (topic_based_hardware_interfaces) stamps what it
+        writes with its node's ``now()``, not with the state it answers.  A wall-clock
+        stamp answers the latest state published at or before it.  A simulation-time
+        stamp is the last /clock tick its node had: the plant ticks after each step's
+        command, so a node that has tick j may have read state j + 1 (published before
+        tick j + 1), which it is credited to, never past the current step.
+        """
+        current = self._t_ns(self.step)
+        if 0 <= t_ns <= current:
+            return min(contract.step_of(t_ns, self.config.dt) + 1, self.step)
+        if t_ns > time.time_ns() + CLOCK_SKEW_NS:  # from the future: no clock of this host
+            return None
+        for published_ns, step in reversed(self.published_wall):
+            if published_ns <= t_ns:
+                return step
+        return None  # older than every state remembered
 
     def _on_controller_state(self, name, data):
         self.callbacks_served += 1
@@ -622,6 +750,8 @@ class PlantNode(Node):
         self.barrier.new_step()
         self.published_at = time.monotonic()
         self.state_pub.publish(data)  # first: it is on the loop's critical path, /clock is not
+        if not self.lockstep:  # what a command stamped with the wall clock is credited by
+            self.published_wall.append((time.time_ns(), self.step))
         if self.lockstep:
             if self.step % self.clock_every == 0:
                 self._tick()
@@ -673,8 +803,9 @@ class PlantNode(Node):
     def _serve_step(self, executor, state_data):
         """Serve callbacks until the step may end: answered in lockstep, its deadline if paced."""
         if self.lockstep:
-            self.barrier.wait(executor, self.step, self.active,
-                              lambda: self._nudge(state_data), self._stopped)
+            active = self.active  # taken out of the loop from outside: not waited for
+            self.barrier.wait(executor, self.step, active, lambda: self._nudge(state_data),
+                              lambda: self._stopped() or self.active != active)
             if self.wait_for_recorder:
                 self.barrier.keep_pace_with_recorder(executor, self.step, self._stopped)
         if not self.lockstep or self.pacer.period:
@@ -738,7 +869,7 @@ class PlantNode(Node):
         """Publish (and record) the loop's diagnostics, stamped with the current step."""
         msg = self.diagnostics.report(now, stamp_of(self._t_ns(self.step)),
                                       self.integrator.step_index, self.supervisor, self.active,
-                                      sum(self.rejects.counts.values()))
+                                      sum(self.rejects.counts.values()), self.lost)
         self.diagnostics_pub.publish(msg)
         self._record(contract.DIAGNOSTICS, msg, self.step)
 
@@ -764,6 +895,8 @@ class PlantNode(Node):
             text += f'; {s.stale} stale (answers older than the one held)'
         if s.most_publishers > 1:
             text += f'; up to {s.most_publishers} publishers on the active command topic'
+        for step, name, label in self.lost:
+            text += f'; {name} went {label} from outside at step {step}'
         others = self.rejects.summary()
         if others:
             text += f'; rejected messages: {others}'

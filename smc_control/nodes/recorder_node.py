@@ -3,7 +3,7 @@ Recorder node: writes every contract topic of any run to a new rosbag2 MCAP bag.
 
 ``recorder --ros-args -p bag:=DIR`` subscribes to the contract topics as they
 appear (``/joint_states``, ``/reference``, ``/clock``, ``/run_config``,
-``/robot_description``, and
+``/robot_description``, ``/tf``, ``/tf_static``, and
 every ``*/commands``, ``*/state``, ``*/active_controller``, ``*/loop_stats``),
 stores their serialized bytes with log time = simulation time (the header
 stamp where there is one, else the latest /clock), and closes the bag on
@@ -15,6 +15,10 @@ every command: a Float64MultiArray on ``*/commands``, in the joint order of
 the recorder writes each JointState when the next one arrives, with the
 effort that message reports, so the bag follows the contract: the effort
 applied over the step starting at the stamp.
+
+Namespaces.  The recorder records its own namespace's topics (``-r __ns:=/r1``
+records the loop of the plant in ``/r1``), under the names the bag contract
+gives them (``/joint_states``): a bag holds one robot's run.
 
 Every message is decoded and checked against the contract's rules before it
 is recorded; a topic is recorded only with the type the contract gives it.
@@ -45,11 +49,12 @@ from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, Q
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
+from tf2_msgs.msg import TFMessage
 from trajectory_msgs.msg import JointTrajectory
 
 from . import wire
 from .barrier import RECORDER, RECORDER_PROGRESS
-from .endpoints import LATCHED_QOS, publisher, STEP_QOS, subscription
+from .endpoints import LATCHED_QOS, publisher, relative, STEP_QOS, subscription
 from .live_bag import LiveBag
 from .process import spin_nodes
 from .ros_params import DeclaredParams
@@ -60,7 +65,8 @@ from ..parameters import Param
 
 TYPES = {contract.JOINT_STATE_TYPE: JointState, contract.TRAJECTORY_TYPE: JointTrajectory,
          contract.ARRAY_TYPE: Float64MultiArray, contract.CLOCK_TYPE: Clock,
-         contract.STRING_TYPE: String, contract.DIAGNOSTICS_TYPE: DiagnosticArray}
+         contract.STRING_TYPE: String, contract.DIAGNOSTICS_TYPE: DiagnosticArray,
+         contract.TF_TYPE: TFMessage}
 SUFFIXES = ('/commands', '/state', '/active_controller', '/loop_stats')
 #: stamped commands: recorded on the ``*/commands`` of the same controller
 STAMPED = '/joint_commands'
@@ -68,10 +74,8 @@ STAMPED = '/joint_commands'
 MAX_EARLY = 1000
 #: the topics a lockstep plant needs recorded from its first step, besides every controller's
 LOOP = (contract.JOINT_STATES, contract.REFERENCE, contract.CLOCK)
-#: /tf is left to rosbag2 on a full ROS install: tf2_msgs, which a subscription needs, is not
-#: installed here (the plant's own bag has it)
 FIXED = (contract.JOINT_STATES, contract.REFERENCE, contract.CLOCK, contract.RUN_CONFIG,
-         contract.DIAGNOSTICS, contract.ROBOT_DESCRIPTION)
+         contract.DIAGNOSTICS, contract.ROBOT_DESCRIPTION, contract.TF, contract.TF_STATIC)
 
 
 class RecorderNode(Node):
@@ -114,7 +118,7 @@ class RecorderNode(Node):
         return (all(matched.get(topic, 0) > 0 for topic in LOOP)
                 and any(count > 0 for topic, count in matched.items()
                         if topic.endswith(('/commands', STAMPED)))
-                and all(count >= self.count_publishers(topic)
+                and all(count >= self.count_publishers(relative(topic))
                         for topic, count in matched.items()))
 
     def _announce_when_ready(self):
@@ -122,10 +126,18 @@ class RecorderNode(Node):
             self._readiness.cancel()
             self.progress_pub = publisher(self, Clock, RECORDER_PROGRESS)
 
+    def _contract_name(self, topic: str):
+        """Return the contract name of a graph topic in this node's namespace, or None."""
+        namespace = self.get_namespace().rstrip('/')
+        if not topic.startswith(namespace + '/'):
+            return None
+        return topic[len(namespace):]
+
     def _discover(self):
-        for topic, types in self.get_topic_names_and_types():
-            if topic in self.subscribed or not (topic in FIXED
-                                                or topic.endswith(SUFFIXES + (STAMPED,))):
+        for graph_topic, types in self.get_topic_names_and_types():
+            topic = self._contract_name(graph_topic)
+            if topic is None or topic in self.subscribed or not (
+                    topic in FIXED or topic.endswith(SUFFIXES + (STAMPED,))):
                 continue
             stamped = topic.endswith(STAMPED)
             msgtype = contract.JOINT_STATE_TYPE if stamped else contract.topic_type(topic)
@@ -135,7 +147,7 @@ class RecorderNode(Node):
                     self.get_logger().warn(f'{topic} is offered as {", ".join(types)}; the '
                                            f'contract says {msgtype}: not recorded')
                 continue
-            offers = self.get_publishers_info_by_topic(topic)
+            offers = self.get_publishers_info_by_topic(graph_topic)
             qos = LATCHED_QOS if contract.latched(topic) else STEP_QOS
             if stamped:
                 recorded = topic[:-len(STAMPED)] + '/commands'
@@ -178,6 +190,9 @@ class RecorderNode(Node):
             t_ns = contract.stamp_ns(msg.header.stamp)
             if self._keep(topic, t_ns):
                 self.bag.write_raw(topic, msgtype, t_ns, data)
+        elif msgtype == contract.TF_TYPE:  # at its transforms' stamp, as the plant records it
+            t_ns = contract.stamp_ns(msg.transforms[0].header.stamp) if msg.transforms else 0
+            self.bag.write_raw(topic, msgtype, t_ns, data)
         else:
             if topic == contract.RUN_CONFIG:
                 self.period_ns = _period_ns(msg.data) or self.period_ns
@@ -332,6 +347,8 @@ def _problem(msgtype, msg):
         return contract.stamp_problem(msg.clock)
     if msgtype == contract.DIAGNOSTICS_TYPE:
         return contract.stamp_problem(msg.header.stamp)
+    if msgtype == contract.TF_TYPE:
+        return contract.transforms_problem(msg.transforms)
     return None
 
 

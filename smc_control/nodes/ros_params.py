@@ -165,6 +165,10 @@ class DeclaredParams:
             return self._incoming[name]
         return _python(self.node.get_parameter(name).value)
 
+    def in_request(self, name: str) -> bool:
+        """Whether the request being applied sets ``name`` (as well as the one handled)."""
+        return name in self._incoming
+
     def declare(self, params: Iterable[Param], prefix: str = '',
                 defaults: Optional[dict] = None,
                 on_change: Optional[Callable[[str, object], None]] = None,
