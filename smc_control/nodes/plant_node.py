@@ -163,6 +163,7 @@ class PlantNode(Node):
         self.bag = LiveBag(run['bag'], self.get_logger()) if run['bag'] else None
         #: (wall time [ns], step) of the latest state publications, in realtime (``_credit``)
         self.published_wall = collections.deque(maxlen=CREDIT_WINDOW)
+        self.period_ns = self.config.dt * 1e9
         rtf = run['real_time_factor']
         self.pacer = Pacer(self.config.dt / rtf if rtf > 0 else 0.0, self.get_logger(),
                            skip_ahead=not self.lockstep)
@@ -582,13 +583,13 @@ class PlantNode(Node):
         ros2_control's topic hardware (topic_based_hardware_interfaces) stamps what it
         writes with its node's ``now()``, not with the state it answers.  A wall-clock
         stamp answers the latest state published at or before it.  A simulation-time
-        stamp is the last /clock tick its node had: the plant ticks after each step's
-        command, so a node that has tick j may have read state j + 1 (published before
-        tick j + 1), which it is credited to, never past the current step.
+        stamp between two steps (a node's clock that runs between ticks) answers the
+        state before it; one that is a step's stamp is that step's (such a node's clock
+        ticks before the state: ``_publish_state``).
         """
         current = self._t_ns(self.step)
         if 0 <= t_ns <= current:
-            return min(contract.step_of(t_ns, self.config.dt) + 1, self.step)
+            return min(math.floor(t_ns / self.period_ns), self.step)
         if t_ns > time.time_ns() + CLOCK_SKEW_NS:  # from the future: no clock of this host
             return None
         for published_ns, step in reversed(self.published_wall):
@@ -748,6 +749,12 @@ class PlantNode(Node):
     def _publish_state(self) -> bytes:
         data = self._state_bytes(self.previous_effort)
         self.barrier.new_step()
+        # in realtime, a node of its own in the loop may stamp its commands with its clock
+        # (ros2_control's topic hardware: now()); under use_sim_time that clock is /clock,
+        # so the step's tick goes first and the command of this step carries its stamp
+        tick_first = not self.lockstep and self.active not in self.builtin_names + ['none']
+        if tick_first:
+            self._tick()
         self.published_at = time.monotonic()
         self.state_pub.publish(data)  # first: it is on the loop's critical path, /clock is not
         if not self.lockstep:  # what a command stamped with the wall clock is credited by
@@ -755,7 +762,7 @@ class PlantNode(Node):
         if self.lockstep:
             if self.step % self.clock_every == 0:
                 self._tick()
-        else:
+        elif not tick_first:
             self.tick_due = True
         return data
 
