@@ -15,6 +15,11 @@
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
+  <!-- built from interfaces/ by make install where the wheels lack them -->
+  <exec_depend>tf2_msgs</exec_depend>
+  <exec_depend>controller_manager_msgs</exec_depend>
   <!-- URDF arms (robot_sim and the urdf system): rosdep key of ros-jazzy-pinocchio -->
   <exec_depend>pinocchio</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

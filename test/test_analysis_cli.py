@@ -42,7 +42,7 @@ def test_analyze_prints_tables_and_writes_json_csv_plots(bags, tmp_path):
     for word in ('segment rbf_smc', 'rmse', 'delay_time', 'chattering', 'approximation of f'):
         assert word in done.stdout
     report = json.loads((tmp_path / 'r.json').read_text())
-    assert report['schema'] == 5 and report['system'] == 'arm'
+    assert report['schema'] == 6 and report['system'] == 'arm'
     assert report['evaluation'] == 'sampled'
     segment = report['segments'][0]
     # link 2 starts at rest 1 rad off cos(0): its step figures are left out, and why is said

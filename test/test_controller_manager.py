@@ -112,7 +112,7 @@ def test_switch_and_list_controllers_as_ros2controlcli_calls_them(procs, tmp_pat
         off = call(watcher, sim, SwitchController, service, switch_request(
             [], ['rbf_smc'], SwitchController.Request.BEST_EFFORT))
         assert off.ok
-        watcher.spin_until(lambda: active[-1].data == 'none', sim, what='none')
+        watcher.spin_until(lambda: active and active[-1].data == 'none', sim, what='none')
         state = call(watcher, sim, GetState, '/rbf_smc/get_state', GetState.Request())
         assert state.current_state.label == 'inactive'
         swapped = len(states)
@@ -149,7 +149,7 @@ def test_a_controller_taken_out_of_active_from_outside_no_longer_drives_the_plan
         diagnostics = watcher.watch(DiagnosticArray, '/diagnostics')
         watcher.spin_until(lambda: len(states) > 100, sim, what='the run')
         change_state(watcher, sim, 'smc', 'deactivate')  # as `ros2 lifecycle set` does
-        watcher.spin_until(lambda: active[-1].data == 'none', sim, what='smc out')
+        watcher.spin_until(lambda: active and active[-1].data == 'none', sim, what='smc out')
         count = len(states)
         # lockstep goes on: it does not wait for smc until peer_timeout
         watcher.spin_until(lambda: len(states) > count + 200, sim, what='steps after')
@@ -159,11 +159,11 @@ def test_a_controller_taken_out_of_active_from_outside_no_longer_drives_the_plan
         swap = call(watcher, sim, SwitchController, '/controller_manager/switch_controller',
                     switch_request(['rbf_smc']))
         assert swap.ok, swap.message
-        watcher.spin_until(lambda: active[-1].data == 'rbf_smc', sim, what='rbf_smc in')
+        watcher.spin_until(lambda: active and active[-1].data == 'rbf_smc', sim, what='rbf_smc in')
         count = len(states)
         watcher.spin_until(lambda: len(states) > count + 100, sim, what='rbf_smc steps')
         change_state(watcher, sim, 'rbf_smc', 'shutdown')
-        watcher.spin_until(lambda: active[-1].data == 'none', sim, what='rbf_smc out')
+        watcher.spin_until(lambda: active and active[-1].data == 'none', sim, what='rbf_smc out')
         count = len(states)
         watcher.spin_until(lambda: len(states) > count + 200, sim, what='steps after')
         assert listed(watcher, sim)['rbf_smc'].state == 'finalized'

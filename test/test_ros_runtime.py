@@ -490,6 +490,18 @@ def test_standalone_recorder_writes_the_contract(procs, tmp_path):
     # the recorder keeps one profile per publisher it found
     for topic in ('/joint_states', '/smc/commands'):
         assert len(check_format(recorded)[topic]['offered_qos_profiles']) == 1
+    # it records the live /tf, as the plant records its own: the same bytes at each stamp
+    transforms = [raw_messages(bag, '/tf') for bag in (recorded, own)]
+    common = transforms[0].keys() & transforms[1].keys()
+    assert len(common) > 500
+    assert all(transforms[0][t] == transforms[1][t] for t in common)
+
+
+def raw_messages(bag, topic) -> dict:
+    """Return {log time [ns]: serialized bytes} of ``topic`` in ``bag`` (rosbags' reader)."""
+    with Reader(bag) as reader:
+        connections = [c for c in reader.connections if c.topic == topic]
+        return {t: bytes(data) for _, t, data in reader.messages(connections=connections)}
 
 
 def test_existing_bag_and_bad_parameters_are_refused(procs, tmp_path):

@@ -1,6 +1,8 @@
 """
-The loop in the ROS world its users live in: built interface packages, live /tf,
-namespaces, swaps that say what they do, and commands stamped by ros2_control hardware.
+The loop among the tools ROS users reach for.
+
+Built interface packages, live /tf, namespaces, swaps that say what they do, and
+commands stamped by ros2_control's topic hardware.
 """
 
 import json
@@ -12,13 +14,13 @@ import time
 
 import numpy as np
 import pytest
+from rcl_interfaces.msg import Log
+from rcl_interfaces.srv import SetParameters
 import rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
-from rcl_interfaces.msg import Log
-from rcl_interfaces.srv import SetParameters
-from ros_helpers import BIN, new_domain, Processes, ROOT, seconds_of, Watcher
+from ros_helpers import new_domain, Processes, ROOT, seconds_of, Watcher
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from smc_control.bag.reader import read_run
@@ -105,8 +107,8 @@ def test_two_namespaced_loops_share_a_domain_each_deterministic(procs, tmp_path)
         runs[namespace] = procs.start('arm_sim', '--ros-args', '-r', f'__ns:=/{namespace}',
                                       '-p', 'duration:=0.0', '-p', 'real_time_factor:=0.0',
                                       '-p', f'bag:={tmp_path / namespace}')
-    wanted = {f'/{ns}/{topic}' for ns in runs for topic in ('joint_states', 'clock',
-                                                           'smc/joint_commands', 'reference')}
+    wanted = {f'/{ns}/{topic}' for ns in runs
+              for topic in ('joint_states', 'clock', 'smc/joint_commands', 'reference')}
     with Watcher(procs.domain) as watcher:
         seen = {ns: watcher.watch(JointState, f'/{ns}/joint_states') for ns in runs}
 
@@ -154,7 +156,7 @@ def test_a_stale_switch_at_does_not_hold_back_a_plain_swap(procs, tmp_path):
         # alone, the controller: at the next step, not refused for a time long gone
         result = set_parameters(watcher, sim, '/arm_sim', controller='rbf_smc')
         assert result.successful, result.reason
-        watcher.spin_until(lambda: active[-1].data == 'rbf_smc', sim, what='the swap')
+        watcher.spin_until(lambda: active and active[-1].data == 'rbf_smc', sim, what='the swap')
         swapped = seconds_of(clock[-1].clock)
         watcher.spin_until(lambda: seconds_of(clock[-1].clock) > swapped + 0.2, sim,
                            what='steps after the swap')
@@ -217,7 +219,7 @@ def test_an_outside_controller_swapped_out_is_no_longer_recorded(procs, tmp_path
                 if ok or time.monotonic() > deadline:
                     break
             assert ok, why
-            watcher.spin_until(lambda: active[-1].data == name, sim, what=name)
+            watcher.spin_until(lambda: active and active[-1].data == name, sim, what=name)
             count = len(states)
             watcher.spin_until(lambda: len(states) > count + 300, sim, what='steps')
         assert pd.poll() is None  # pd goes on publishing
@@ -250,12 +252,15 @@ class TopicHardware:
         self.publisher = self.node.create_publisher(JointState, '/hw/joint_commands', 1)
         self.node.create_subscription(JointState, '/joint_states', self.write, 10)
         self.sent = 0
+        #: the effort sent -> the stamp [s] of the state it was computed from
+        self.read = {}
 
     def write(self, state):
         command = JointState(name=list(state.name))
         command.header.stamp = self.node.get_clock().now().to_msg()
         command.effort = [-400.0 * q - 40.0 * v for q, v in zip(state.position, state.velocity)]
         self.publisher.publish(command)
+        self.read[tuple(command.effort)] = seconds_of(state.header.stamp)
         self.sent += 1
 
     def close(self):
@@ -281,7 +286,7 @@ def test_commands_stamped_by_ros2_control_topic_hardware_are_taken_in_realtime(
             if ok or time.monotonic() > deadline:
                 break
         assert ok, why
-        watcher.spin_until(lambda: active[-1].data == 'hw', sim, what='the swap')
+        watcher.spin_until(lambda: active and active[-1].data == 'hw', sim, what='the swap')
         sent = hardware.sent
         watcher.spin_until(lambda: hardware.sent > sent + 1500, sim, what='commands')
         watcher.executor.remove_node(hardware.node)
@@ -296,14 +301,15 @@ def test_commands_stamped_by_ros2_control_topic_hardware_are_taken_in_realtime(
     stats = run.loop_stats.sample_at(run.time[after])
     fresh = stats[:, run.loop_stats.labels.index('fresh')]
     assert fresh.sum() > 0  # today's main rejected every one of them
-    # credited to the state it answers: the command is the PD law of the state at its stamp
+    # credited to the latest state published when it was stamped: never one before the state
+    # it was computed from (with sim time, the stamp is the last tick the hardware had: the
+    # plant ticks before the state, so it has that state's tick, or the one before)
     commands = run.commands['hw']
-    index = np.searchsorted(run.time, commands.time)
-    law = -400.0 * run.position[index] - 40.0 * run.velocity[index]
-    matched = np.isclose(commands.values, law, rtol=0, atol=1e-9).all(axis=1)
-    print(f'fresh {fresh.mean():.3f} of {fresh.size} steps; {matched.mean():.3f} of '
-          f'{matched.size} commands answer the state they are credited to')
-    assert matched.mean() > 0.5  # today's main: none (wall clock), or hardly any (sim time)
+    read = np.array([hardware.read[tuple(row)] for row in commands.values.tolist()])
+    lag = np.round((commands.time - read) * 1000).astype(int)
+    print(f'fresh {fresh.mean():.3f} of {fresh.size} steps; credited to the state read: '
+          f'{np.mean(lag == 0):.3f} of {lag.size}, later: {np.mean(lag > 0):.3f}')
+    assert lag.min() >= (-1 if use_sim_time else 0)
     # every effort applied after the hardware's first command is one of its commands (the
     # latest held, in realtime), and each command is recorded at the step it was credited to
     sent = {tuple(row) for row in commands.values.tolist()}
@@ -312,3 +318,43 @@ def test_commands_stamped_by_ros2_control_topic_hardware_are_taken_in_realtime(
     assert np.isin(commands.time, run.time).all()
     # the PD holds the arm near zero (gravity, uncompensated, leaves an offset)
     assert np.abs(run.position[-100:]).max() < 0.2
+
+
+def test_a_ros_bag_holds_every_node_s_parameters_and_can_be_repeated_from(procs, tmp_path):
+    bag, again = tmp_path / 'ros', tmp_path / 'again'
+    sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=0.0',
+                      '-p', 'real_time_factor:=0.0', '-p', 'smc:k:=[7.0, 6.0]',
+                      '-p', 'reference:reference.amplitude:=[0.8, 0.8]', '-p', f'bag:={bag}')
+    with Watcher(procs.domain) as watcher:
+        states = watcher.watch(JointState, '/joint_states')
+        watcher.spin_until(lambda: len(states) > 300, sim, what='the run')
+        assert set_parameters(watcher, sim, '/smc', **{'lambda': [12.0, 12.0]}).successful
+        count = len(states)
+        watcher.spin_until(lambda: len(states) > count + 300, sim, what='steps after')
+    sim.send_signal(signal.SIGINT)
+    assert procs.wait(sim) == 0
+    run = read_run(str(bag))
+    params = run.run_config['params']
+    assert params['smc']['ros__parameters']['k'] == [7.0, 6.0]  # the controller's own
+    assert params['rbf_smc']['ros__parameters']  # every controller of the loop
+    assert params['/**']['ros__parameters']['reference']['amplitude'] == [0.8, 0.8]
+    [(t_change, node, name, value)] = run.parameter_changes
+    assert (node, name, value) == ('/smc', 'lambda', [12.0, 12.0]) and 0.3 <= t_change
+    text = subprocess.run([os.path.join(os.path.dirname(sys.executable), 'smc_control'),
+                           'analyze', str(bag)], capture_output=True, text=True, timeout=120)
+    assert text.returncode == 0, text.stderr
+    assert f"parameter change at t = {t_change:.3f} s: '/smc' 'lambda' = [12.0, 12.0]" in \
+        text.stdout
+    # the bag alone repeats the run, up to its first run-time change: the same numbers, to
+    # the rounding of the reference (the reference node samples it with numpy, the offline
+    # loop compiled), as test_lockstep_ros_run_equals_offline_simulation has it
+    repeated = subprocess.run([os.path.join(os.path.dirname(sys.executable), 'smc_control'),
+                               'simulate', '--from-bag', str(bag), '--bag', str(again),
+                               '--quiet'], capture_output=True, text=True, timeout=120)
+    assert repeated.returncode == 0, repeated.stderr
+    assert f'changes its controller or parameters at t = {t_change:g} s' in repeated.stderr
+    offline = read_run(str(again))
+    n = len(offline.time)
+    assert n == round(t_change * 1000)
+    for field, tolerance in (('position', 1e-9), ('velocity', 1e-9), ('effort', 1e-6)):
+        assert np.abs(getattr(run, field)[:n] - getattr(offline, field)).max() < tolerance

@@ -75,6 +75,33 @@ def test_independent_mcap_reader_sees_the_same_messages(tmp_path):
     assert positions[0] == pytest.approx(-np.pi / 60)
 
 
+@pytest.mark.parametrize('system', ['arm', 'cartpole'])
+def test_an_offline_bag_carries_the_robot_and_its_link_frames(tmp_path, system):
+    """As the plant node gives them: /robot_description once, /tf at every state."""
+    from smc_control.models.link_frames import LinkFrames
+    bag = tmp_path / 'run'
+    assert simulate('--system', system, '--duration', '0.2', '--bag',
+                    str(bag)).returncode == 0
+    with open(next(bag.glob('*.mcap')), 'rb') as stream:
+        decoded = [(channel.topic, message.log_time, ros) for _, channel, message, ros in
+                   make_reader(stream, decoder_factories=[DecoderFactory()])
+                   .iter_decoded_messages(topics=['/tf', '/joint_states',
+                                                  '/robot_description'])]
+    descriptions = [ros.data for topic, _, ros in decoded if topic == '/robot_description']
+    assert len(descriptions) == 1 and descriptions[0].startswith('<?xml')
+    states = {t: ros for topic, t, ros in decoded if topic == '/joint_states'}
+    transforms = {t: ros for topic, t, ros in decoded if topic == '/tf'}
+    assert len(states) == 200 and transforms.keys() == states.keys()
+    frames = LinkFrames(descriptions[0], list(states[0].name))
+    for t, message in transforms.items():
+        got = [[x.transform.translation.x, x.transform.translation.y,
+                x.transform.translation.z, x.transform.rotation.x, x.transform.rotation.y,
+                x.transform.rotation.z, x.transform.rotation.w] for x in message.transforms]
+        assert all(x.header.stamp.sec * 10 ** 9 + x.header.stamp.nanosec == t
+                   for x in message.transforms)
+        np.testing.assert_allclose(got, frames.transforms(list(states[t].position)), atol=1e-12)
+
+
 def test_existing_bag_is_not_overwritten(tmp_path):
     bag = tmp_path / 'run'
     bag.mkdir()

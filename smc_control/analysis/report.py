@@ -15,7 +15,7 @@ from ``/<plant>/loop_stats``.
 
 JSON layout (stable; ``schema`` is bumped on any change)::
 
-    {"schema": 5, "bag": str, "system": str|null, "joints": [str],
+    {"schema": 6, "bag": str, "system": str|null, "joints": [str],
      "evaluation": "sampled"|"continuous",
      "definitions": {name: text},
      "segments": [{"controller": str, "t_start": s, "t_end": s,
@@ -27,7 +27,9 @@ JSON layout (stable; ``schema`` is bumped on any change)::
                             "late", "missing", "rejected",
                             "extra": int|null, "namesakes": int|null} | null,
                    "holes": {"steps": int, "missing": {topic: int}, "complete": bool}
-                            | null}]}
+                            | null,
+                   "parameter_changes": [{"t": s, "node": str, "name": str,
+                                          "value": any}]}]}
 
 Schema 2 added ``extra`` (valid commands beyond one a step from the active
 controller: another plant of the same name or a second publisher) and
@@ -42,7 +44,9 @@ input's rating from its description where lower) and ``time_at_limit`` [s].
 Schema 5 added ``evaluation``: ``sampled`` (the law held over each control
 period, every run but these) or ``continuous`` (evaluated at every RK4 stage,
 ``simulate --continuous``; its effort samples are the law at each period's
-start).
+start).  Schema 6 added ``parameter_changes``: each change of a loop node's
+parameters a ROS run recorded (``/parameter_events``) within the segment, at the
+step the plant received it (value null: deleted); offline runs have none.
 """
 
 import csv
@@ -55,11 +59,12 @@ import numpy as np
 
 from . import metrics, response
 from .units import effort_unit, input_names, joint_unit, metric_header
+from .. import safe_yaml
 from ..bag.contract import CONTINUOUS
 from ..bag.reader import RunData
 from ..outputs import json_safe
 
-SCHEMA = 5
+SCHEMA = 6
 DEFINITIONS = {
     'rmse': 'sqrt(1/T integral e^2 dt), e = desired - actual',
     'iae / ise / itae': 'integral of |e|, e^2, (t - t0)|e| over the segment',
@@ -272,7 +277,11 @@ def analyze(run: RunData, cutoff_hz: float = 50.0) -> dict:
         segments.append({'controller': controller, 't_start': float(time[0]),
                          't_end': float(time[-1]), 'joints': joints, 'effort': effort,
                          'approximation': _approximation(run, controller, mask),
-                         'loop': _loop(run, a, b), 'holes': _holes(run, controller, mask)})
+                         'loop': _loop(run, a, b), 'holes': _holes(run, controller, mask),
+                         'parameter_changes': [
+                             {'t': t, 'node': node, 'name': name, 'value': value}
+                             for t, node, name, value in run.parameter_changes
+                             if a <= t < b]})
     units = {'joints': {joint: joint_unit(joint, run.descriptor) for joint in run.joint_names},
              'effort': effort_unit(run.descriptor)}
     continuous = (run.run_config or {}).get('loop') == CONTINUOUS
@@ -317,6 +326,11 @@ def format_text(report: dict) -> str:
         lines.append('')
         lines.append(f'segment {seg["controller"]}: t = {seg["t_start"]:.3f} .. '
                      f'{seg["t_end"]:.3f} s')
+        for change in seg.get('parameter_changes', ()):
+            value = 'deleted' if change['value'] is None else safe_yaml.shown(change['value'])
+            lines.append(f'parameter change at t = {change["t"]:.3f} s: '
+                         f'{safe_yaml.shown(change["node"])} {safe_yaml.shown(change["name"])}'
+                         f' = {value}')
         rows = [[f'{joint} (u = {units["joints"].get(joint, "")})']
                 + [format_value(v['tracking'][c]) for c in TRACKING_COLUMNS]
                 for joint, v in seg['joints'].items()]

@@ -26,6 +26,8 @@ DIAGNOSTICS = '/diagnostics'
 ROBOT_DESCRIPTION = '/robot_description'
 TF = '/tf'
 TF_STATIC = '/tf_static'
+#: a ROS run's parameter changes, as every node publishes them (rcl_interfaces)
+PARAMETER_EVENTS = '/parameter_events'
 
 JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
 TRAJECTORY_TYPE = 'trajectory_msgs/msg/JointTrajectory'
@@ -34,6 +36,7 @@ CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
 STRING_TYPE = 'std_msgs/msg/String'
 DIAGNOSTICS_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
 TF_TYPE = 'tf2_msgs/msg/TFMessage'
+PARAMETER_EVENT_TYPE = 'rcl_interfaces/msg/ParameterEvent'
 
 _T = TYPESTORE.types
 
@@ -296,7 +299,8 @@ TOPIC_TYPES = {'joint_states': JOINT_STATE_TYPE, 'reference': TRAJECTORY_TYPE,
                'clock': CLOCK_TYPE, 'run_config': STRING_TYPE,
                'active_controller': STRING_TYPE, 'commands': ARRAY_TYPE, 'state': ARRAY_TYPE,
                'loop_stats': ARRAY_TYPE, 'diagnostics': DIAGNOSTICS_TYPE,
-               'robot_description': STRING_TYPE, 'tf': TF_TYPE, 'tf_static': TF_TYPE}
+               'robot_description': STRING_TYPE, 'tf': TF_TYPE, 'tf_static': TF_TYPE,
+               'parameter_events': PARAMETER_EVENT_TYPE}
 
 
 def latched(topic: str) -> bool:

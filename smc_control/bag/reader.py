@@ -71,6 +71,9 @@ class RunData:
     loop_stats: Optional[Series] = None
     #: the ``systems.System`` the run was recorded from, resolved for its plant (None: unknown)
     descriptor: Optional[object] = None
+    #: (time [s], node, parameter, new value or None when deleted) of each change in a ROS
+    #: run, at the step the plant received it (``/parameter_events``)
+    parameter_changes: List[Tuple[float, str, str, object]] = field(default_factory=list)
 
     @property
     def error(self) -> np.ndarray:
@@ -189,7 +192,8 @@ def _collect(reader) -> Dict[str, tuple]:
     wanted = {}
     for connection in reader.connections:
         topic, msgtype = connection.topic, connection.msgtype
-        if (topic in (contract.JOINT_STATES, contract.REFERENCE, contract.RUN_CONFIG)
+        if (topic in (contract.JOINT_STATES, contract.REFERENCE, contract.RUN_CONFIG,
+                      contract.PARAMETER_EVENTS)
                 or topic.endswith(('/commands', '/state', '/active_controller',
                                    '/loop_stats'))):
             wanted.setdefault(topic, (msgtype, [], []))
@@ -290,9 +294,40 @@ def _assemble(path, raw, t_from, t_to, require_reference) -> RunData:
             else:
                 loop_stats = series
     switches.sort(key=lambda switch: switch[0])  # stable: swaps of one step in their order
+    changes = _parameter_changes(path, raw.get(contract.PARAMETER_EVENTS))
     return RunData(path, system, canonical, time, position, velocity, effort, *ref,
                    commands=commands, states=states, switches=switches,
-                   run_config=run_config, loop_stats=loop_stats, descriptor=descriptor)
+                   run_config=run_config, loop_stats=loop_stats, descriptor=descriptor,
+                   parameter_changes=changes)
+
+
+#: rcl_interfaces/msg/ParameterType's values, and the ParameterValue field each fills
+_VALUE_FIELDS = {1: 'bool_value', 2: 'integer_value', 3: 'double_value', 4: 'string_value',
+                 5: 'byte_array_value', 6: 'bool_array_value', 7: 'integer_array_value',
+                 8: 'double_array_value', 9: 'string_array_value'}
+
+
+def _parameter_changes(path, recorded) -> list:
+    """Return (time, node, name, value) of each recorded parameter change, in time order."""
+    if not recorded or not recorded[2]:
+        return []
+    msgtype, times, messages = recorded
+    changes = []
+    for t_ns, data in zip(times, messages):
+        try:
+            event = contract.TYPESTORE.deserialize_cdr(data, msgtype)
+        except Exception as error:
+            raise BagError(f'{contract.PARAMETER_EVENTS} of bag {path} does not decode: '
+                           f'{_reason(error)}') from None
+        for parameter in event.changed_parameters:
+            field_name = _VALUE_FIELDS.get(parameter.value.type)
+            value = getattr(parameter.value, field_name) if field_name else None
+            if isinstance(value, np.ndarray):
+                value = value.tolist()
+            changes.append((contract.seconds(t_ns), event.node, parameter.name, value))
+        changes += [(contract.seconds(t_ns), event.node, parameter.name, None)
+                    for parameter in event.deleted_parameters]
+    return changes
 
 
 def _canonical_order(system, bag_names) -> Tuple[str, ...]:

@@ -145,15 +145,18 @@ class BagWriter:
             self.abort()
 
 
-def run_config_text(result_config, continuous: bool = False) -> str:
+def run_config_text(result_config, continuous: bool = False, nodes=None) -> str:
     """
     Return the YAML recorded on /run_config: system name plus the params file.
 
     A continuous run (the law at every RK4 stage) adds ``loop: continuous``
-    (``contract.CONTINUOUS``); a sampled run's text has no such key.
+    (``contract.CONTINUOUS``); a sampled run's text has no such key.  ``nodes``:
+    sections of other nodes of a ROS run ({node name: its parameters, nested}).
     """
     document = {'system': result_config.system.name,
                 'params': result_config.as_params_file()}
+    for name, values in (nodes or {}).items():
+        document['params'].setdefault(name, {'ros__parameters': values})
     if continuous:
         document['loop'] = contract.CONTINUOUS
     return yaml.safe_dump(document, sort_keys=False)

@@ -103,8 +103,26 @@ def _simulate_parser(sub):
                         'sign, saturation or tanh switching, no adaptation)')
     parser.add_argument('--list-keys', action='store_true',
                         help='print every key --set accepts and exit')
+    parser.add_argument('--from-bag', metavar='BAG',
+                        help="repeat a recorded run: its system and every node's parameters "
+                        'from its /run_config (over --params; --set still wins), up to its '
+                        'first run-time change unless --duration says otherwise')
     parser.add_argument('--quiet', action='store_true', help='no progress output')
     parser.set_defaults(func=cmd_simulate)
+
+
+def _recorded_run(path: str):
+    """Return (system, params document, first run-time change [s] or None) of a bag."""
+    from ..bag.reader import BagError, read_run
+    try:
+        run = read_run(path)
+    except BagError as error:
+        raise UsageError(str(error)) from None
+    if not run.run_config or not isinstance(run.run_config.get('params'), dict):
+        raise UsageError(f'{path} has no /run_config to repeat it from')
+    changes = [t for t, _ in run.switches[1:]] + [t for t, *_ in run.parameter_changes]
+    return run.run_config.get('system'), run.run_config['params'], \
+        min(changes) if changes else None
 
 
 def cmd_simulate(args) -> int:
@@ -117,11 +135,22 @@ def cmd_simulate(args) -> int:
         print(key_table(_system(args.system)))
         return 0
     overrides = run_config.parse_overrides(args.set)
+    documents, system = [], args.system
+    if args.from_bag:
+        system, document, changed_at = _recorded_run(args.from_bag)
+        documents = [document]
+        if changed_at is not None and args.duration is None:
+            # the offline loop runs one controller with fixed parameters: the run's start
+            overrides['duration'] = changed_at
+            print(f'note: {args.from_bag} changes its controller or parameters at t = '
+                  f'{changed_at:g} s; repeating it up to then (--duration to choose)',
+                  file=sys.stderr)
     if args.duration is not None:
         overrides['duration'] = args.duration
     if args.rate is not None:
         overrides['rate'] = args.rate
-    config = run_config.build(args.system, args.controller, args.params, overrides)
+    config = run_config.build(system, args.controller, args.params, overrides,
+                              documents=documents)
     if args.continuous:
         try:
             check_continuous(config.build_controller())

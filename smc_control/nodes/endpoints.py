@@ -35,8 +35,8 @@ def publisher(node, msg_type, topic, qos=STEP_QOS):
                                      use_default_callbacks=False))
 
 
-def subscription(node, msg_type, topic, callback, qos=STEP_QOS, raw=False):
-    """Create a subscription of ``topic`` (taken relative) with no event handlers."""
+def subscription(node, msg_type, topic, callback, qos=STEP_QOS, raw=False, absolute=False):
+    """Create a subscription of ``topic`` (relative unless ``absolute``), no event handlers."""
     return node.create_subscription(
-        msg_type, relative(topic), callback, qos, raw=raw,
+        msg_type, topic if absolute else relative(topic), callback, qos, raw=raw,
         event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))

@@ -58,6 +58,7 @@ from typing import Optional
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import ParameterEvent
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
@@ -66,7 +67,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from trajectory_msgs.msg import JointTrajectory
 
-from . import wire
+from . import node_parameters, wire
 from .barrier import PeerTimeout, RECORDER_PROGRESS, StepBarrier
 from .diagnostics import LoopDiagnostics
 from .endpoints import LATCHED_QOS, publisher, relative, subscription
@@ -201,8 +202,9 @@ class PlantNode(Node):
                          raw=True)
         if self.wait_for_recorder:
             subscription(self, Clock, RECORDER_PROGRESS, self._on_recorder_progress, raw=True)
-        self._publish_latched(self.config_pub, contract.RUN_CONFIG,
-                              String(data=run_config_text(self.config)))
+        if self.bag is not None:  # what changes during the run (node_parameters)
+            subscription(self, ParameterEvent, node_parameters.PARAMETER_EVENTS,
+                         self._on_parameter_event, raw=True, absolute=True)
         self.frames = self.tf_wire = self.tf_pub = None
         description, why_not = system.description(plant)
         if description is None:
@@ -452,7 +454,10 @@ class PlantNode(Node):
         effort (controller ``none``), says so in its log, its bag (the active
         controller) and /diagnostics, and lockstep stops waiting for its answers.
         """
-        if name != self.active or label == 'active' or name in self.manager.changing:
+        # only a controller the plant has activated can be taken out (a configure that
+        # arrives before its activation is no news)
+        if name != self.active or label == 'active' or name in self.manager.changing \
+                or name not in self.manager.active:
             return
         self.manager.active.discard(name)
         step = max(self.step, 0)
@@ -805,7 +810,52 @@ class PlantNode(Node):
                 lambda: not self.manager.managed(name) or self.manager.ready(name),
                 self._stopped, topics if self.wait_for_recorder else None)
         if not self._stopped():
+            self._describe_run(executor)
             self._activate_first(executor, wait=self.lockstep)
+
+    def _loop_nodes(self) -> list:
+        """Return the names of the loop's other nodes (controllers, reference) on the graph."""
+        here = {name for name, namespace in self.get_node_names_and_namespaces()
+                if namespace == self.get_namespace()}
+        return [name for name in self.controller_names + ['reference'] if name in here]
+
+    def _describe_run(self, executor):
+        """
+        Publish (and record) /run_config with every loop node's parameters at the start.
+
+        The package's controllers give their gains, the reference node its
+        reference; any other controller all its parameters, in a section of its own.
+        """
+        others = {}
+        for name in self._loop_nodes():
+            values = node_parameters.fetch(self, executor, name, 2.0 if self.lockstep else 0.5)
+            if values is None:
+                self.get_logger().warn(f'{name} gave no parameters: /run_config lacks them')
+            elif name == 'reference':
+                self.config.reference.update({key.split('.', 1)[1]: value for key, value
+                                              in values.items() if key.startswith('reference.')})
+            elif name in self.system.controllers:
+                gains = {p.name for p in self.system.controller_class(name).PARAMS}
+                self.config.controllers[name] = {k: v for k, v in values.items() if k in gains}
+            else:
+                others[name] = node_parameters.nest(values)
+        self._publish_latched(self.config_pub, contract.RUN_CONFIG,
+                              String(data=run_config_text(self.config, nodes=others)))
+
+    def _on_parameter_event(self, data):
+        """Record a change of a loop node's parameters at the step it arrives in."""
+        self.callbacks_served += 1
+        msg, data = wire.take(data, ParameterEvent)
+        if msg is None:
+            return self.rejects(node_parameters.PARAMETER_EVENTS, 'not a ParameterEvent')
+        if not (msg.changed_parameters or msg.deleted_parameters):
+            return  # declarations: the values at the start are in /run_config
+        namespace = self.get_namespace().rstrip('/')
+        if msg.node not in {f'{namespace}/{name}' for name in
+                            self.controller_names + ['reference', self.get_name()]}:
+            return  # another loop's node, or a tool's
+        self._record_raw(node_parameters.PARAMETER_EVENTS, contract.PARAMETER_EVENT_TYPE,
+                         data, max(self.step, 0))
 
     def _serve_step(self, executor, state_data):
         """Serve callbacks until the step may end: answered in lockstep, its deadline if paced."""
