@@ -180,3 +180,37 @@ def test_a_controller_taken_out_of_active_from_outside_no_longer_drives_the_plan
     # the finalized node answers nothing more, and nothing of it after is recorded
     assert run.commands['rbf_smc'].time.max() < t_final
     assert np.isfinite(run.position).all()
+
+
+def test_a_switch_the_loop_cannot_reach_in_time_times_out_and_is_dropped(procs, tmp_path):
+    import time
+    from smc_control.nodes.switch import set_controller
+    bag = tmp_path / 'bag'
+    sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=0.0', '-p', 'peer_timeout:=60.0',
+                      '-p', 'real_time_factor:=0.0', '-p', f'bag:={bag}')
+    pd = procs.start('pd_controller')
+    with Watcher(procs.domain) as watcher:
+        active = watcher.watch(String, '/arm_sim/active_controller', LATCHED_QOS)
+        states = watcher.watch(JointState, '/joint_states')
+        watcher.spin_until(lambda: len(states) > 100 and watcher.node.count_publishers(
+            '/pd/commands') > 0, sim, what='the run and pd')
+        deadline = time.monotonic() + 60
+        while True:  # the plant discovers pd on its own time
+            ok, why = set_controller(watcher.node, '/arm_sim', 'pd', executor=watcher.executor)
+            if ok or time.monotonic() > deadline:
+                break
+        assert ok, why
+        watcher.spin_until(lambda: active and active[-1].data == 'pd', sim, what='pd in')
+        pd.send_signal(signal.SIGSTOP)  # lockstep waits for pd's answer: no next step
+        try:
+            answer = call(watcher, sim, SwitchController, '/controller_manager/switch_controller',
+                          switch_request(['smc'], ['pd'], timeout=1.0))
+        finally:
+            pd.send_signal(signal.SIGCONT)
+        assert not answer.ok and answer.message == 'Switch controller timed out after 1 seconds!'
+        count = len(states)
+        watcher.spin_until(lambda: len(states) > count + 300, sim, what='steps after')
+        assert active[-1].data == 'pd'  # the switch that timed out was dropped
+    sim.send_signal(signal.SIGINT)
+    assert procs.wait(sim) == 0
+    assert [name for _, name in read_run(str(bag)).switches] == ['smc', 'pd']

@@ -358,3 +358,36 @@ def test_a_ros_bag_holds_every_node_s_parameters_and_can_be_repeated_from(procs,
     assert n == round(t_change * 1000)
     for field, tolerance in (('position', 1e-9), ('velocity', 1e-9), ('effort', 1e-6)):
         assert np.abs(getattr(run, field)[:n] - getattr(offline, field)).max() < tolerance
+
+
+def test_the_multi_process_layout_in_a_namespace_records_its_own_loop(procs, tmp_path):
+    """
+    Every node of the layout under one namespace, as a launch file's PushRosNamespace puts it.
+
+    ros2/launch_ros (jazzy) ``actions/push_ros_namespace.py`` sets the ``ros_namespace``
+    launch configuration, and ``actions/node.py`` prefixes each node's namespace with it
+    and passes ``-r __ns:=<namespace>`` among the node's ROS arguments.  A second loop in
+    the root namespace runs beside it on the same domain and stays out of its bag.
+    """
+    from smc_control import config
+    from smc_control.loop import single
+    bag = tmp_path / 'multi'
+    ns = ['-r', '__ns:=/r1']
+    recorder = procs.start('recorder', '--ros-args', *ns, '-p', f'bag:={bag}')
+    procs.start('reference', '--ros-args', *ns, '-p', 'system:=arm')
+    procs.start('controller', '--ros-args', *ns, '-p', 'system:=arm', '-p', 'type:=smc')
+    plant = procs.start('arm_sim', '--ros-args', *ns, '-p', 'plant_only:=true',
+                        '-p', 'duration:=1.0', '-p', 'real_time_factor:=0.0',
+                        '-p', 'wait_for_recorder:=true')
+    other = procs.start('arm_sim', '--ros-args', '-p', 'duration:=0.0',
+                        '-p', 'real_time_factor:=0.0', '-p', 'controller:=computed_torque')
+    assert procs.wait(plant, timeout=180) == 0, procs.output(plant)
+    recorder.send_signal(signal.SIGINT)
+    assert procs.wait(recorder, timeout=60) == 0, procs.output(recorder)
+    assert other.poll() is None
+    run = read_run(str(bag))
+    assert len(run.time) == 1000 and set(run.commands) == {'smc'}
+    offline = single.simulate(config.build('arm', 'smc'), duration=1.0)
+    assert np.abs(run.position - offline.position()).max() < 1e-9
+    # the last state is recorded with the effort it reports (the recorder has no next one)
+    assert np.abs(run.effort[:-1] - offline.effort[:-1]).max() < 1e-6
