@@ -82,6 +82,36 @@ class Processes:
             proc.log.close()
 
 
+def call_service(watcher, proc, service_type, name, request, timeout=60.0):
+    """Call service ``name`` from ``watcher``'s node; fail if ``proc`` exits first."""
+    client = watcher.node.create_client(service_type, name)
+    watcher.spin_until(client.service_is_ready, proc, timeout, what=f'the service {name}')
+    future = client.call_async(request)
+    watcher.spin_until(future.done, proc, timeout, what=f'the answer of {name}')
+    return future.result()
+
+
+def set_parameters(watcher, proc, node, **values):
+    """Set parameters of ``node`` over its service; return the first result."""
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+    return call_service(watcher, proc, SetParameters, f'{node}/set_parameters',
+                        SetParameters.Request(parameters=[
+                            Parameter(name, value=value).to_parameter_msg()
+                            for name, value in values.items()])).results[0]
+
+
+def switch_when_discovered(watcher, name, plant='/arm_sim', timeout=60.0):
+    """Swap ``plant`` to controller ``name``, asking again until the plant has discovered it."""
+    from smc_control.nodes.switch import set_controller
+    deadline = time.monotonic() + timeout
+    while True:
+        ok, why = set_controller(watcher.node, plant, name, executor=watcher.executor)
+        if ok or time.monotonic() > deadline:
+            break
+    assert ok, why
+
+
 def seconds_of(stamp) -> float:
     """Return a builtin_interfaces/Time (a header's stamp, a Clock's clock) in seconds."""
     return stamp.sec + 1e-9 * stamp.nanosec

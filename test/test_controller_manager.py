@@ -20,7 +20,8 @@ from lifecycle_msgs.srv import ChangeState, GetState
 import numpy as np
 import pytest
 import rclpy.duration
-from ros_helpers import new_domain, Processes, Watcher
+from ros_helpers import (call_service, new_domain, Processes, switch_when_discovered,
+                         Watcher)
 from sensor_msgs.msg import JointState
 from smc_control.bag.reader import read_run
 from smc_control.nodes.endpoints import LATCHED_QOS
@@ -36,15 +37,6 @@ def procs(tmp_path):
     processes.stop_all()
 
 
-def call(watcher, proc, service_type, name, request, timeout=60.0):
-    """Call service ``name`` from the watcher as ros2controlcli's service_caller does."""
-    client = watcher.node.create_client(service_type, name)
-    watcher.spin_until(client.service_is_ready, proc, timeout, what=f'the service {name}')
-    future = client.call_async(request)
-    watcher.spin_until(future.done, proc, timeout, what=f'the answer of {name}')
-    return future.result()
-
-
 def switch_request(activate=(), deactivate=(), strictness=0, timeout=5.0):
     """Build the request ros2controlcli's switch_controllers verb sends."""
     request = SwitchController.Request()
@@ -57,8 +49,8 @@ def switch_request(activate=(), deactivate=(), strictness=0, timeout=5.0):
 
 
 def listed(watcher, sim) -> dict:
-    answer = call(watcher, sim, ListControllers, '/controller_manager/list_controllers',
-                  ListControllers.Request())
+    answer = call_service(watcher, sim, ListControllers,
+                          '/controller_manager/list_controllers', ListControllers.Request())
     return {c.name: c for c in answer.controller}
 
 
@@ -89,31 +81,32 @@ def test_switch_and_list_controllers_as_ros2controlcli_calls_them(procs, tmp_pat
         service = '/controller_manager/switch_controller'
         # refused, and nothing switched: a name that is no controller (STRICT), a second
         # controller on the claimed interfaces (whatever the strictness)
-        unknown = call(watcher, sim, SwitchController, service, switch_request(
+        unknown = call_service(watcher, sim, SwitchController, service, switch_request(
             ['nope'], ['smc'], SwitchController.Request.STRICT))
         assert not unknown.ok and 'no controller with this name exists' in unknown.message
-        conflict = call(watcher, sim, SwitchController, service, switch_request(['rbf_smc']))
+        conflict = call_service(watcher, sim, SwitchController, service,
+                                switch_request(['rbf_smc']))
         assert not conflict.ok and 'currently claimed by another controller' in conflict.message
-        again = call(watcher, sim, SwitchController, service, switch_request(['smc']))
+        again = call_service(watcher, sim, SwitchController, service, switch_request(['smc']))
         assert again.ok and 'no controllers need to be activated' in again.message
 
-        swap = call(watcher, sim, SwitchController, service,
-                    switch_request(['rbf_smc'], ['smc']))  # strictness 0: the default
+        swap = call_service(watcher, sim, SwitchController, service,
+                            switch_request(['rbf_smc'], ['smc']))  # strictness 0: the default
         assert swap.ok, swap.message
         watcher.spin_until(lambda: active and active[-1].data == 'rbf_smc', sim, what='swap')
         after = listed(watcher, sim)
         assert (after['smc'].state, after['rbf_smc'].state) == ('inactive', 'active')
         # the plant's parameter follows the service's switch
         from rcl_interfaces.srv import GetParameters
-        parameter = call(watcher, sim, GetParameters, '/arm_sim/get_parameters',
-                         GetParameters.Request(names=['controller']))
+        parameter = call_service(watcher, sim, GetParameters, '/arm_sim/get_parameters',
+                                 GetParameters.Request(names=['controller']))
         assert parameter.values[0].string_value == 'rbf_smc'
 
-        off = call(watcher, sim, SwitchController, service, switch_request(
+        off = call_service(watcher, sim, SwitchController, service, switch_request(
             [], ['rbf_smc'], SwitchController.Request.BEST_EFFORT))
         assert off.ok
         watcher.spin_until(lambda: active and active[-1].data == 'none', sim, what='none')
-        state = call(watcher, sim, GetState, '/rbf_smc/get_state', GetState.Request())
+        state = call_service(watcher, sim, GetState, '/rbf_smc/get_state', GetState.Request())
         assert state.current_state.label == 'inactive'
         swapped = len(states)
         watcher.spin_until(lambda: len(states) > swapped + 100, sim, what='steps after')
@@ -133,8 +126,8 @@ def test_switch_and_list_controllers_as_ros2controlcli_calls_them(procs, tmp_pat
 
 
 def change_state(watcher, proc, name, label):
-    answer = call(watcher, proc, ChangeState, f'/{name}/change_state',
-                  ChangeState.Request(transition=Transition(label=label)))
+    answer = call_service(watcher, proc, ChangeState, f'/{name}/change_state',
+                          ChangeState.Request(transition=Transition(label=label)))
     assert answer.success, label
 
 
@@ -156,8 +149,8 @@ def test_a_controller_taken_out_of_active_from_outside_no_longer_drives_the_plan
         watcher.spin_until(lambda: any('from outside' in s.message for d in diagnostics
                                        for s in d.status), sim, what='the diagnostics')
         # a controller finalized in the loop: swapped in, then shut down from outside
-        swap = call(watcher, sim, SwitchController, '/controller_manager/switch_controller',
-                    switch_request(['rbf_smc']))
+        swap = call_service(watcher, sim, SwitchController,
+                            '/controller_manager/switch_controller', switch_request(['rbf_smc']))
         assert swap.ok, swap.message
         watcher.spin_until(lambda: active and active[-1].data == 'rbf_smc', sim, what='rbf_smc in')
         count = len(states)
@@ -183,8 +176,6 @@ def test_a_controller_taken_out_of_active_from_outside_no_longer_drives_the_plan
 
 
 def test_a_switch_the_loop_cannot_reach_in_time_times_out_and_is_dropped(procs, tmp_path):
-    import time
-    from smc_control.nodes.switch import set_controller
     bag = tmp_path / 'bag'
     sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=0.0', '-p', 'peer_timeout:=60.0',
                       '-p', 'real_time_factor:=0.0', '-p', f'bag:={bag}')
@@ -194,17 +185,13 @@ def test_a_switch_the_loop_cannot_reach_in_time_times_out_and_is_dropped(procs, 
         states = watcher.watch(JointState, '/joint_states')
         watcher.spin_until(lambda: len(states) > 100 and watcher.node.count_publishers(
             '/pd/commands') > 0, sim, what='the run and pd')
-        deadline = time.monotonic() + 60
-        while True:  # the plant discovers pd on its own time
-            ok, why = set_controller(watcher.node, '/arm_sim', 'pd', executor=watcher.executor)
-            if ok or time.monotonic() > deadline:
-                break
-        assert ok, why
+        switch_when_discovered(watcher, 'pd')
         watcher.spin_until(lambda: active and active[-1].data == 'pd', sim, what='pd in')
         pd.send_signal(signal.SIGSTOP)  # lockstep waits for pd's answer: no next step
         try:
-            answer = call(watcher, sim, SwitchController, '/controller_manager/switch_controller',
-                          switch_request(['smc'], ['pd'], timeout=1.0))
+            answer = call_service(watcher, sim, SwitchController,
+                                  '/controller_manager/switch_controller',
+                                  switch_request(['smc'], ['pd'], timeout=1.0))
         finally:
             pd.send_signal(signal.SIGCONT)
         assert not answer.ok and answer.message == 'Switch controller timed out after 1 seconds!'

@@ -110,8 +110,12 @@ def true_functions(run: RunData, controller: str, mask) -> Optional[dict]:
     # an arm's RBF (the thesis arm's or a URDF arm's) estimates f of 3.60, one per joint
     if 'f_hat1' in state.labels and hasattr(model, 'mass_matrix'):
         from ..controllers.arm_rbf_smc import ideal_output
+        from ..parameters import resolve
         from ..trajectories import ReferencePoint
-        lam = cfg.build_controller(controller).params['lambda']
+        # its gains as the controller resolves them, without building it (which would
+        # check the files it writes, such as rbf_smc's save_weights, as new)
+        cls = cfg.system.controller_class(controller)
+        lam = resolve(cls.PARAMS, cfg.controllers.get(controller, {}), controller)['lambda']
         reference = ReferencePoint(run.ref_position[mask], run.ref_velocity[mask],
                                    run.ref_acceleration[mask])
         return {'f': ideal_output(model, x, reference, lam)}

@@ -566,7 +566,12 @@ class PlantNode(Node):
         Offer a decoded command that answers ``step``; record it.
 
         ``recorded``: its bytes in the bag's layout (None: encoded from ``values``).
+        A command of the active controller that answers a state from before it came
+        into the loop (a node of its own publishes all along) is stale: never applied.
         """
+        if name == self.active and self.active_at(step) != name:
+            self.supervisor.stale += 1
+            return
         reason = self.supervisor.offer(name, values, step, arrival)
         if reason:  # a rejected command answers no step: lockstep waits for a valid one
             return self.rejects(topic, reason)
@@ -760,10 +765,11 @@ class PlantNode(Node):
         tick_first = not self.lockstep and self.active not in self.builtin_names + ['none']
         if tick_first:
             self._tick()
+        if not self.lockstep:  # what a command stamped with the wall clock is credited by
+            # taken before the publication: a reader may stamp its answer before it returns
+            self.published_wall.append((time.time_ns(), self.step))
         self.published_at = time.monotonic()
         self.state_pub.publish(data)  # first: it is on the loop's critical path, /clock is not
-        if not self.lockstep:  # what a command stamped with the wall clock is credited by
-            self.published_wall.append((time.time_ns(), self.step))
         if self.lockstep:
             if self.step % self.clock_every == 0:
                 self._tick()
