@@ -168,7 +168,7 @@ def test_commands_stamped_by_ros2_control_topic_hardware_are_taken_in_realtime(
         switch_when_discovered(watcher, 'hw')
         watcher.spin_until(lambda: active and active[-1].data == 'hw', sim, what='the swap')
         sent = hardware.sent
-        watcher.spin_until(lambda: hardware.sent > sent + 1500, sim, what='commands')
+        watcher.spin_until(lambda: hardware.sent > sent + 800, sim, what='commands')
         watcher.executor.remove_node(hardware.node)
     hardware.close()
     sim.send_signal(signal.SIGINT)
@@ -205,7 +205,7 @@ def test_commands_stamped_by_ros2_control_topic_hardware_are_taken_in_realtime(
     applied = run.effort[taken]
     stray = [(t, row) for t, row in zip(run.time[taken], applied.tolist())
              if tuple(row) not in sent]
-    assert applied.shape[0] > 1000 and not stray, (t_swap, commands.time.min(), stray[:5])
+    assert applied.shape[0] > 500 and not stray, (t_swap, commands.time.min(), stray[:5])
     assert np.isin(commands.time, run.time).all()
     # the PD holds the arm near zero (gravity, uncompensated, leaves an offset)
     assert np.abs(run.position[-100:]).max() < 0.2

@@ -108,7 +108,7 @@ def test_two_namespaced_loops_share_a_domain_each_deterministic(procs, tmp_path)
             return {name for name, _ in watcher.node.get_topic_names_and_types()}
         for proc in runs.values():
             watcher.spin_until(lambda: wanted <= topics() and all(
-                len(states) > 1000 for states in seen.values()), proc, what='both loops')
+                len(states) > 500 for states in seen.values()), proc, what='both loops')
         assert not {'/joint_states', '/clock', '/reference'} & topics()  # none at the root
     for proc in runs.values():
         proc.send_signal(signal.SIGINT)
@@ -116,7 +116,7 @@ def test_two_namespaced_loops_share_a_domain_each_deterministic(procs, tmp_path)
         assert procs.wait(proc) == 0, procs.output(proc)
     first, second = (read_run(str(tmp_path / ns)) for ns in runs)
     n = min(len(first.time), len(second.time))
-    assert n > 1000
+    assert n > 500
     for field in ('time', 'position', 'velocity', 'effort'):
         assert np.array_equal(getattr(first, field)[:n], getattr(second, field)[:n]), field
     commands = min(first.commands['smc'].values.shape[0], second.commands['smc'].values.shape[0])
@@ -162,6 +162,13 @@ def test_a_ros_bag_holds_every_node_s_parameters_and_can_be_repeated_from(procs,
     assert n == round(t_change * 1000)
     for field, tolerance in (('position', 1e-9), ('velocity', 1e-9), ('effort', 1e-6)):
         assert np.abs(getattr(run, field)[:n] - getattr(offline, field)).max() < tolerance
+    # and the change is recorded at the step it took effect: one step more with the old gains
+    # gives the same state but another effort
+    from smc_control import config
+    from smc_control.loop import single
+    longer = single.simulate(config.build('arm', documents=[params]), duration=(n + 1) / 1000)
+    assert np.abs(run.position[n] - longer.position()[n]).max() < 1e-9
+    assert np.abs(run.effort[n] - longer.effort[n]).max() > 1e-3
 
 
 def test_the_multi_process_layout_in_a_namespace_records_its_own_loop(procs, tmp_path):

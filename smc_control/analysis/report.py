@@ -45,8 +45,9 @@ Schema 5 added ``evaluation``: ``sampled`` (the law held over each control
 period, every run but these) or ``continuous`` (evaluated at every RK4 stage,
 ``simulate --continuous``; its effort samples are the law at each period's
 start).  Schema 6 added ``parameter_changes``: each change of a loop node's
-parameters a ROS run recorded (``/parameter_events``) within the segment, at the
-step the plant received it (value null: deleted); offline runs have none.
+parameters a ROS run recorded (``/parameter_events``) within the segment: a package
+controller's at the state it applies from, another node's at the step the plant
+received it (value null: deleted); offline runs have none.
 """
 
 import csv

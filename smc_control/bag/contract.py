@@ -64,6 +64,16 @@ def state_topic(controller: str) -> str:
     return f'/{controller}/state'
 
 
+def applied_parameters_topic(controller: str) -> str:
+    """
+    Topic of a controller's parameter changes, each stamped with the state it applies from.
+
+    rcl_interfaces/ParameterEvent, as /parameter_events carries them, but sent when the
+    change takes effect (the first state computed with it), so the bag records it there.
+    """
+    return f'/{controller}/applied_parameters'
+
+
 def active_controller_topic(plant_node: str) -> str:
     """Latched topic naming the controller in the loop."""
     return f'/{plant_node}/active_controller'

@@ -22,7 +22,9 @@ import collections
 import sys
 
 import numpy as np
+from rcl_interfaces.msg import ParameterEvent
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
@@ -31,7 +33,7 @@ from . import wire
 from .barrier import wait_to_reach_recorder
 from .endpoints import publisher, subscription
 from .process import probed, spin_nodes
-from .ros_params import declare_plant, DeclaredParams, honour_sim_time
+from .ros_params import declare_plant, DeclaredParams, honour_sim_time, ros_value
 from .. import config as run_config
 from ..bag import contract, fixed
 from ..outputs import OutputError, WriteFailed
@@ -89,6 +91,10 @@ class ControllerNode(LifecycleNode):
         name = self.get_name()
         self.commands_pub = publisher(self, JointState, contract.joint_commands_topic(name))
         self.state_pub = publisher(self, Float64MultiArray, contract.state_topic(name))
+        self.applied_pub = publisher(self, ParameterEvent,
+                                     contract.applied_parameters_topic(name))
+        #: gains changed since the last state computed: announced with the next one
+        self.changed = []
         subscription(self, JointState, contract.JOINT_STATES, self._on_state, raw=True)
         subscription(self, JointTrajectory, contract.REFERENCE, self._on_reference, raw=True)
         self._guard_transitions()
@@ -146,6 +152,15 @@ class ControllerNode(LifecycleNode):
 
     def _on_gain(self, name, value):
         self.controller.set_param(name, value)
+        self.changed.append(Parameter(name, value=ros_value(value)).to_parameter_msg())
+
+    def _announce_changes(self, t_ns: int) -> None:
+        """Say which gains the state stamped ``t_ns`` is the first to be computed with."""
+        event = ParameterEvent(node=self.get_fully_qualified_name(),
+                               changed_parameters=self.changed)
+        event.stamp.sec, event.stamp.nanosec = contract.split_ns(t_ns)
+        self.applied_pub.publish(event)
+        self.changed = []
 
     def _in_our_order(self, names, *arrays):
         """Return ``arrays`` (one value per joint in ``names``) in our joint order."""
@@ -241,6 +256,8 @@ class ControllerNode(LifecycleNode):
                 if data is not None:
                     sender.publish(data)
         for t_ns in ready:
+            if self.changed:
+                self._announce_changes(t_ns)
             x = self.states[t_ns]
             effort, internals = self.controller.update(contract.seconds(t_ns), x,
                                                        self.references[t_ns])

@@ -4,9 +4,11 @@ Another node's parameters, read over its parameter services, and its changes as 
 A ROS run's bag says what ran: the plant asks each node of its loop (controllers, the
 reference node) for every parameter it has before the first step, as ``ros2 param dump``
 does (``list_parameters``, then ``get_parameters``), and writes them into ``/run_config``
-as sections of a params file; what changes afterwards arrives on ``/parameter_events``
+as sections of a params file.  What changes afterwards arrives on ``/parameter_events``
 (rcl_interfaces/ParameterEvent, published by every node) and is recorded at the step it
-arrives in.
+arrives in; the package's controllers also announce each change on
+``/<controller>/applied_parameters``, stamped with the first state computed with it,
+where the plant records it instead.
 """
 
 import time

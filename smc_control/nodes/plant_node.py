@@ -42,6 +42,18 @@ previous step.  Bags (``-p bag:=DIR`` here, or the ``recorder``) store the
 bag contract: JointState k with the effort applied over the step starting at
 its stamp.
 
+The controller manager's ``switch_controller`` and ``list_controllers`` are served too
+(``manager_services``): a switch lands at the next step; a managed controller taken
+out of ``active`` from outside leaves the loop at once.  Topic and service names are
+relative, so a namespace moves the whole loop.
+
+A command stamped with a time instead of an echoed state stamp (ros2_control's topic
+hardware stamps with ``now()``) is credited, in realtime, to the latest state
+published at or before it (``_credit``); lockstep takes exact echoes only.
+
+The run's description: before the first step every loop node's parameters go into
+``/run_config``; later changes are recorded from ``/parameter_events``.
+
 Edges.  Every message is decoded and checked against the bag contract
 (``bag.contract``) before it is used or recorded; what fails is counted,
 warned about (rate-limited) and dropped.  More than one publisher on the
@@ -278,6 +290,9 @@ class PlantNode(Node):
         if self.bag is not None:
             subscription(self, Float64MultiArray, contract.state_topic(name),
                          lambda data: self._on_controller_state(name, data), raw=True)
+            if name in self.builtin_names:  # its changes, at the state they apply from
+                subscription(self, ParameterEvent, contract.applied_parameters_topic(name),
+                             lambda data: self._on_applied_parameters(name, data), raw=True)
 
     # parameters -----------------------------------------------------------------------
     #: the run parameters a running plant applies (the others are read-only)
@@ -857,11 +872,30 @@ class PlantNode(Node):
         if not (msg.changed_parameters or msg.deleted_parameters):
             return  # declarations: the values at the start are in /run_config
         namespace = self.get_namespace().rstrip('/')
+        outside = [name for name in self.controller_names if name not in self.builtin_names]
         if msg.node not in {f'{namespace}/{name}' for name in
-                            self.controller_names + ['reference', self.get_name()]}:
-            return  # another loop's node, or a tool's
+                            outside + ['reference', self.get_name()]}:
+            return  # another loop's node, a tool's, or a package controller's (applied_)
         self._record_raw(node_parameters.PARAMETER_EVENTS, contract.PARAMETER_EVENT_TYPE,
                          data, max(self.step, 0))
+
+    def _on_applied_parameters(self, name, data):
+        """Record a package controller's change at the state it applies from (its stamp)."""
+        self.callbacks_served += 1
+        topic = contract.applied_parameters_topic(name)
+        msg, data = wire.take(data, ParameterEvent)
+        problem = 'not a ParameterEvent' if msg is None else contract.stamp_problem(msg.stamp)
+        if problem is None:
+            t_ns = contract.stamp_ns(msg.stamp)
+            step = contract.step_of(t_ns, self.config.dt)
+            if self._t_ns(step) != t_ns or step > self.step:
+                problem = f'stamp {t_ns * 1e-9:.9f} s is no published state'
+            elif msg.node != f'{self.get_namespace().rstrip("/")}/{name}':
+                problem = f'{msg.node[:80]!r} is not {name}'
+        if problem:
+            return self.rejects(topic, problem)
+        self._record_raw(node_parameters.PARAMETER_EVENTS, contract.PARAMETER_EVENT_TYPE,
+                         data, step)
 
     def _serve_step(self, executor, state_data):
         """Serve callbacks until the step may end: answered in lockstep, its deadline if paced."""
