@@ -125,47 +125,63 @@ def test_two_namespaced_loops_share_a_domain_each_deterministic(procs, tmp_path)
 
 
 def test_a_ros_bag_holds_every_node_s_parameters_and_can_be_repeated_from(procs, tmp_path):
+    from controller_manager_msgs.srv import SwitchController
+    from ros_helpers import call_service
     bag, again = tmp_path / 'ros', tmp_path / 'again'
     sim = procs.start('arm_sim', '--ros-args', '-p', 'duration:=0.0',
                       '-p', 'real_time_factor:=0.0', '-p', 'smc:k:=[7.0, 6.0]',
-                      '-p', 'reference:reference.amplitude:=[0.8, 0.8]', '-p', f'bag:={bag}')
+                      '-p', 'reference.amplitude:=[0.8, 0.8]', '-p', f'bag:={bag}')
     with Watcher(procs.domain) as watcher:
         states = watcher.watch(JointState, '/joint_states')
-        watcher.spin_until(lambda: len(states) > 300, sim, what='the run')
+
+        def run_on(count=300):
+            reached = len(states) + count
+            watcher.spin_until(lambda: len(states) > reached, sim, what=f'{count} steps')
+        run_on()
         assert set_parameters(watcher, sim, '/smc', **{'lambda': [12.0, 12.0]}).successful
-        count = len(states)
-        watcher.spin_until(lambda: len(states) > count + 300, sim, what='steps after')
+        run_on()
+        assert set_parameters(watcher, sim, '/rbf_smc', gamma=60.0).successful  # out of the loop
+        swap = SwitchController.Request(activate_controllers=['rbf_smc'],
+                                        deactivate_controllers=['smc'])
+        assert call_service(watcher, sim, SwitchController,
+                            '/controller_manager/switch_controller', swap).ok
+        run_on()
+        assert set_parameters(watcher, sim, '/rbf_smc', kv=[40.0, 40.0]).successful
+        run_on()
     sim.send_signal(signal.SIGINT)
     assert procs.wait(sim) == 0
     run = read_run(str(bag))
     params = run.run_config['params']
     assert params['smc']['ros__parameters']['k'] == [7.0, 6.0]  # the controller's own
-    assert params['rbf_smc']['ros__parameters']  # every controller of the loop
+    assert params['rbf_smc']['ros__parameters']['gamma'] == 100.0  # every controller's
     assert params['/**']['ros__parameters']['reference']['amplitude'] == [0.8, 0.8]
-    [(t_change, node, name, value)] = run.parameter_changes
-    assert (node, name, value) == ('/smc', 'lambda', [12.0, 12.0]) and 0.3 <= t_change
+    changes = [(node, name, value) for _, node, name, value in run.parameter_changes]
+    assert changes == [('/smc', 'lambda', [12.0, 12.0]), ('/rbf_smc', 'gamma', 60.0),
+                       ('/rbf_smc', 'kv', [40.0, 40.0])]
+    t_change = run.parameter_changes[0][0]
     text = subprocess.run([os.path.join(os.path.dirname(sys.executable), 'smc_control'),
                            'analyze', str(bag)], capture_output=True, text=True, timeout=120)
     assert text.returncode == 0, text.stderr
     assert f"parameter change at t = {t_change:.3f} s: '/smc' 'lambda' = [12.0, 12.0]" in \
         text.stdout
-    # the bag alone repeats the run, up to its first run-time change: the same numbers, to
-    # the rounding of the reference (the reference node samples it with numpy, the offline
-    # loop compiled), as test_lockstep_ros_run_equals_offline_simulation has it
+    # the bag alone repeats the run, swap and gain changes included: the same numbers, to
+    # the rounding of the reference (the reference node samples it point by point), as
+    # test_lockstep_ros_run_equals_offline_simulation has it
     repeated = subprocess.run([os.path.join(os.path.dirname(sys.executable), 'smc_control'),
                                'simulate', '--from-bag', str(bag), '--bag', str(again),
                                '--quiet'], capture_output=True, text=True, timeout=120)
     assert repeated.returncode == 0, repeated.stderr
-    assert f'changes its controller or parameters at t = {t_change:g} s' in repeated.stderr
     offline = read_run(str(again))
-    n = len(offline.time)
-    assert n == round(t_change * 1000)
+    assert len(offline.time) == len(run.time) and offline.switches == run.switches
     for field, tolerance in (('position', 1e-9), ('velocity', 1e-9), ('effort', 1e-6)):
-        assert np.abs(getattr(run, field)[:n] - getattr(offline, field)).max() < tolerance
-    # and the change is recorded at the step it took effect: one step more with the old gains
+        assert np.abs(getattr(run, field) - getattr(offline, field)).max() < tolerance, field
+    for name in ('smc', 'rbf_smc'):
+        assert np.array_equal(run.commands[name].time, offline.commands[name].time)
+    # each change is recorded at the step it took effect: one step more with the old gains
     # gives the same state but another effort
     from smc_control import config
     from smc_control.loop import single
+    n = round(t_change * 1000)
     longer = single.simulate(config.build('arm', documents=[params]), duration=(n + 1) / 1000)
     assert np.abs(run.position[n] - longer.position()[n]).max() < 1e-9
     assert np.abs(run.effort[n] - longer.effort[n]).max() > 1e-3

@@ -171,16 +171,21 @@ def write_result(result: SimulationResult, bag,
     the destination before any work is done).
     """
     config = result.config
-    record = StepRecord(config, result.labels)
+    # a run that swapped controllers records each stretch as the plant node does: the
+    # active controller's answers, none for ``none``, the swap at the step it lands on
+    segments = result.segments or ((0, config.controller, result.labels, result.internals),)
+    records = [StepRecord(config, labels, name, answers=not result.segments or name != 'none')
+               for _, name, labels, _ in segments]
+    starts = {start: (index, name) for index, (start, name, _, _) in enumerate(segments)}
+    record = records[0]
     # rows as lists of floats: packing floats costs less than packing numpy scalars
     rows = zip(result.state.tolist(), result.effort.tolist(), result.ref_position.tolist(),
                result.ref_velocity.tolist(), result.ref_acceleration.tolist(),
-               result.command.tolist(), result.internals.tolist())
+               result.command.tolist(),
+               (row for _, _, _, internals in segments for row in internals.tolist()))
     with (bag if isinstance(bag, BagWriter) else BagWriter(bag)) as bag:
         bag.write(contract.RUN_CONFIG, 0,
                   contract.string(run_config_text(config, result.continuous)))
-        bag.write(contract.active_controller_topic(config.system.node_name), 0,
-                  contract.string(config.controller))
         if record.description is not None:  # as the plant node gives them
             bag.write(contract.ROBOT_DESCRIPTION, 0, contract.string(record.description))
             for topic, msgtype, data in record.static():
@@ -189,6 +194,11 @@ def write_result(result: SimulationResult, bag,
         report_every = max(1, steps // 100)
         for k, row in enumerate(rows):
             t_ns = contract.step_ns(k, config.dt)
+            if k in starts:
+                index, name = starts[k]
+                record = records[index]
+                bag.write(contract.active_controller_topic(config.system.node_name), t_ns,
+                          contract.string(name))
             for topic, msgtype, data in record.messages(k, t_ns, *row):
                 bag.write_raw(topic, msgtype, t_ns, data)
             if progress and (k + 1) % report_every == 0:
@@ -199,17 +209,24 @@ def write_result(result: SimulationResult, bag,
 class StepRecord:
     """The messages that record one step of an offline run, as the plant node records them."""
 
-    def __init__(self, config, labels):
-        """Lay out this run's messages once (``bag.fixed``): joint names and sizes are fixed."""
+    def __init__(self, config, labels, controller: Optional[str] = None, answers=True):
+        """
+        Lay out this run's messages once (``bag.fixed``): joint names and sizes are fixed.
+
+        ``controller``: whose commands and internals (default the run's);
+        ``answers``: false records neither (``none`` in a ROS run answers nothing).
+        """
+        controller = controller or config.controller
+        self.answers = answers
         names = config.system.joint_names
         self.n_joints = len(names)
         self.clock_every = clock_interval(config.run)  # as the plant node ticks it
         self.clock = (contract.CLOCK, contract.CLOCK_TYPE, fixed.clock())
         self.states = (contract.JOINT_STATES, contract.JOINT_STATE_TYPE, fixed.joint_states(names))
         self.reference = (contract.REFERENCE, contract.TRAJECTORY_TYPE, fixed.reference(names))
-        self.command = (contract.commands_topic(config.controller), contract.ARRAY_TYPE,
+        self.command = (contract.commands_topic(controller), contract.ARRAY_TYPE,
                         fixed.float_array(config.system.n_inputs))
-        self.internals = (contract.state_topic(config.controller), contract.ARRAY_TYPE,
+        self.internals = (contract.state_topic(controller), contract.ARRAY_TYPE,
                           fixed.float_array(len(labels), labels))
         #: the robot's URDF and link frames (/robot_description, /tf), when it has them
         self.description, _ = config.system.description(config.plant)
@@ -242,9 +259,10 @@ class StepRecord:
                         self.tf.encode(t_ns, self.frames.transforms(state[:n]))))
         topic, msgtype, layout = self.reference
         out.append((topic, msgtype, layout.encode(t_ns, position, velocity, acceleration)))
-        for (topic, msgtype, layout), values in ((self.command, command),
-                                                 (self.internals, internals)):
-            out.append((topic, msgtype, layout.encode(None, values)))
+        if self.answers:
+            for (topic, msgtype, layout), values in ((self.command, command),
+                                                     (self.internals, internals)):
+                out.append((topic, msgtype, layout.encode(None, values)))
         return out
 
     def bytes_per_step(self) -> float:

@@ -104,25 +104,53 @@ def _simulate_parser(sub):
     parser.add_argument('--list-keys', action='store_true',
                         help='print every key --set accepts and exit')
     parser.add_argument('--from-bag', metavar='BAG',
-                        help="repeat a recorded run: its system and every node's parameters "
-                        'from its /run_config (over --params; --set still wins), up to its '
-                        'first run-time change unless --duration says otherwise')
+                        help="repeat a recorded run: its system, every node's parameters "
+                        '(its /run_config, over --params; --set still wins), its swaps and '
+                        "its controllers' gain changes, for as long as it ran (or up to a "
+                        "change of another node's parameters, or a node of its own)")
     parser.add_argument('--quiet', action='store_true', help='no progress output')
     parser.set_defaults(func=cmd_simulate)
 
 
 def _recorded_run(path: str):
-    """Return (system, params document, first run-time change [s] or None) of a bag."""
+    """
+    Return (system, params, schedule, time [s] it cannot follow past or None, its length).
+
+    The schedule (``loop.single.simulate_schedule``) holds the run's swaps and its
+    package controllers' gain changes, at their steps; a swap to a node of its own or a
+    change of another node's parameters ends what an offline run can repeat.
+    """
     from ..bag.reader import BagError, read_run
+    from ..systems import get_system
     try:
         run = read_run(path)
     except BagError as error:
         raise UsageError(str(error)) from None
     if not run.run_config or not isinstance(run.run_config.get('params'), dict):
         raise UsageError(f'{path} has no /run_config to repeat it from')
-    changes = [t for t, _ in run.switches[1:]] + [t for t, *_ in run.parameter_changes]
-    return run.run_config.get('system'), run.run_config['params'], \
-        min(changes) if changes else None
+    system = run.run_config.get('system')
+    try:
+        known = get_system(system).controllers
+    except ValueError as error:
+        raise UsageError(f'{path}: {error}') from None
+    rate = float(run.run_config['params'].get('/**', {}).get('ros__parameters', {})
+                 .get('rate', 1.0 / (run.time[1] - run.time[0]) if len(run.time) > 1 else 1.0))
+    schedule, active, stop = [], run.switches[0][1] if run.switches else None, None
+    events = [(t, name, None, None) for t, name in run.switches[1:]] + [
+        (t, node.rsplit('/', 1)[-1], name, value)
+        for t, node, name, value in run.parameter_changes]
+    for t, controller, name, value in sorted(events, key=lambda event: event[0]):
+        if controller not in known or value is None and name is not None:
+            stop = t  # another node's parameter, a node of its own, a deleted parameter
+            break
+        step = int(round(t * rate))
+        if name is None:
+            active = controller
+            schedule.append((step, controller, {}))
+        else:  # the gain of the controller in the loop, or of one for when it comes in
+            schedule.append((step, active, {controller: {name: value}}))
+    length = len(run.time) / rate
+    return system, run.run_config['params'], schedule, stop, length
 
 
 def cmd_simulate(args) -> int:
@@ -130,21 +158,20 @@ def cmd_simulate(args) -> int:
     from .. import config as run_config
     from .preflight import check_affordable
     from ..loop.plant import SimulationDiverged
-    from ..loop.single import check_continuous, simulate
+    from ..loop.single import check_continuous, simulate, simulate_schedule
     if args.list_keys:
         print(key_table(_system(args.system)))
         return 0
     overrides = run_config.parse_overrides(args.set)
-    documents, system = [], args.system
+    documents, system, schedule = [], args.system, None
     if args.from_bag:
-        system, document, changed_at = _recorded_run(args.from_bag)
+        system, document, schedule, stop, length = _recorded_run(args.from_bag)
         documents = [document]
-        if changed_at is not None and args.duration is None:
-            # the offline loop runs one controller with fixed parameters: the run's start
-            overrides['duration'] = changed_at
-            print(f'note: {args.from_bag} changes its controller or parameters at t = '
-                  f'{changed_at:g} s; repeating it up to then (--duration to choose)',
-                  file=sys.stderr)
+        overrides['duration'] = length if stop is None else stop  # --duration still wins
+        if stop is not None and args.duration is None:
+            print(f'note: {args.from_bag} changes what an offline run cannot follow at t = '
+                  f'{stop:g} s (a node of its own, or a parameter of another node); '
+                  'repeating it up to then (--duration to choose)', file=sys.stderr)
     if args.duration is not None:
         overrides['duration'] = args.duration
     if args.rate is not None:
@@ -170,9 +197,14 @@ def cmd_simulate(args) -> int:
         except ValueError as error:
             raise UsageError(str(error)) from None
         steps = round(config.run['duration'] * config.run['rate'])
-        result = simulate(config, progress=Progress('simulating', enabled=not args.quiet,
-                                                    total=steps, unit='steps'),
-                          continuous=args.continuous)
+        progress = Progress('simulating', enabled=not args.quiet, total=steps, unit='steps')
+        if schedule:  # a recorded run's swaps and gain changes
+            if args.continuous:
+                raise UsageError('--continuous cannot repeat a run that swaps controllers or '
+                                 'changes gains')
+            result = simulate_schedule(config, schedule, progress=progress)
+        else:
+            result = simulate(config, progress=progress, continuous=args.continuous)
     except BaseException as error:
         if bag is not None:
             bag.abort()

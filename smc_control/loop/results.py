@@ -31,6 +31,10 @@ class SimulationResult:
     labels: Tuple[str, ...]
     #: whether the law was evaluated at every RK4 stage (``single.simulate(continuous=)``)
     continuous: bool = False
+    #: a run that swapped controllers (``single.simulate_schedule``): (first step,
+    #: controller, its internals' labels, its internals) of each stretch; ``internals``
+    #: and ``labels`` are then the first stretch's
+    segments: Tuple = ()
 
     @property
     def n_joints(self) -> int:

@@ -84,3 +84,58 @@ def simulate(config: RunConfig, duration: Optional[float] = None,
     controller.close()
     return SimulationResult(config, time, state, command, effort, *refs, internals, labels,
                             continuous)
+
+
+def simulate_schedule(config: RunConfig, schedule, duration: Optional[float] = None,
+                      progress: Optional[Callable[[float], None]] = None) -> SimulationResult:
+    """
+    Run ``config``'s loop with the swaps and gain changes of a recorded ROS run.
+
+    ``schedule``: (step, controller, gains) events: from that step ``controller`` is
+    the one in the loop, after ``gains`` ({controller: {name: value}}, maybe empty) are
+    set, before the step's state is answered, as the plant node and the package's
+    controllers apply them.  Each controller is one instance for the whole run: one
+    swapped out keeps its state (weights, memories) until it is swapped in again, as an
+    inactive controller node does.  The numpy loop: the compiled one has no swaps.
+    """
+    plant = PlantIntegrator(config.system.build_model(config.simulated_plant()), config.dt,
+                            config.run['substeps'], config.run['initial_state'],
+                            config.run['effort_limit'], config.run['state_limit'])
+    controllers = {}
+
+    def instance(name):
+        if name not in controllers:
+            controllers[name] = config.build_controller(name)
+        return controllers[name]
+    steps = steps_of(config, duration)
+    time = np.arange(steps) * config.dt
+    refs = config.trajectory().sample(time)
+    state = np.empty((steps, plant.state.size))
+    command = np.empty((steps, config.system.n_inputs))
+    effort = np.empty_like(command)
+    events = sorted(schedule, key=lambda event: event[0])
+    active, stretches, upcoming = config.controller, [], 0
+    report_every = max(1, steps // 100)
+    for k in range(steps):
+        while upcoming < len(events) and events[upcoming][0] <= k:
+            _, active, gains = events[upcoming]
+            for target, values in gains.items():
+                for name, value in values.items():
+                    instance(target).set_param(name, value)
+            upcoming += 1
+        controller = instance(active)
+        if not stretches or stretches[-1][1] != active:
+            stretches.append((k, active, tuple(controller.labels), []))
+        reference = ReferencePoint(refs.position[k], refs.velocity[k], refs.acceleration[k])
+        state[k] = plant.state
+        command[k], values, effort[k] = closed_loop_step(controller, plant, reference)
+        stretches[-1][3].append([values[label] for label in controller.labels])
+        if progress and (k + 1) % report_every == 0:
+            progress((k + 1) / steps)
+    for controller in controllers.values():
+        controller.close()
+    segments = tuple((start, name, labels, np.array(rows).reshape(len(rows), len(labels)))
+                     for start, name, labels, rows in stretches)
+    first = segments[0] if segments else (0, active, (), np.empty((0, 0)))
+    return SimulationResult(config, time, state, command, effort, *refs, first[3], first[2],
+                            segments=segments)

@@ -102,6 +102,8 @@ GRAPH_CHECK_PERIOD = 1.0
 CREDIT_WINDOW = 1000
 #: nanoseconds a wall-clock stamp may lie ahead of the plant's clock (same host: none)
 CLOCK_SKEW_NS = 1_000_000
+#: the plant's parameters that ask for a swap (its bag records the swap itself)
+SWAP_PARAMETERS = ('controller', 'switch_at', 'switch_strictness')
 
 
 @dataclass
@@ -847,19 +849,27 @@ class PlantNode(Node):
         The package's controllers give their gains, the reference node its
         reference; any other controller all its parameters, in a section of its own.
         """
-        others = {}
+        others, references = {}, {}
         for name in self._loop_nodes():
             values = node_parameters.fetch(self, executor, name, 2.0 if self.lockstep else 0.5)
             if values is None:
                 self.get_logger().warn(f'{name} gave no parameters: /run_config lacks them')
-            elif name == 'reference':
-                self.config.reference.update({key.split('.', 1)[1]: value for key, value
-                                              in values.items() if key.startswith('reference.')})
+                continue
+            references[name] = {key.split('.', 1)[1]: value for key, value in values.items()
+                                if key.startswith('reference.')}
+            if name == 'reference':
+                self.config.reference.update(references[name])
             elif name in self.system.controllers:
                 gains = {p.name for p in self.system.controller_class(name).PARAMS}
                 self.config.controllers[name] = {k: v for k, v in values.items() if k in gains}
             else:
                 others[name] = node_parameters.nest(values)
+        for name, reference in references.items():
+            if name in self.system.controllers and reference != self.config.reference:
+                # an RBF network places its centres on the reference it is given
+                self.get_logger().warn(f'{name} was given another reference than the '
+                                       'reference node: /run_config records the reference '
+                                       "node's (give both the same reference.*)")
         self._publish_latched(self.config_pub, contract.RUN_CONFIG,
                               String(data=run_config_text(self.config, nodes=others)))
 
@@ -871,6 +881,10 @@ class PlantNode(Node):
             return self.rejects(node_parameters.PARAMETER_EVENTS, 'not a ParameterEvent')
         if not (msg.changed_parameters or msg.deleted_parameters):
             return  # declarations: the values at the start are in /run_config
+        if msg.node == self.get_fully_qualified_name() and all(
+                p.name in SWAP_PARAMETERS for p in msg.changed_parameters) \
+                and not msg.deleted_parameters:
+            return  # a swap: recorded as the active controller, at the step it lands on
         namespace = self.get_namespace().rstrip('/')
         outside = [name for name in self.controller_names if name not in self.builtin_names]
         if msg.node not in {f'{namespace}/{name}' for name in
