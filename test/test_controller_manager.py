@@ -20,21 +20,13 @@ from lifecycle_msgs.srv import ChangeState, GetState
 import numpy as np
 import pytest
 import rclpy.duration
-from ros_helpers import (call_service, new_domain, Processes, switch_when_discovered,
-                         Watcher)
+from ros_helpers import call_service, switch_when_discovered, Watcher
 from sensor_msgs.msg import JointState
 from smc_control.bag.reader import read_run
 from smc_control.nodes.endpoints import LATCHED_QOS
 from std_msgs.msg import String
 
 pytestmark = pytest.mark.ros
-
-
-@pytest.fixture
-def procs(tmp_path):
-    processes = Processes(tmp_path, new_domain())
-    yield processes
-    processes.stop_all()
 
 
 def switch_request(activate=(), deactivate=(), strictness=0, timeout=5.0):

@@ -15,8 +15,7 @@ import rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
-from ros_helpers import (new_domain, Processes, seconds_of, set_parameters,
-                         switch_when_discovered, Watcher)
+from ros_helpers import new_domain, seconds_of, set_parameters, switch_when_discovered, Watcher
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from smc_control.bag.reader import read_run
@@ -24,13 +23,6 @@ from smc_control.nodes.endpoints import LATCHED_QOS
 from std_msgs.msg import String
 
 pytestmark = pytest.mark.ros
-
-
-@pytest.fixture
-def procs(tmp_path):
-    processes = Processes(tmp_path, new_domain())
-    yield processes
-    processes.stop_all()
 
 
 def test_a_stale_switch_at_does_not_hold_back_a_plain_swap(procs, tmp_path):

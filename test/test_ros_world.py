@@ -13,7 +13,7 @@ import sys
 
 import numpy as np
 import pytest
-from ros_helpers import new_domain, Processes, ROOT, seconds_of, set_parameters, Watcher
+from ros_helpers import ROOT, seconds_of, set_parameters, Watcher
 from sensor_msgs.msg import JointState
 from smc_control.bag.reader import read_run
 from smc_control.nodes.endpoints import LATCHED_QOS
@@ -24,13 +24,6 @@ pytestmark = pytest.mark.ros
 
 #: tf2_msgs/msg/TFMessage's type hash in ROS 2 Jazzy
 TF_HASH = 'RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087'
-
-
-@pytest.fixture
-def procs(tmp_path):
-    processes = Processes(tmp_path, new_domain())
-    yield processes
-    processes.stop_all()
 
 
 def type_hash(package, kind, name):
