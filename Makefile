@@ -9,6 +9,8 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 #: what ``python -m smc_control.loop.compiled`` imports: installed first, so that it can start
 COMPILE_NEEDS := numpy|scipy|pyyaml|numba|llvmlite
+#: what interfaces/build.py needs: the ROS wheels (generators, ament_cmake) and their tools
+INTERFACE_NEEDS := ros-jazzy-|catkin-pkg==|empy==|lark-parser==
 #: the package's own bytecode: an editable install writes none, and under
 #: PYTHONDONTWRITEBYTECODE (set in many containers) Python caches none either, so every
 #: process would compile the package's modules again (pip writes the wheels')
@@ -32,9 +34,12 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml smc_control/systems.py
 	$(BIN)/python -m pip install --quiet $$(grep -E '^($(COMPILE_NEEDS))==' requirements.txt)
 	$(BIN)/python -m pip install --quiet --no-deps --editable .
 	# numba's cache is filled while the rest installs (then the Pinocchio bridge is built)
+	# the interface packages build once the ROS wheels are in, while pip installs the rest
 	$(BIN)/python -m smc_control.loop.compiled & compiling=$$!; \
-		$(BIN)/python -m pip install --quiet -r requirements.txt \
-		&& $(BIN)/python interfaces/build.py build/interfaces \
+		$(BIN)/python -m pip install --quiet $$(grep -E '^($(INTERFACE_NEEDS))' requirements.txt) \
+		&& { $(BIN)/python interfaces/build.py build/interfaces & building=$$!; } \
+		&& $(BIN)/python -m pip install --quiet -r requirements.txt \
+		&& wait $$building \
 		&& $(BIN)/python -m smc_control.models.pinocchio_bridge \
 		&& $(NPM_CI); installed=$$?; wait $$compiling && exit $$installed
 	touch $(STAMP)
