@@ -114,11 +114,12 @@ def _simulate_parser(sub):
 
 def _recorded_run(path: str):
     """
-    Return (system, params, schedule, time [s] it cannot follow past or None, its length).
+    Return (system, params, events, time [s] it cannot follow past or None, states).
 
-    The schedule (``loop.single.simulate_schedule``) holds the run's swaps and its
-    package controllers' gain changes, at their steps; a swap to a node of its own or a
-    change of another node's parameters ends what an offline run can repeat.
+    The events, (time [s], controller, gains), are the run's swaps and its package
+    controllers' gain changes, as ``loop.single.simulate_schedule`` takes them once
+    their times are steps; a swap to a node of its own or a change of another node's
+    parameters ends what an offline run can repeat.
     """
     from ..bag.reader import BagError, read_run
     from ..systems import get_system
@@ -133,24 +134,20 @@ def _recorded_run(path: str):
         known = get_system(system).controllers
     except ValueError as error:
         raise UsageError(f'{path}: {error}') from None
-    rate = float(run.run_config['params'].get('/**', {}).get('ros__parameters', {})
-                 .get('rate', 1.0 / (run.time[1] - run.time[0]) if len(run.time) > 1 else 1.0))
-    schedule, active, stop = [], run.switches[0][1] if run.switches else None, None
-    events = [(t, name, None, None) for t, name in run.switches[1:]] + [
+    events, active, stop = [], run.switches[0][1] if run.switches else None, None
+    changes = [(t, name, None, None) for t, name in run.switches[1:]] + [
         (t, node.rsplit('/', 1)[-1], name, value)
         for t, node, name, value in run.parameter_changes]
-    for t, controller, name, value in sorted(events, key=lambda event: event[0]):
+    for t, controller, name, value in sorted(changes, key=lambda change: change[0]):
         if controller not in known or value is None and name is not None:
             stop = t  # another node's parameter, a node of its own, a deleted parameter
             break
-        step = int(round(t * rate))
         if name is None:
             active = controller
-            schedule.append((step, controller, {}))
+            events.append((t, controller, {}))
         else:  # the gain of the controller in the loop, or of one for when it comes in
-            schedule.append((step, active, {controller: {name: value}}))
-    length = len(run.time) / rate
-    return system, run.run_config['params'], schedule, stop, length
+            events.append((t, active, {controller: {name: value}}))
+    return system, run.run_config['params'], events, stop, len(run.time)
 
 
 def cmd_simulate(args) -> int:
@@ -163,11 +160,12 @@ def cmd_simulate(args) -> int:
         print(key_table(_system(args.system)))
         return 0
     overrides = run_config.parse_overrides(args.set)
-    documents, system, schedule = [], args.system, None
+    documents, system, events, states = [], args.system, [], None
     if args.from_bag:
-        system, document, schedule, stop, length = _recorded_run(args.from_bag)
+        system, document, events, stop, states = _recorded_run(args.from_bag)
         documents = [document]
-        overrides['duration'] = length if stop is None else stop  # --duration still wins
+        if stop is not None:  # --duration still wins
+            overrides['duration'] = stop
         if stop is not None and args.duration is None:
             print(f'note: {args.from_bag} changes what an offline run cannot follow at t = '
                   f'{stop:g} s (a node of its own, or a parameter of another node); '
@@ -178,6 +176,11 @@ def cmd_simulate(args) -> int:
         overrides['rate'] = args.rate
     config = run_config.build(system, args.controller, args.params, overrides,
                               documents=documents)
+    if states is not None and 'duration' not in overrides:  # as long as it ran
+        overrides['duration'] = states * config.dt
+        config = run_config.build(system, args.controller, args.params, overrides,
+                                  documents=documents)
+    schedule = [(round(t / config.dt), controller, gains) for t, controller, gains in events]
     if args.continuous:
         try:
             check_continuous(config.build_controller())

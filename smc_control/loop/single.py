@@ -29,6 +29,13 @@ def check_continuous(controller) -> None:
                          'periods (only laws of the state alone run continuously)')
 
 
+def integrator(config: RunConfig) -> PlantIntegrator:
+    """Return the integrator of ``config``'s simulated plant, at its initial state."""
+    return PlantIntegrator(config.system.build_model(config.simulated_plant()), config.dt,
+                           config.run['substeps'], config.run['initial_state'],
+                           config.run['effort_limit'], config.run['state_limit'])
+
+
 def steps_of(config: RunConfig, duration: Optional[float]) -> int:
     duration = config.run['duration'] if duration is None else duration
     return int(round(duration * config.run['rate']))
@@ -44,10 +51,7 @@ def simulate(config: RunConfig, duration: Optional[float] = None,
     period; it needs a law of the state alone (``Controller.stateless``).
     """
     system = config.system
-    plant = PlantIntegrator(system.build_model(config.simulated_plant()), config.dt,
-                            config.run['substeps'],
-                            config.run['initial_state'], config.run['effort_limit'],
-                            config.run['state_limit'])
+    plant = integrator(config)
     controller = config.build_controller()
     if continuous:
         check_continuous(controller)
@@ -98,9 +102,7 @@ def simulate_schedule(config: RunConfig, schedule, duration: Optional[float] = N
     swapped out keeps its state (weights, memories) until it is swapped in again, as an
     inactive controller node does.  The numpy loop: the compiled one has no swaps.
     """
-    plant = PlantIntegrator(config.system.build_model(config.simulated_plant()), config.dt,
-                            config.run['substeps'], config.run['initial_state'],
-                            config.run['effort_limit'], config.run['state_limit'])
+    plant = integrator(config)
     controllers = {}
 
     def instance(name):

@@ -26,6 +26,18 @@ _POLL = 0.01
 ATTEMPT = 2.0
 
 
+def call(executor, client, request, timeout: float):
+    """Send ``request`` and serve ``executor`` until its answer, or None after ``timeout``."""
+    future = client.call_async(request)
+    deadline = time.monotonic() + timeout
+    while not future.done() and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=_POLL)
+    if not future.done():
+        client.remove_pending_request(future)
+        return None
+    return future.result()
+
+
 def transition_event_topic(name: str) -> str:
     """
     Return the topic a lifecycle node named ``name`` announces its transitions on.
@@ -65,20 +77,9 @@ class ControllerManager:
         """Whether ``name``'s lifecycle service is discovered."""
         return self._client(name, ChangeState).service_is_ready()
 
-    def _call(self, executor, client, request, timeout: float):
-        """Send ``request`` and serve ``executor`` until its answer, or None after ``timeout``."""
-        future = client.call_async(request)
-        deadline = time.monotonic() + timeout
-        while not future.done() and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=_POLL)
-        if not future.done():
-            client.remove_pending_request(future)
-            return None
-        return future.result()
-
     def state(self, executor, name: str, timeout: float) -> str:
         """Return the lifecycle state label of ``name``, or '' when it does not answer."""
-        answer = self._call(executor, self._client(name, GetState), GetState.Request(), timeout)
+        answer = call(executor, self._client(name, GetState), GetState.Request(), timeout)
         return '' if answer is None else answer.current_state.label
 
     def change(self, executor, name: str, label: str, timeout: float) -> Tuple[bool, str]:
@@ -105,9 +106,9 @@ class ControllerManager:
         deadline = time.monotonic() + timeout
         while True:
             remaining = max(deadline - time.monotonic(), 0.0)
-            answer = self._call(executor, client,
-                                ChangeState.Request(transition=Transition(label=label)),
-                                min(ATTEMPT, remaining))
+            answer = call(executor, client,
+                          ChangeState.Request(transition=Transition(label=label)),
+                          min(ATTEMPT, remaining))
             if answer is not None:
                 break
             # a service that is discovered may still be matching its answer's path: the

@@ -17,22 +17,13 @@ from typing import Optional
 from rcl_interfaces.srv import GetParameters, ListParameters
 from rclpy.parameter import parameter_value_to_python
 
+from .managed import call
 from ..bag import contract
 
 #: the parameter every node has that says nothing about the run
 NOT_OF_THE_RUN = ('use_sim_time', 'start_type_description_service')
 #: the topic every node publishes its parameter changes on (absolute, in every namespace)
 PARAMETER_EVENTS = contract.PARAMETER_EVENTS
-
-
-def _call(executor, client, request, deadline: float):
-    future = client.call_async(request)
-    while not future.done() and time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.01)
-    if not future.done():
-        client.remove_pending_request(future)
-        return None
-    return future.result()
 
 
 def fetch(node, executor, target: str, timeout: float) -> Optional[dict]:
@@ -50,11 +41,12 @@ def fetch(node, executor, target: str, timeout: float) -> Optional[dict]:
             if time.monotonic() > deadline:
                 return None
             executor.spin_once(timeout_sec=0.01)
-        listed = _call(executor, listing, ListParameters.Request(), deadline)
+        listed = call(executor, listing, ListParameters.Request(), deadline - time.monotonic())
         if listed is None:
             return None
         names = [name for name in listed.result.names if name not in NOT_OF_THE_RUN]
-        answer = _call(executor, getting, GetParameters.Request(names=names), deadline)
+        answer = call(executor, getting, GetParameters.Request(names=names),
+                      deadline - time.monotonic())
         if answer is None or len(answer.values) != len(names):
             return None
         return {name: _plain(parameter_value_to_python(value))

@@ -317,9 +317,7 @@ class PlantNode(Node):
             if problem and strict:
                 raise ValueError(f'{problem} (switch_strictness strict)')
             self._subscribe(value)
-            # a later request overrides the swaps it would come at or before
-            self.pending = [p for p in self.pending if p.step < step]
-            self.pending.append(PendingSwitch(value, step, strict))
+            self._queue(PendingSwitch(value, step, strict))
             if self.step < 0 and step == 0:
                 self.get_logger().warn(f'swap to {value} requested before the first step: '
                                        f'{value} runs from step 0, and {self.active} not at all')
@@ -336,9 +334,18 @@ class PlantNode(Node):
         """Return the simulated time of the current step [s] (0 before the first)."""
         return self._t_ns(max(self.step, 0)) * 1e-9
 
+    def _queue(self, pending: PendingSwitch) -> None:
+        """Queue a swap: a later request overrides the swaps it would come at or before."""
+        self.pending = [p for p in self.pending if p.step < pending.step]
+        self.pending.append(pending)
+
+    def _first_step_at(self, at: float) -> int:
+        """Return the first step at or after simulated time ``at``."""
+        return math.ceil(round(at / self.config.dt, 6))
+
     def _passed(self, at: float) -> bool:
         """Whether simulated time ``at`` is before the first step a swap can still take."""
-        return math.ceil(round(at / self.config.dt, 6)) < self.step + 1
+        return self._first_step_at(at) < self.step + 1
 
     def active_at(self, step: int) -> str:
         """Return the controller that was active at ``step`` (its commands are applied)."""
@@ -352,7 +359,7 @@ class PlantNode(Node):
         now = self.step + 1  # the current step's state is out: the next one is the first free
         if at < 0:
             return now
-        step = math.ceil(round(at / self.config.dt, 6))  # the first step at or after ``at``
+        step = self._first_step_at(at)
         if step < now:
             raise ValueError(f'switch_at {at:g} s has passed: the plant is at step {self.step} '
                              f'(t = {self._now_s():.4f} s)')
@@ -449,12 +456,10 @@ class PlantNode(Node):
     def request_switch(self, name: str, strict: bool, done: Future) -> PendingSwitch:
         """Switch to ``name`` at the next step; ``done`` gets (ok, message) once applied."""
         self._subscribe(name)
-        step = self.step + 1
-        self.pending = [p for p in self.pending if p.step < step]
-        pending = PendingSwitch(name, step, strict, done)
-        self.pending.append(pending)
-        self.get_logger().info(f'switch_controller: {self.active} -> {name} at step {step} '
-                               f'(requested at step {self.step})')
+        pending = PendingSwitch(name, self.step + 1, strict, done)
+        self._queue(pending)
+        self.get_logger().info(f'switch_controller: {self.active} -> {name} at step '
+                               f'{pending.step} (requested at step {self.step})')
         return pending
 
     def cancel_switch(self, pending: PendingSwitch) -> None:
@@ -565,13 +570,13 @@ class PlantNode(Node):
                 return self.rejects(topic, problem)
             t_ns, names = contract.stamp_ns(msg.header.stamp), list(msg.name)
             values = [float(msg.effort[names.index(joint)]) for joint in self.actuated]
-        step = contract.step_of(t_ns, self.config.dt)
-        if self._t_ns(step) != t_ns or step > self.step:
-            step = None if self.lockstep else self._credit(t_ns)
-            if step is None:
-                return self.rejects(topic, f'stamp {t_ns * 1e-9:.9f} s is no published state '
-                                    f'(the newest is step {self.step})' + (
-                                        '' if self.lockstep else ' nor a time of this run'))
+        step = self._echoed_step(t_ns)
+        if step is None and not self.lockstep:
+            step = self._credit(t_ns)
+        if step is None:
+            return self.rejects(topic, f'stamp {t_ns * 1e-9:.9f} s is no published state '
+                                f'(the newest is step {self.step})' + (
+                                    '' if self.lockstep else ' nor a time of this run'))
         self.stamped.add(name)
         self.last_stamp_step[name] = step
         if self.supervisor.outdated(name, step):  # counted: a newer answer is held
@@ -602,6 +607,11 @@ class PlantNode(Node):
             if recorded is None:
                 recorded = self.command_wire.encode(None, values)
             self._record_answer(contract.commands_topic(name), recorded, step)
+
+    def _echoed_step(self, t_ns: int):
+        """Return the step whose state is stamped ``t_ns``, if it is published yet, or None."""
+        step = contract.step_of(t_ns, self.config.dt)
+        return step if self._t_ns(step) == t_ns and step <= self.step else None
 
     def _credit(self, t_ns: int):
         """
@@ -901,8 +911,8 @@ class PlantNode(Node):
         problem = 'not a ParameterEvent' if msg is None else contract.stamp_problem(msg.stamp)
         if problem is None:
             t_ns = contract.stamp_ns(msg.stamp)
-            step = contract.step_of(t_ns, self.config.dt)
-            if self._t_ns(step) != t_ns or step > self.step:
+            step = self._echoed_step(t_ns)
+            if step is None:
                 problem = f'stamp {t_ns * 1e-9:.9f} s is no published state'
             elif msg.node != f'{self.get_namespace().rstrip("/")}/{name}':
                 problem = f'{msg.node[:80]!r} is not {name}'
