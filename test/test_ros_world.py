@@ -168,8 +168,9 @@ def test_a_ros_bag_holds_every_node_s_parameters_and_can_be_repeated_from(procs,
     assert len(offline.time) == len(run.time) and offline.switches == run.switches
     for field, tolerance in (('position', 1e-9), ('velocity', 1e-9), ('effort', 1e-6)):
         assert np.abs(getattr(run, field) - getattr(offline, field)).max() < tolerance, field
-    for name in ('smc', 'rbf_smc'):
-        assert np.array_equal(run.commands[name].time, offline.commands[name].time)
+    for name in ('smc', 'rbf_smc'):  # over the recorded states: a SIGINT may come after a
+        stamps = run.commands[name].time  # step's answer and before the step is recorded
+        assert np.array_equal(stamps[stamps <= run.time[-1]], offline.commands[name].time)
     # each change is recorded at the step it took effect: one step more with the old gains
     # gives the same state but another effort
     from smc_control import config
