@@ -8,14 +8,18 @@ import subprocess
 import sys
 import time
 
+from geometry_msgs.msg import TransformStamped
+from lifecycle_msgs.msg import TransitionEvent
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import numpy as np
 import pytest
+from rcl_interfaces.msg import ParameterEvent
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
 from ros_helpers import record_until, seconds_of, wait_until, Watcher
 from rosgraph_msgs.msg import Clock
@@ -25,6 +29,7 @@ from smc_control.bag.reader import read_run
 from smc_control.loop import single
 from smc_control.nodes.endpoints import LATCHED_QOS, STEP_QOS
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
+from tf2_msgs.msg import TFMessage
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 pytestmark = pytest.mark.ros
@@ -80,6 +85,21 @@ def malformed_labels():
 
 
 #: topic -> (type, QoS, the well-formed but invalid messages sent beside the garbage)
+def stamped_event(sec, node):
+    """Return a parameter change stamped ``sec`` s, said to be ``node``'s."""
+    event = ParameterEvent(node=node, changed_parameters=[
+        Parameter('k', value=[1.0, 1.0]).to_parameter_msg()])
+    event.stamp.sec = sec
+    return event
+
+
+def nan_transforms():
+    transform = TransformStamped(child_frame_id='link1')
+    transform.header.frame_id = 'base_link'
+    transform.transform.translation.x = float('nan')
+    return TFMessage(transforms=[transform])
+
+
 HOSTILE = {
     '/joint_states': (JointState, STEP_QOS, [nan_state()]),
     '/reference': (JointTrajectory, STEP_QOS, [nan_reference(), JointTrajectory()]),
@@ -92,6 +112,12 @@ HOSTILE = {
                                                  nan_array(['only one'])]),
     '/rbf_smc/state': (Float64MultiArray, STEP_QOS, [nan_array()]),
     '/arm_sim/active_controller': (String, LATCHED_QOS, []),
+    # what the ROS-world change added: lifecycle events, parameter changes, transforms
+    '/smc/transition_event': (TransitionEvent, STEP_QOS, []),
+    '/smc/applied_parameters': (ParameterEvent, STEP_QOS, [stamped_event(10**9, '/smc'),
+                                                           stamped_event(0, '/rbf_smc')]),
+    '/parameter_events': (ParameterEvent, STEP_QOS, []),
+    '/tf': (TFMessage, STEP_QOS, [TFMessage(), nan_transforms()]),
 }
 
 
@@ -186,6 +212,10 @@ def test_hostile_publisher_on_every_topic_neither_crashes_nor_lands_in_a_bag(pro
     assert 'rejected a message on /joint_states' in output  # by the controller nodes
     assert 'rejected a message on /clock' in output  # by the reference node
     assert 'publishers on the active command topic' in output
+    assert 'rejected a message on /smc/applied_parameters' in output
+    assert 'rejected a message on /smc/transition_event' in output
+    assert "went 'inactive' from outside" not in output  # garbage took nothing out
+    assert 'rejected a message on /tf' in procs.output(recorder)
     report = output[output.index('steps in'):]
     for topic in ('/reference', '/smc/state'):
         assert f'{topic}: ' in report

@@ -31,7 +31,7 @@ from lifecycle_msgs.srv import GetState
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.task import Future
 
-from . import switch_request
+from . import switch_request, wire
 from .endpoints import relative, subscription
 from .managed import transition_event_topic
 
@@ -71,9 +71,12 @@ class ManagerServices:
             return
         self._watched.add(name)
         subscription(self.plant, TransitionEvent, transition_event_topic(name),
-                     lambda msg: self._on_transition(name, msg))
+                     lambda data: self._on_transition(name, data), raw=True)
 
-    def _on_transition(self, name: str, msg) -> None:
+    def _on_transition(self, name: str, data) -> None:
+        msg, _ = wire.take(data, TransitionEvent)  # any node may publish there
+        if msg is None:
+            return self.plant.rejects(transition_event_topic(name), 'not a TransitionEvent')
         if msg.goal_state.id >= State.TRANSITION_STATE_CONFIGURING:
             return  # a transition state (deactivating...): its primary state follows
         label = msg.goal_state.label
